@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from models.errors import ModelInputError, OutsideEnvelopeError
-from models.layouts import LOSS_COMPONENTS, check_mode, layout
+from models.layouts import LOSS_COMPONENTS, check_mode, drive_ratio_range, layout
 from models.transmission import efficiency, model
 from models.units import rad_s_to_rpm, rpm_to_rad_s
 
@@ -43,9 +43,10 @@ def check_envelope(layout_name, mode, model_variant, speed_in_rad_s, torque_Nm, 
     if mode == "neutral" and (side != "output" or (torque != 0).any()):
         raise ModelInputError("in 'neutral' nothing is transmitted: give --side output --torque-nm 0; "
                               "the row reports the drag torque the input supplies")
-    if mode in ("split", "drive") and not lay.ratio_min - 1e-12 <= ratio <= lay.ratio_max + 1e-12:
+    lo, hi = drive_ratio_range(layout_name, params)
+    if mode in ("split", "drive") and not lo - 1e-12 <= ratio <= hi + 1e-12:
         raise OutsideEnvelopeError(f"ratio {ratio:g} is outside {layout_name}'s range "
-                                   f"{lay.ratio_min:g} to {lay.ratio_max:g} (input/output speed)")
+                                   f"{lo:g} to {hi:g} (input/output speed)")
     if params.power_flow == "traction" and ((torque <= 0).any() or (speed <= 0).any()):
         raise OutsideEnvelopeError(
             f"the {model_variant} model covers traction only (positive speed and torque): the thesis's CVT "

@@ -29,7 +29,9 @@ import numpy as np
 from models import gear_pair, layouts, parameters_base
 from models.engine import EngineParameters
 from models.errors import ModelInputError
-from models.smooth import symbolic_or_numeric
+from models.parameters import DEFAULT as DEFAULT_TRANSMISSION
+from models.parameters import TransmissionParameters
+from models.smooth import symbolic, symbolic_or_numeric
 from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
 
 __all__ = [
@@ -69,6 +71,8 @@ class DrivelineParameters:
     def __post_init__(self):
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
+                return
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ModelInputError(f"DrivelineParameters.{f.name}: expected a finite number, got {value!r}")
         if not self.final_drive_ratio > 0:
@@ -83,29 +87,32 @@ class DrivelineParameters:
         return parameters_base.from_dict(cls, values, base)
 
 
-def smallest_ratio(layout_name: str) -> float:
+def smallest_ratio(layout_name: str, transmission: TransmissionParameters = DEFAULT_TRANSMISSION) -> float:
     """The smallest overall input/output ratio a layout can run (any mode that drives)."""
-    lay = layouts.layout(layout_name)
-    return min(lay.ratio_min, 1.0) if lay.has_lock else lay.ratio_min
+    lo = layouts.drive_ratio_range(layout_name, transmission)[0]
+    return min(lo, 1.0) if layouts.layout(layout_name).has_lock else lo
 
 
 def final_drive_ratio(layout_name: str, engine: EngineParameters = EngineParameters(),
                       vehicle: VehicleParameters = REFERENCE_VEHICLE,
-                      top_speed_m_s: float = DEFAULT_TOP_SPEED_M_S) -> float:
+                      top_speed_m_s: float = DEFAULT_TOP_SPEED_M_S,
+                      transmission: TransmissionParameters = DEFAULT_TRANSMISSION) -> float:
     """``i_fd = omega_e,max r_w / (ratio_min v_top)``: maximum engine speed at the top speed
     in the layout's smallest ratio (module docstring)."""
     if not (isinstance(top_speed_m_s, (int, float)) and math.isfinite(top_speed_m_s) and top_speed_m_s > 0):
         raise ModelInputError(f"top_speed_m_s must be a positive number, got {top_speed_m_s!r}")
-    return engine.max_speed_rad_s * vehicle.wheel_radius_m / (smallest_ratio(layout_name) * top_speed_m_s)
+    return engine.max_speed_rad_s * vehicle.wheel_radius_m / (smallest_ratio(layout_name, transmission)
+                                                              * top_speed_m_s)
 
 
 def driveline_parameters(layout_name: str, engine: EngineParameters = EngineParameters(),
                          vehicle: VehicleParameters = REFERENCE_VEHICLE,
                          top_speed_m_s: float = DEFAULT_TOP_SPEED_M_S, final_drive_ratio_: float | None = None,
-                         final_drive_efficiency: float = 1.0) -> DrivelineParameters:
+                         final_drive_efficiency: float = 1.0,
+                         transmission: TransmissionParameters = DEFAULT_TRANSMISSION) -> DrivelineParameters:
     """The layout's `DrivelineParameters`: the rule's ratio unless ``final_drive_ratio_`` overrides it."""
-    ratio = final_drive_ratio(layout_name, engine, vehicle, top_speed_m_s) if final_drive_ratio_ is None \
-        else final_drive_ratio_
+    ratio = final_drive_ratio(layout_name, engine, vehicle, top_speed_m_s, transmission) \
+        if final_drive_ratio_ is None else final_drive_ratio_
     return DrivelineParameters(float(ratio), float(final_drive_efficiency))
 
 

@@ -43,15 +43,12 @@ LOSS_COMPONENTS = ("cvt", "gears", "planetary", "bearings", "pump")
 
 @dataclass(frozen=True)
 class Layout:
-    """A transmission layout: its modes and the overall ratio range of its drive mode."""
+    """A transmission layout: its modes (ratio range: `drive_ratio_range`)."""
 
     name: str
     title: str
     modes: tuple[str, ...]
     drive_mode: str
-    #: overall input/output speed ratio range of the drive (split) mode
-    ratio_min: float
-    ratio_max: float
     #: has the clutch that locks the planetary at 1:1 with the CVT released
     has_lock: bool
 
@@ -59,10 +56,10 @@ class Layout:
 LAYOUTS = {
     layout.name: layout
     for layout in (
-        Layout("shaft_cvt", "shaft-to-shaft CVT", ("drive", "neutral"), "drive", 0.4, 2.5, False),
-        Layout("cvpst", "common CVPST", ("split", "neutral"), "split", 1.0, 3.0, False),
-        Layout("modified_cvpst", "modified CVPST", ("split", "lock", "neutral"), "split", 1.0, 3.0, True),
-        Layout("direct_drive_cvpst", "direct-drive CVPST", ("split", "lock", "neutral"), "split", 1.0, 3.0, True),
+        Layout("shaft_cvt", "shaft-to-shaft CVT", ("drive", "neutral"), "drive", False),
+        Layout("cvpst", "common CVPST", ("split", "neutral"), "split", False),
+        Layout("modified_cvpst", "modified CVPST", ("split", "lock", "neutral"), "split", True),
+        Layout("direct_drive_cvpst", "direct-drive CVPST", ("split", "lock", "neutral"), "split", True),
     )
 }
 
@@ -73,6 +70,27 @@ def layout(name: str) -> Layout:
         return LAYOUTS[name]
     except KeyError:
         raise ModelInputError(unknown_name_message(name, list(LAYOUTS), "layout")) from None
+
+
+def drive_ratio_range(layout_name: str, p: TransmissionParameters) -> tuple:
+    """Overall input/output ratio range (lowest, highest) of the drive (split) mode.
+
+    Shaft CVT: the CVT's own range. Power split (Fox 2003, Sec. 3.2): the ring turns at
+    k = gamma_1 / cvt_ratio of the sun, so the overall ratio (1 + gamma)/(1 + gamma k)
+    (Willis, `models.planetary`) is largest at the CVT's largest ratio (3 with the
+    thesis's gamma = 5, gamma_1 = 0.5, CVT 2.5) and the range ends at 1:1 (k = 1), where
+    the thesis's design cruises and locks. 1:1 needs the CVT at cvt_ratio = gamma_1, so
+    gamma_1 must lie within the CVT's range.
+    """
+    if layout_name == "shaft_cvt":
+        return p.cvt.ratio_min, p.cvt.ratio_max
+    g = p.geometry
+    gamma, gamma1 = g.pgt_ratio, g.fixed_gear_ratio
+    if isinstance(gamma1, (int, float)) and not p.cvt.ratio_min <= gamma1 <= p.cvt.ratio_max:
+        raise ModelInputError(
+            f"fixed gear ratio {gamma1:g}: the 1:1 point needs the CVT at ratio gamma_1, outside its range "
+            f"{p.cvt.ratio_min:g} to {p.cvt.ratio_max:g}")
+    return 1.0, planetary.overall_ratio(gamma1 / p.cvt.ratio_max, gamma)
 
 
 def check_mode(layout_: Layout, mode: str) -> None:

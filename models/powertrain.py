@@ -60,7 +60,7 @@ from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError
 from models.launch_clutch import LaunchClutchParameters
-from models.parameters import variant
+from models.parameters import TransmissionParameters, variant
 from models.transmission import TransmissionModel
 from models.transmission import model as transmission_model
 from models.units import rad_s_to_rpm
@@ -107,11 +107,12 @@ class TraceMissError(ValueError):
 
 @dataclass(frozen=True)
 class Powertrain:
-    """Everything one interval of the chain needs: layout, transmission variant, engine,
-    vehicle, final drive (default: the `models.driveline` rule) and launch clutch."""
+    """Everything one interval of the chain needs: layout, transmission variant (a name,
+    `models.parameters.variant`, or its parameters), engine, vehicle, final drive
+    (default: the `models.driveline` rule) and launch clutch."""
 
     layout: str
-    model_variant: str = "default"
+    model_variant: str | TransmissionParameters = "default"
     engine: EngineParameters = EngineParameters()
     vehicle: VehicleParameters = REFERENCE_VEHICLE
     driveline: DrivelineParameters | None = None
@@ -119,10 +120,21 @@ class Powertrain:
 
     def __post_init__(self):
         layouts.layout(self.layout)
-        variant(self.model_variant)
+        self.transmission_parameters  # an unknown variant name fails here, naming the known ones
         if self.driveline is None:
-            object.__setattr__(self, "driveline",
-                               driveline.driveline_parameters(self.layout, self.engine, self.vehicle))
+            object.__setattr__(self, "driveline", driveline.driveline_parameters(
+                self.layout, self.engine, self.vehicle, transmission=self.transmission_parameters))
+
+    @property
+    def transmission_parameters(self) -> TransmissionParameters:
+        if isinstance(self.model_variant, str):
+            return variant(self.model_variant)
+        return self.model_variant
+
+    @property
+    def model_name(self) -> str:
+        """The variant's name (a design study's parameters keep their variant's name)."""
+        return self.transmission_parameters.name
 
     @property
     def modes(self) -> tuple[str, ...]:
@@ -138,12 +150,12 @@ class Powertrain:
 
     def ratio_range(self, mode: str) -> tuple[float, float]:
         """Overall ratio range of a mode (lock: 1 to 1; neutral: the parked launch ratio)."""
-        lay = layouts.layout(self.layout)
+        lo, hi = layouts.drive_ratio_range(self.layout, self.transmission_parameters)
         if mode == "lock":
             return 1.0, 1.0
         if mode == "neutral":
-            return lay.ratio_max, lay.ratio_max
-        return lay.ratio_min, lay.ratio_max
+            return hi, hi
+        return lo, hi
 
 
 def powertrain(layout: str, model: str = "default", vehicle: str | VehicleParameters = "reference",

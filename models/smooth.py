@@ -77,6 +77,11 @@ def to_numeric(value, shape=()):
     return arr.reshape(shape)
 
 
+def symbolic(value) -> bool:
+    """True for a CasADi symbolic expression (SX or MX), e.g. a parameter being differentiated."""
+    return isinstance(value, (ca.SX, ca.MX))
+
+
 def symbolic_or_numeric(func):
     """Decorator: let a function written with CasADi operations also take numbers.
 

@@ -219,7 +219,8 @@ class TransmissionModel:
         return frame
 
 
-@functools.lru_cache(maxsize=64)
-def model(layout: str, mode: str, model_variant: str = "default") -> TransmissionModel:
-    """The cached `TransmissionModel` of a layout, mode and named variant."""
-    return TransmissionModel(layout, mode, variant(model_variant))
+@functools.lru_cache(maxsize=256)
+def model(layout: str, mode: str, model_variant: str | TransmissionParameters = "default") -> TransmissionModel:
+    """The cached `TransmissionModel` of a layout, mode and variant (a name or its parameters)."""
+    params = variant(model_variant) if isinstance(model_variant, str) else model_variant
+    return TransmissionModel(layout, mode, params)

@@ -71,6 +71,7 @@ class CycleProblem:
         t0 = time.perf_counter()
         self.pt, self.n, self.settings = pt, n_intervals, settings
         self.lay = layouts.layout(pt.layout)
+        self.ratio_min, self.ratio_max = pt.ratio_range(self.lay.drive_mode)
         self.idx = Layout(self.lay.modes)
         params = pt.transmission(self.lay.drive_mode).params
         self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
@@ -125,7 +126,7 @@ class CycleProblem:
         ub = [0.0] * len(residuals) + [0.0, 0.0, math.inf, 0.0, math.inf, math.inf, 0.0, 1.0]
         if "lock" in modes:  # lock only at 1:1: r <= 1 + (r_max - 1)(1 - a_lock), linear
             a_lock = weights[modes.index("lock")]
-            g.append(r - 1.0 - (self.lay.ratio_max - 1.0) * (1.0 - a_lock))
+            g.append(r - 1.0 - (self.ratio_max - 1.0) * (1.0 - a_lock))
             lb.append(-math.inf)
             ub.append(0.0)
         self.g_lb, self.g_ub = np.array(lb), np.array(ub)
@@ -229,7 +230,7 @@ class CycleProblem:
         n, idx, modes, pt = self.n, self.idx, self.idx.modes, self.pt
         e = pt.engine
         lo, hi = np.zeros((idx.size, n)), np.zeros((idx.size, n))
-        lo[0], hi[0] = self.lay.ratio_min, self.lay.ratio_max
+        lo[0], hi[0] = self.ratio_min, self.ratio_max
         lo[1], hi[1] = e.idle_speed_rad_s / SPEED_NOMINAL_RAD_S, e.max_speed_rad_s / SPEED_NOMINAL_RAD_S
         braking = np.maximum(-demand.wheel_torque_Nm, 0.0) / BRAKE_NOMINAL_NM
         lo[2], hi[2] = (braking if pt.traction_only else 0.0), braking
@@ -263,7 +264,7 @@ class CycleProblem:
             elif mode == "lock":  # one candidate per interval: its exact feasibility (torque, speed)
                 out[m] = evaluate_candidates(self.pt, demand, "lock")["feasible"][:, 0]
             else:
-                out[m] = ~braking | (w_out * self.lay.ratio_max >= idle)
+                out[m] = ~braking | (w_out * self.ratio_max >= idle)
         return out
 
     def parameters(self, demand: WheelDemand, x0: np.ndarray):
@@ -277,7 +278,7 @@ class CycleProblem:
         """A start: engine near 1500 rpm where the ratio allows, modes evenly weighted."""
         idx, pt, lay = self.idx, self.pt, self.lay
         w_out = demand.wheel_speed_rad_s * pt.driveline.final_drive_ratio
-        r = np.clip(157.0 / np.maximum(w_out, 1e-3), lay.ratio_min, lay.ratio_max)
+        r = np.clip(157.0 / np.maximum(w_out, 1e-3), self.ratio_min, self.ratio_max)
         x = np.zeros((idx.size, self.n))
         x[0] = r
         x[1] = np.clip(np.maximum(r * w_out, pt.engine.idle_speed_rad_s), pt.engine.idle_speed_rad_s,

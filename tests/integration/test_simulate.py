@@ -14,7 +14,8 @@ from ocp.baseline import simulate
 from ocp.solution import CO2_PER_FUEL_KG_KG, FUEL_DENSITY_KG_L, SCHEDULE_COLUMNS
 from drive_cycles import DriveCycle
 from models.errors import ModelInputError
-from models.layouts import LAYOUTS, LOSS_COMPONENTS
+from models.layouts import LAYOUTS, LOSS_COMPONENTS, drive_ratio_range
+from models.parameters import DEFAULT
 from models.powertrain import TraceMissError
 
 LAYOUT_NAMES = list(LAYOUTS)
@@ -72,12 +73,12 @@ def test_nedc_closes_every_balance(layout):
     # engine inertia: the engine idles at both ends, so its net energy is zero
     assert abs(e["engine_inertia"]) <= 1e-6
     # the clutch slips only below the speed reachable at idle in the launch ratio (or at a raised floor)
-    lay = LAYOUTS[layout]
-    w_in_launch = table.v_kmh / 3.6 / 0.29 * s["final_drive_ratio"] * lay.ratio_max * 30 / np.pi
+    launch_ratio = drive_ratio_range(layout, DEFAULT)[1]
+    w_in_launch = table.v_kmh / 3.6 / 0.29 * s["final_drive_ratio"] * launch_ratio * 30 / np.pi
     slipping = table.slip_speed_rpm > 0
     assert slipping.any()
     assert ((w_in_launch[slipping] < 800 + 50) | (table.engine_speed_floor_rpm[slipping] > 800)).all()
-    assert (table.ratio[slipping] == lay.ratio_max).all()
+    assert (table.ratio[slipping] == launch_ratio).all()
 
 
 def test_us06_misses_the_trace_and_names_the_times():

@@ -8,7 +8,8 @@ from models import driveline
 from models.driveline import DrivelineParameters, driveline_parameters, final_drive_ratio
 from models.engine import EngineParameters
 from models.errors import ModelInputError
-from models.layouts import LAYOUTS
+from models.layouts import LAYOUTS, drive_ratio_range
+from models.parameters import DEFAULT
 from models.vehicle import VehicleParameters
 
 ENGINE = EngineParameters()
@@ -19,7 +20,7 @@ V_TOP = 160.0 / 3.6
 def test_rule_puts_max_engine_speed_at_top_speed_in_the_smallest_ratio():
     for name, lay in LAYOUTS.items():
         i_fd = final_drive_ratio(name, ENGINE, CAR, V_TOP)
-        smallest = min(lay.ratio_min, 1.0) if lay.has_lock else lay.ratio_min
+        smallest = drive_ratio_range(name, DEFAULT)[0]  # 1:1 for every CVPST
         engine_speed = V_TOP / CAR.wheel_radius_m * i_fd * smallest
         assert engine_speed == pytest.approx(ENGINE.max_speed_rad_s, rel=1e-12)
 

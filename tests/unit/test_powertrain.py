@@ -7,7 +7,8 @@ from cvpst.errors import USER_ERRORS
 from drive_cycles import DriveCycle
 from models import engine as engine_model
 from models.driveline import DrivelineParameters
-from models.layouts import LAYOUTS
+from models.layouts import LAYOUTS, drive_ratio_range
+from models.parameters import DEFAULT
 from models.powertrain import (LOSS_COMPONENTS, POINT_FIELDS, CandidateGrid, TraceMissError, _solver,
                                evaluate_candidates, evaluate_points, evaluate_schedule, inertia_power_W, point,
                                point_function, powertrain, pump_torque_change_Nm)
@@ -45,8 +46,8 @@ def test_energy_identity_holds_symbolically(layout, mode):
                                    + sum(p.losses_W.values()))
     f = ca.Function("r", syms, [residual, p.engine_power_W])
     rng = np.random.default_rng(1)
-    lo = [1.0, -600.0, LAYOUTS[layout].ratio_min, -50.0, 0.0, 80.0, 0.5, -1.0, 90.0]
-    hi = [140.0, 800.0, LAYOUTS[layout].ratio_max, 80.0, 300.0, 400.0, 2.0, 1.0, 400.0]
+    lo = [1.0, -600.0, drive_ratio_range(layout, DEFAULT)[0], -50.0, 0.0, 80.0, 0.5, -1.0, 90.0]
+    hi = [140.0, 800.0, drive_ratio_range(layout, DEFAULT)[1], 80.0, 300.0, 400.0, 2.0, 1.0, 400.0]
     for _ in range(50):
         r, power = (float(v) for v in f(*rng.uniform(lo, hi)))
         assert abs(r) <= 1e-9 * max(1.0, abs(power))
@@ -77,7 +78,7 @@ def test_vectorised_newton_agrees_with_the_transmission_solver(layout, mode):
     n = 40
     w = rng.uniform(90.0, 400.0, n)
     t_out = np.zeros(n) if mode == "neutral" else rng.uniform(-60.0, 150.0, n)
-    r = np.ones(n) if mode in ("lock", "neutral") else rng.uniform(lay.ratio_min, lay.ratio_max, n)
+    r = np.ones(n) if mode in ("lock", "neutral") else rng.uniform(*drive_ratio_range(layout, DEFAULT), n)
     rate = rng.uniform(-0.5, 0.5, n)
     t_in, t_cvt = _solver(layout, mode, "default").backward(w, t_out, r, rate)
     reference = transmission_model(layout, mode).solve_backward(w, t_out, r, rate)
@@ -112,7 +113,7 @@ def test_candidates_close_the_energy_balance_and_respect_the_limits(layout):
     pt = powertrain(layout)
     demand = wheel_demand(ramp_cycle(), pt.vehicle)
     lay = LAYOUTS[layout]
-    out = evaluate_candidates(pt, demand, lay.drive_mode, np.linspace(lay.ratio_min, lay.ratio_max, 12))
+    out = evaluate_candidates(pt, demand, lay.drive_mode, np.linspace(*drive_ratio_range(layout, DEFAULT), 12))
     ok = out["feasible"]
     assert ok.any()
     values = {k: v[ok] for k, v in out.items() if k in POINT_FIELDS}

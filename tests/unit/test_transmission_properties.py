@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models.layouts import LAYOUTS, LOSS_COMPONENTS
+from models.layouts import LAYOUTS, LOSS_COMPONENTS, drive_ratio_range
+from models.parameters import DEFAULT
 from models.transmission import efficiency, model
 from models.units import rpm_to_rad_s
 
@@ -21,8 +22,8 @@ points = st.lists(
 
 
 def _ratio(name, mode, u):
-    lay = LAYOUTS[name]
-    return np.where(mode == "lock", 1.0, lay.ratio_min + u * (lay.ratio_max - lay.ratio_min))
+    lo, hi = drive_ratio_range(name, DEFAULT)
+    return np.where(mode == "lock", 1.0, lo + u * (hi - lo))
 
 
 def _check(frame, speed_in):
