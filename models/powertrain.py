@@ -158,6 +158,14 @@ class Powertrain:
         return lo, hi
 
 
+def ratio_grid(pt: Powertrain, mode: str, step: float) -> np.ndarray:
+    """The mode's ratio range by ``step`` from its lowest ratio, its highest ratio always
+    included (the launch ratio), e.g. 1, 1.01, ..., 2.77, 2.7778."""
+    lo, hi = pt.ratio_range(mode)
+    inner = np.round(lo + step * np.arange(int(np.floor((hi - lo) / step + 1e-9)) + 1), 10)
+    return np.r_[inner[inner < hi - 1e-9], hi]
+
+
 def powertrain(layout: str, model: str = "default", vehicle: str | VehicleParameters = "reference",
                engine: EngineParameters | None = None, driveline_: DrivelineParameters | None = None,
                clutch: LaunchClutchParameters | None = None) -> Powertrain:
@@ -165,6 +173,12 @@ def powertrain(layout: str, model: str = "default", vehicle: str | VehicleParame
     vehicle = get_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     return Powertrain(layout, model, engine or EngineParameters(), vehicle, driveline_,
                       clutch or LaunchClutchParameters())
+
+
+def as_powertrain(layout: str | Powertrain, model="default", vehicle: str | VehicleParameters = "reference"
+                  ) -> Powertrain:
+    """`layout` itself if it is a `Powertrain`, else `powertrain(layout, model, vehicle)`."""
+    return layout if isinstance(layout, Powertrain) else powertrain(layout, model, vehicle)
 
 
 def cvt_state_ratio(pt: Powertrain, mode: str, ratio):

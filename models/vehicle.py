@@ -83,6 +83,11 @@ def vehicle_names() -> list[str]:
     return list(VEHICLES)
 
 
+def vehicle_name(vehicle: VehicleParameters) -> str:
+    """The name of a shipped vehicle with exactly these parameters, else "custom"."""
+    return next((name for name, v in VEHICLES.items() if v == vehicle), "custom")
+
+
 def get_vehicle(name: str) -> VehicleParameters:
     """A named vehicle; an unknown name raises `ModelInputError` with the nearest names."""
     if name not in VEHICLES:

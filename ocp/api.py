@@ -10,8 +10,8 @@ import pandas as pd
 import drive_cycles
 from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
-from models.powertrain import TraceMissError, evaluate_schedule, powertrain
-from models.vehicle import WheelDemand, wheel_demand
+from models.powertrain import Powertrain, TraceMissError, as_powertrain, evaluate_schedule
+from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
 from ocp.dp import NoAdmissibleState, solve_dp
 from ocp.optimise import solve_nlp
@@ -27,7 +27,7 @@ SOLVERS = ("nlp", "dp")
 TRACE_MISS_MARGIN = 0.03
 
 
-def followable_demand(pt, cycle, demand: WheelDemand, model, vehicle, allow_trace_miss: bool):
+def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     """The demand the car can follow, and the intervals it cannot.
 
     The causal baseline (`ocp.baseline`, delivering the engine's maximum where it falls
@@ -36,7 +36,7 @@ def followable_demand(pt, cycle, demand: WheelDemand, model, vehicle, allow_trac
     cut to what the baseline delivered (less `TRACE_MISS_MARGIN`), and the miss is reported
     in the summary.
     """
-    probe = baseline.simulate(cycle, pt.layout, model=model, vehicle=vehicle, allow_trace_miss=True)
+    probe = baseline.simulate(cycle, pt, allow_trace_miss=True)
     frame = probe.frame
     miss = frame["trace_miss"].to_numpy(dtype=bool)
     if not miss.any():
@@ -81,9 +81,12 @@ def _solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_mis
             demand = dataclasses.replace(demand, wheel_torque_Nm=torque, wheel_power_W=torque * demand.wheel_speed_rad_s)
 
 
-def optimise(cycle, layout: str, solver: str = "nlp", model: str = "default", vehicle="reference",
+def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = "default", vehicle="reference",
              settings: OCPSettings = OCPSettings(), allow_trace_miss: bool = False) -> Solution:
     """Minimum-fuel CVT ratio and clutch modes over a whole cycle (a `DriveCycle` or a name).
+
+    ``layout``: a layout's name (with ``model`` and ``vehicle`` by name or parameters) or a
+    complete `models.powertrain.Powertrain` (e.g. `ocp.design.Design.powertrain`).
 
     ``solver="nlp"``: one IPOPT problem over all intervals, modes by ``settings.integer``
     ("sur": relaxed weights, sum-up rounding with dwell time, re-solve with modes fixed;
@@ -97,15 +100,16 @@ def optimise(cycle, layout: str, solver: str = "nlp", model: str = "default", ve
         raise ModelInputError(unknown_name_message(settings.integer, ["sur", "dp"], "integer treatment"))
     cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
     t0 = time.perf_counter()
-    pt = powertrain(layout, model, vehicle)
+    pt = as_powertrain(layout, model, vehicle)
+    layout, model = pt.layout, pt.model_name
     if solver == "nlp" and pt.transmission(pt.modes[0]).params.cvt.polynomial_joins == "step":
         raise ModelInputError(
             f"model {model!r} is not smooth (the thesis's CVT fit jumps at t = 0.3 and 0.5 and is singular at "
             "zero torque), which IPOPT needs: use solver 'dp' with it, or the default model")
     original = wheel_demand(cycle, pt.vehicle)
-    demand, miss = followable_demand(pt, cycle, original, model, vehicle, allow_trace_miss)
+    demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
     meta = {"layout": layout, "cycle": cycle.name, "model": model,
-            "vehicle": vehicle if isinstance(vehicle, str) else "custom",
+            "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings)}
     if solver == "dp" or settings.integer == "dp":
         dp, demand = _solve_dp_following(pt, demand, settings, miss, allow_trace_miss)

@@ -34,9 +34,10 @@ import numpy as np
 import drive_cycles
 from ocp.solution import Solution
 from models import layouts
-from models.powertrain import SCREEN_TOLERANCE_Nm, CandidateGrid, CandidateSet, evaluate_schedule, powertrain
+from models.powertrain import (SCREEN_TOLERANCE_Nm, CandidateGrid, CandidateSet, Powertrain, as_powertrain,
+                               evaluate_schedule, ratio_grid)
 from models.units import rpm_to_rad_s
-from models.vehicle import wheel_demand
+from models.vehicle import vehicle_name, wheel_demand
 
 #: ratio policies by name
 POLICIES = ("min_engine_speed", "best_efficiency")
@@ -52,9 +53,10 @@ SCREEN_MARGIN_Nm = 1e-4
 SPEED_TIE_RAD_S = 1e-6
 
 
-def simulate(cycle, layout: str, ratio_policy: str = "min_engine_speed", model: str = "default",
+def simulate(cycle, layout: str | Powertrain, ratio_policy: str = "min_engine_speed", model: str = "default",
              vehicle="reference", allow_trace_miss: bool = False) -> Solution:
-    """Drive ``cycle`` (a `drive_cycles.DriveCycle` or a shipped cycle's name) with ``layout``.
+    """Drive ``cycle`` (a `drive_cycles.DriveCycle` or a shipped cycle's name) with ``layout``
+    (a layout's name, with ``model`` and ``vehicle``, or a complete `Powertrain`).
 
     Returns a `Solution` (summary, timeseries, schedule, files, figures). Raises
     `models.powertrain.TraceMissError` listing the missed intervals unless
@@ -67,14 +69,15 @@ def simulate(cycle, layout: str, ratio_policy: str = "min_engine_speed", model: 
         raise ModelInputError(unknown_name_message(ratio_policy, list(POLICIES), "ratio policy"))
     cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
     t0 = time.perf_counter()
-    pt = powertrain(layout, model, vehicle)
+    pt = as_powertrain(layout, model, vehicle)
+    layout, model = pt.layout, pt.model_name
     demand = wheel_demand(cycle, pt.vehicle)
     candidates = candidate_set(pt, demand)
     modes, ratios, floors = choose(candidates, demand, ratio_policy)
     frame = evaluate_schedule(pt, demand, modes, ratios, floors, allow_trace_miss=allow_trace_miss,
                               where=f"{layout} on {cycle.name}: ")
     meta = {"success": True, "layout": layout, "cycle": cycle.name, "solver": f"policy:{ratio_policy}",
-            "model": model, "vehicle": vehicle if isinstance(vehicle, str) else "custom",
+            "model": model, "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
             "solve_time_s": time.perf_counter() - t0}
@@ -85,8 +88,8 @@ def candidate_set(pt, demand) -> CandidateSet:
     """Every candidate column of the layout for every interval (see the module docstring)."""
     lay = layouts.layout(pt.layout)
     e = pt.engine
-    lo, hi = pt.ratio_range(lay.drive_mode)
-    ratios = np.round(lo + RATIO_STEP * np.arange(int(round((hi - lo) / RATIO_STEP)) + 1), 10)
+    ratios = ratio_grid(pt, lay.drive_mode, RATIO_STEP)
+    hi = ratios[-1]
     parts = [CandidateGrid(pt, demand, lay.drive_mode, ratios, tolerance_Nm=SCREEN_TOLERANCE_Nm)]
     launch = np.arange(e.idle_speed_rad_s + LAUNCH_FLOOR_STEP_RAD_S, e.max_speed_rad_s + 1e-9, LAUNCH_FLOOR_STEP_RAD_S)
     parts.append(CandidateGrid(pt, demand, lay.drive_mode, [hi], launch, tolerance_Nm=SCREEN_TOLERANCE_Nm))

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm
+from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
 from models.vehicle import WheelDemand
 from ocp.settings import OCPSettings
 
@@ -86,8 +86,7 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
              ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0) -> dict:
     """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval."""
     t0 = time.perf_counter()
-    lay_lo, lay_hi = pt.ratio_range(pt.modes[0])
-    grid = np.round(np.arange(lay_lo, lay_hi + 1e-9, ratio_step), 10)
+    grid = ratio_grid(pt, pt.modes[0], ratio_step)
     modes = pt.modes
     rate_max = settings.ratio_rate_max_per_s or pt.transmission(modes[0]).params.pump.max_ratio_rate_per_s
     e = pt.engine
