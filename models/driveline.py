@@ -69,10 +69,10 @@ class DrivelineParameters:
     final_drive_efficiency: float = 1.0
 
     def __post_init__(self):
+        if any(symbolic(getattr(self, f.name)) for f in dataclasses.fields(self)):
+            return  # a design parameter under differentiation (ocp.sensitivity)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
-                return
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ModelInputError(f"DrivelineParameters.{f.name}: expected a finite number, got {value!r}")
         if not self.final_drive_ratio > 0:

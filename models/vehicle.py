@@ -23,7 +23,7 @@ import numpy as np
 
 from models.errors import ModelInputError
 from models.parameters_base import from_dict, unknown_name_message
-from models.smooth import symbolic_or_numeric
+from models.smooth import symbolic, symbolic_or_numeric
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,8 @@ class VehicleParameters:
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
+            if symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
+                continue
             zero_ok = f.name == "rotating_mass_fraction"
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             if not (number and math.isfinite(value) and (value >= 0 if zero_ok else value > 0)):

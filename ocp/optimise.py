@@ -33,6 +33,9 @@ class NLPResult:
     relaxed_fuel_g: float
     fuel_g: float
     stats: dict = field(default_factory=dict)
+    #: the final (modes fixed) solve: scaled decisions ``x``, multipliers ``lam_x``,
+    #: ``lam_g`` and the start ``x0`` (for `ocp.sensitivity`)
+    kkt: dict = field(default_factory=dict)
 
 
 def evaluate_trajectory(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, ratio: np.ndarray,
@@ -99,7 +102,8 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
         stats = dict(build_time_s=build + final["build_time_s"], iterations=final["iterations"],
                      ipopt_time_s=final["solve_time_s"],
                      function_evaluation_time_s=_function_time(final), objective_g=float(final["f"]))
-        return NLPResult(traj, fixed_modes, float("nan"), float((traj.fuel_rate_kg_s * traj.dt_s).sum() * 1e3), stats)
+        return NLPResult(traj, fixed_modes, float("nan"), float((traj.fuel_rate_kg_s * traj.dt_s).sum() * 1e3), stats,
+                         _kkt(final, x_start))
     relaxed = prob.solve(demand, x_start)
     if not relaxed["success"]:
         last = _trajectory_of(pt, demand, prob, np.argmax(prob.mode_weights(relaxed["x"]), axis=0), relaxed["x"])
@@ -127,4 +131,8 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  ipopt_time_s=stats["relaxed_time_s"] + stats["fixed_time_s"],
                  function_evaluation_time_s=_function_time(relaxed) + _function_time(final),
                  relaxed_objective_g=float(relaxed["f"]), objective_g=float(final["f"]))
-    return NLPResult(traj, chosen, relaxed_fuel, fuel_g, stats)
+    return NLPResult(traj, chosen, relaxed_fuel, fuel_g, stats, _kkt(final, relaxed["x"]))
+
+
+def _kkt(solve: dict, x0: np.ndarray) -> dict:
+    return {"x": solve["x"], "lam_x": solve["lam_x"], "lam_g": solve["lam_g"], "x0": x0, "objective_g": solve["f"]}

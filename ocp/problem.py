@@ -75,7 +75,6 @@ class CycleProblem:
         self.idx = Layout(self.lay.modes)
         params = pt.transmission(self.lay.drive_mode).params
         self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
-        self.rated_cvt_torque = params.cvt.rated_torque_Nm
         #: the thesis's CVT fit (Eq. 3-31) is singular at zero torque: keep its unknown positive
         self.positive_cvt_torque = params.cvt.regularise_below_torque_fraction is None
         self._build()
@@ -84,8 +83,23 @@ class CycleProblem:
     # --- one interval -------------------------------------------------------------
     def _interval(self):
         """The interval's cost and constraints as an SX Function of (x_prev, x, p)."""
-        idx, pt, modes = self.idx, self.pt, self.idx.modes
-        x_prev, x, p = ca.SX.sym("x_prev", idx.size), ca.SX.sym("x", idx.size), ca.SX.sym("p", N_DATA)
+        x_prev, x, p = (ca.SX.sym(name, size) for name, size in
+                        (("x_prev", self.idx.size), ("x", self.idx.size), ("p", N_DATA)))
+        cost, g, fuel_g = self.interval_expressions(x_prev, x, p)
+        return ca.Function("interval", [x_prev, x, p], [cost, g, fuel_g])
+
+    def interval_expressions(self, x_prev, x, p, pt: Powertrain | None = None, rate_max=None):
+        """(cost, constraints, fuel) of one interval as SX expressions of (x_prev, x, p).
+
+        ``pt`` and ``rate_max`` default to this problem's; `ocp.sensitivity` passes a
+        powertrain whose design parameters are CasADi symbols (the same expressions, so
+        their derivatives are the NLP's own). Sets the constraint bounds ``g_lb, g_ub``.
+        """
+        idx, modes = self.idx, self.idx.modes
+        pt = self.pt if pt is None else pt
+        rate_max = self.rate_max if rate_max is None else rate_max
+        rated_cvt_torque = pt.transmission(self.lay.drive_mode).params.cvt.rated_torque_Nm
+        ratio_max = pt.ratio_range(self.lay.drive_mode)[1]
         wheel_speed, wheel_torque, dt, slip_allowed = p[0], p[1], p[2], p[3]
         r, w_e, t_b = x[0], x[1] * SPEED_NOMINAL_RAD_S, x[2] * BRAKE_NOMINAL_NM
         r_prev, w_prev = x_prev[0], x_prev[1] * SPEED_NOMINAL_RAD_S
@@ -102,8 +116,8 @@ class CycleProblem:
             fuel += a * q.fuel_rate_kg_s
             torque_excess += a * (q.engine_torque_Nm - q.max_torque_Nm)
             torque_reserve += a * (q.engine_torque_Nm - q.motoring_torque_Nm)
-            cvt_hi += a * (t_cvt - self.rated_cvt_torque)
-            cvt_lo += a * (t_cvt + self.rated_cvt_torque)
+            cvt_hi += a * (t_cvt - rated_cvt_torque)
+            cvt_lo += a * (t_cvt + rated_cvt_torque)
             if mode != "neutral":
                 clutch += a * (w_e - q.input_speed_rad_s)
         switches = sum(ca.sqrt((x[idx.weight(m)] - x_prev[idx.weight(m)]) ** 2 + self.settings.switch_smoothing ** 2)
@@ -119,18 +133,18 @@ class CycleProblem:
             clutch / SPEED_NOMINAL_RAD_S,
             # the launch clutch may slip only while driving (T_in > 0, so its loss is >= 0);
             # when braking the engine turns with the input or the mode is neutral
-            (clutch - (slip_allowed + a_neutral) * self.pt.engine.max_speed_rad_s) / SPEED_NOMINAL_RAD_S,
-            rate / self.rate_max,
+            (clutch - (slip_allowed + a_neutral) * pt.engine.max_speed_rad_s) / SPEED_NOMINAL_RAD_S,
+            rate / rate_max,
         ]
         lb = [0.0] * len(residuals) + [0.0, -math.inf, 0.0, -math.inf, 0.0, 0.0, -math.inf, -1.0]
         ub = [0.0] * len(residuals) + [0.0, 0.0, math.inf, 0.0, math.inf, math.inf, 0.0, 1.0]
         if "lock" in modes:  # lock only at 1:1: r <= 1 + (r_max - 1)(1 - a_lock), linear
             a_lock = weights[modes.index("lock")]
-            g.append(r - 1.0 - (self.ratio_max - 1.0) * (1.0 - a_lock))
+            g.append(r - 1.0 - (ratio_max - 1.0) * (1.0 - a_lock))
             lb.append(-math.inf)
             ub.append(0.0)
         self.g_lb, self.g_ub = np.array(lb), np.array(ub)
-        return ca.Function("interval", [x_prev, x, p], [cost, ca.vertcat(*g), fuel_g])
+        return cost, ca.vertcat(*g), fuel_g
 
     def _build(self):
         n, size = self.n, self.idx.size
@@ -268,6 +282,9 @@ class CycleProblem:
         return out
 
     def parameters(self, demand: WheelDemand, x0: np.ndarray):
+        """The NLP's parameter vector: the cycle's data rows and the state before the
+        first interval (engine idling; ratio and mode weights of ``x0``'s first interval,
+        so the first interval starts without a ratio rate or a switch)."""
         data = np.vstack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s,
                           (demand.wheel_torque_Nm > 0.0).astype(float)])
         start = x0[:, 0].copy()
@@ -305,8 +322,9 @@ class CycleProblem:
         if len(demand.dt_s) != self.n:
             raise ValueError(f"this problem has {self.n} intervals, the cycle {len(demand.dt_s)}")
         lo, hi = self.bounds(demand, fixed_modes)
+        p = self.parameters(demand, x0)  # the start from x0 as given: independent of the bounds
         x0 = np.clip(x0, lo, hi)
-        args = dict(x0=x0.ravel(order="F"), p=self.parameters(demand, x0), lbx=lo.ravel(order="F"),
+        args = dict(x0=x0.ravel(order="F"), p=p, lbx=lo.ravel(order="F"),
                     ubx=hi.ravel(order="F"), lbg=np.tile(self.g_lb, self.n), ubg=np.tile(self.g_ub, self.n))
         t0 = time.perf_counter()
         solver = self._solver(warm)
