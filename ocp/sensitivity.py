@@ -153,15 +153,17 @@ class SensitivityResult:
     optimum: Optimum
     meta: dict
 
-    def save(self, out_dir) -> list[Path]:
+    def save(self, out_dir, plots: bool = True) -> list[Path]:
         """sensitivity.csv, summary.json, sensitivity.png and the optimum's own files."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = [out / "sensitivity.csv", out / "summary.json"]
         self.table.to_csv(paths[0], index=False, float_format="%.10g")
         paths[1].write_text(json.dumps(self.meta, indent=2, default=float, allow_nan=True) + "\n", encoding="utf-8")
-        paths.append(_plot(self.table, self.meta, out / "sensitivity.png"))
         paths += self.optimum.solution.save(out / "optimum")
+        if plots:
+            paths.append(_plot(self.table, self.meta, out / "sensitivity.png"))
+            paths += self.optimum.solution.plot(out / "optimum")
         return paths
 
 

@@ -46,6 +46,6 @@ def run(args) -> int:
     out, args.out = args.out, None
     report_solution(result.optimum.solution, args)
     if out:
-        for path in result.save(out):
+        for path in result.save(out, plots=not args.no_plots):
             print(path)
     return 0
