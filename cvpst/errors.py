@@ -4,7 +4,6 @@ The API raises these (all are `ValueError` subclasses) with a message that names
 problem and where it is; the CLI prints the message and exits with status 2.
 """
 from drive_cycles.errors import CycleError
-from models.errors import ModelInputError
-from models.powertrain import TraceMissError
+from models.errors import ModelInputError, TraceMissError
 
 USER_ERRORS = (ModelInputError, CycleError, TraceMissError)

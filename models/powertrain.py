@@ -58,7 +58,7 @@ import pandas as pd
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
-from models.errors import ModelInputError
+from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
 from models.launch_clutch import LaunchClutchParameters
 from models.parameters import TransmissionParameters, variant
 from models.transmission import TransmissionModel
@@ -84,25 +84,6 @@ _NEWTON_TOLERANCE_Nm = 1e-9
 #: looser tolerance for screening candidates; the chosen ones are re-solved to the tight one
 SCREEN_TOLERANCE_Nm = 1e-6
 _MAX_NEWTON = 30
-
-
-class TraceMissError(ValueError):
-    """The demand exceeds what the powertrain can deliver at some intervals.
-
-    ``misses`` is a DataFrame with one row per missed interval: ``t_s``,
-    ``demand_W`` (wheel power demanded) and ``available_W`` (deliverable).
-    """
-
-    def __init__(self, misses: pd.DataFrame, where: str = ""):
-        self.misses = misses
-        lines = [f"t = {r.t_s:g} s: demand {r.demand_W / 1e3:.2f} kW, available {r.available_W / 1e3:.2f} kW"
-                 for r in misses.head(20).itertuples()]
-        more = f"\n  ... and {len(misses) - 20} more" if len(misses) > 20 else ""
-        super().__init__(f"{where}the powertrain cannot follow the trace at {len(misses)} interval(s) "
-                         f"(demand above the engine's torque at every admissible ratio and mode, given its speed in "
-                         f"the interval before, or above its speed); allow a trace miss to follow it as closely as "
-                         f"possible:\n  "
-                         + "\n  ".join(lines) + more)
 
 
 @dataclass(frozen=True)
