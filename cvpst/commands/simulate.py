@@ -1,21 +1,65 @@
-"""`cvpst simulate`: drive a cycle with a causal ratio policy (the baseline for the optimiser)."""
+"""`cvpst simulate`: drive a cycle with a causal ratio policy (the baseline for the optimiser),
+or with a schedule map (`cvpst schedule-map`) and its gap to the optimum."""
 from __future__ import annotations
+
+import sys
 
 from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
 from ocp.baseline import POLICIES, simulate
 
-HELP = "simulate a drive cycle with a causal ratio policy; fuel, losses by component, files and figures"
+HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel, losses by component, files and figures"
 
 
 def add_arguments(p):
     add_solution_arguments(p)
-    p.add_argument("--ratio-policy", default="min_engine_speed", choices=list(POLICIES),
+    p.add_argument("--ratio-policy", default=None, choices=list(POLICIES),
                    help="min_engine_speed (default): lowest engine speed that meets the demand; "
                         "best_efficiency: lowest fuel rate at each instant")
+    p.add_argument("--policy", metavar="DIR",
+                   help="drive with the schedule map in DIR (from `cvpst schedule-map`) instead; reports the gap to "
+                        "the optimum on the same cycle")
+    p.add_argument("--no-gap", action="store_true", help="with --policy: skip the optimum (and the gap)")
 
 
 def run(args) -> int:
-    solution = simulate(cycle_from_args(args), args.layout, args.ratio_policy, args.model, args.vehicle,
-                        args.allow_trace_miss)
+    if args.policy is None:
+        if args.no_gap:
+            from models.errors import ModelInputError
+            raise ModelInputError("--no-gap goes with --policy")
+        solution = simulate(cycle_from_args(args), args.layout, args.ratio_policy or "min_engine_speed", args.model,
+                            args.vehicle, args.allow_trace_miss)
+        report_solution(solution, args)
+        return 0
+    return _run_policy(args)
+
+
+def _run_policy(args) -> int:
+    from ocp.schedule_map import PolicyError, load_policy, policy_gap, simulate_policy
+
+    if args.ratio_policy is not None:
+        raise PolicyError("--policy and --ratio-policy exclude each other: the schedule map sets mode and ratio")
+    policy = load_policy(args.policy)
+    if policy.layout != args.layout:
+        raise PolicyError(f"{args.policy}: the policy was built for layout {policy.layout}, not --layout "
+                          f"{args.layout}")
+    for what, theirs, ours in (("model", policy.model, args.model), ("vehicle", policy.vehicle, args.vehicle)):
+        if theirs != ours:
+            print(f"cvpst simulate: note: the policy was trained with {what} {theirs}, simulating with {ours}",
+                  file=sys.stderr)
+    cycle = cycle_from_args(args)
+    solution = simulate_policy(cycle, args.layout, policy, args.model, args.vehicle, args.allow_trace_miss)
+    solution.meta["policy_dir"] = str(args.policy)
+    gap = None
+    if not args.no_gap:
+        print(f"cvpst simulate: optimising {cycle.name} ({policy.solver}) for the gap ...", file=sys.stderr, flush=True)
+        gap, _ = policy_gap(cycle, args.layout, policy, args.model, args.vehicle, allow_trace_miss=args.allow_trace_miss,
+                            run=solution)
+        solution.meta.update(gap)
     report_solution(solution, args)
+    if gap is not None:
+        ratio = (f"{gap['mode_switches'] / gap['optimum_mode_switches']:.2f}x" if gap["optimum_mode_switches"]
+                 else "n/a")
+        print(f"  gap to the optimum ({gap['optimum_solver']}, {gap['gap_basis']}): fuel {gap['gap_policy_fuel_g']:.2f} g "
+              f"against {gap['optimum_fuel_g']:.2f} g = {gap['fuel_gap_percent']:+.2f} %; mode switches "
+              f"{gap['mode_switches']} against {gap['optimum_mode_switches']} ({ratio})")
     return 0

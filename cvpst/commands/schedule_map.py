@@ -1,0 +1,67 @@
+"""`cvpst schedule-map`: a causal mode and ratio map distilled from optimal solutions."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ocp import SOLVERS
+from ocp.schedule_map import MapSettings, plot_policy, save_policy, train_policy
+
+HELP = ("build a causal schedule map (mode with hysteresis, engine-speed/ratio target over vehicle speed and wheel "
+        "power demand) from the optimal solutions of training cycles")
+
+
+def add_arguments(p):
+    from models.layouts import LAYOUTS
+    from models.parameters import VARIANTS
+    from models.vehicle import vehicle_names
+
+    d = MapSettings()
+    p.add_argument("--layout", required=True, choices=list(LAYOUTS))
+    p.add_argument("--train", required=True, metavar="LIST",
+                   help="comma-separated training cycles: shipped names (see `cvpst cycles`) or cycle files (.csv)")
+    p.add_argument("--out", metavar="DIR", help="policy folder (default out/schedule-map/<layout>)")
+    p.add_argument("--solver", default="dp", choices=list(SOLVERS),
+                   help="solver of the training optima: dp (default, 10-45 s a cycle) or nlp (slower, a little better)")
+    p.add_argument("--model", default="default", choices=list(VARIANTS), help="transmission model variant")
+    p.add_argument("--vehicle", default="reference", metavar="NAME", help=f"vehicle ({', '.join(vehicle_names())})")
+    p.add_argument("--allow-trace-miss", action="store_true",
+                   help="optimise training cycles the car cannot follow everywhere (as closely as it can)")
+    p.add_argument("--lock-engage", type=float, default=d.lock_engage,
+                   help=f"lock score at which the lock engages (default {d.lock_engage})")
+    p.add_argument("--lock-release", type=float, default=d.lock_release,
+                   help=f"lock score below which it is released (default {d.lock_release})")
+    p.add_argument("--min-dwell-s", type=float, default=d.min_dwell_s,
+                   help=f"a mode is held at least this long where it can serve the demand, s (default {d.min_dwell_s})")
+    p.add_argument("--no-check", action="store_true",
+                   help="skip running the map over its training cycles (the reproduction table)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+def run(args) -> int:
+    cycles = [c.strip() for c in args.train.split(",") if c.strip()]
+    settings = MapSettings(lock_engage=args.lock_engage, lock_release=args.lock_release, min_dwell_s=args.min_dwell_s)
+    out = Path(args.out or f"out/schedule-map/{args.layout}")
+
+    def progress(text):
+        print(f"cvpst schedule-map: {text}", file=sys.stderr, flush=True)
+
+    policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, args.vehicle, settings,
+                                           allow_trace_miss=args.allow_trace_miss, check=not args.no_check,
+                                           progress=progress)
+    paths = save_policy(policy, out)
+    for solution in solutions:
+        paths += solution.save(out / "training" / solution.summary["cycle"])
+    if not args.no_plots:
+        paths += plot_policy(policy, solutions, out)
+    print(f"{args.layout}: schedule map from {len(solutions)} optimal solution(s) ({args.solver}, model {args.model})")
+    if runs:
+        print(f"  {'cycle':14s} {'optimum g':>10s} {'policy g':>10s} {'gap %':>7s} {'optimum sw':>10s} "
+              f"{'policy sw':>9s}")
+        for record in policy.training:
+            print(f"  {record['cycle']:14s} {record['optimum_fuel_g']:10.2f} {record['policy_fuel_g']:10.2f} "
+                  f"{record['fuel_gap_percent']:7.2f} {record['optimum_mode_switches']:10d} "
+                  f"{record['policy_mode_switches']:9d}")
+    for path in paths:
+        print(path)
+    return 0
