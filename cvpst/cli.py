@@ -22,6 +22,7 @@ COMMANDS = {
     "optimise": "optimise",
     "compare": "compare",
     "report": "report",
+    "sweep": "sweep",
     "schedule-map": "schedule_map",
 }
 

@@ -23,13 +23,9 @@ directory share solver, vehicle and settings; a run asking for others is refused
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
-import functools
-import hashlib
 import json
 import math
 import os
-import re
 import shutil
 import time
 import traceback
@@ -42,9 +38,12 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
+from cvpst.study_io import as_list as _as_list, code_sha256, cycle_sha256 as _cycle_sha256, \
+    differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
+    safe_name, settings_dict as _settings_dict
 from drive_cycles import DriveCycle
 from models.errors import ModelInputError
-from models.layouts import LAYOUTS, layout as _layout
+from models.layouts import LAYOUTS
 from models.parameters import VARIANTS
 from models.powertrain import LOSS_COMPONENTS
 from ocp import SOLVERS, OCPSettings, optimise
@@ -75,25 +74,7 @@ class CompareError(ModelInputError):
 # --- names and keys ------------------------------------------------------------------
 def pair_name(cycle: str, layout: str, model: str = "default") -> str:
     """The pair's folder name: ``<cycle>__<layout>``, ``__<model>`` appended unless default."""
-    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", str(cycle)).strip(".") or "cycle"
-    return f"{safe}__{layout}" + ("" if model == "default" else f"__{model}")
-
-
-def _cycle_sha256(cycle: DriveCycle) -> str:
-    """Digest of the trace (time, speed, grade as float64 bytes): a renamed-in-place change shows."""
-    h = hashlib.sha256()
-    for array in (cycle.t_s, cycle.v_m_s, cycle.grade_rad):
-        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
-def _normalised(value):
-    """JSON round trip (tuples become lists), so saved and requested settings compare equal."""
-    return json.loads(json.dumps(value, default=str))
-
-
-def _settings_dict(settings: OCPSettings) -> dict:
-    return _normalised(dataclasses.asdict(settings))
+    return f"{safe_name(cycle)}__{layout}" + ("" if model == "default" else f"__{model}")
 
 
 def _vehicle_name(vehicle) -> str:
@@ -102,59 +83,14 @@ def _vehicle_name(vehicle) -> str:
     raise CompareError("compare: give the vehicle by name (models.vehicle.VEHICLES); a study records it by name")
 
 
-def _differences(saved: dict, wanted: dict, keys) -> list[str]:
-    """The keys (and for settings, the fields present in both) on which two records differ."""
-    out = []
-    for key in keys:
-        a, b = saved.get(key), wanted.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            # fields added to or removed from OCPSettings since the pair was saved do not count
-            out += [f"{key}.{k}: saved {a[k]!r}, asked {b[k]!r}" for k in a.keys() & b.keys() if a[k] != b[k]]
-        elif a != b:
-            out.append(f"{key}: saved {a!r}, asked {b!r}")
-    return out
-
-
 # --- inputs ------------------------------------------------------------------------
-def _as_list(value, everything: list[str]) -> list:
-    if value is None or (isinstance(value, str) and value.strip().lower() == "all"):
-        return list(everything)
-    if isinstance(value, (str, DriveCycle)):
-        value = [value]
-    out = []
-    for item in value:
-        if isinstance(item, str):
-            out += [x.strip() for x in item.split(",") if x.strip()]
-        else:
-            out.append(item)
-    return out
-
-
 def _resolve_cycles(cycles, cycle_files) -> list[DriveCycle]:
     """Shipped cycles by name (or `DriveCycle` objects), then the files; names unique."""
-    if cycles is None and cycle_files:
-        cycles = []
-    resolved = [c if isinstance(c, DriveCycle) else drive_cycles.get(c) for c in _as_list(cycles, drive_cycles.names())]
-    resolved += [drive_cycles.load_csv(path) for path in (cycle_files or ())]
-    seen = {}
-    for c in resolved:
-        folder = pair_name(c.name, "x")
-        if folder in seen:
-            raise CompareError(f"compare: two cycles named {seen[folder]!r} and {c.name!r} would share the folder "
-                               f"pairs/{folder.rsplit('__', 1)[0]}__*; rename one of the files")
-        seen[folder] = c.name
-    if not resolved:
-        raise CompareError("compare: no cycle to run (give --cycles and/or --cycle-file)")
-    return resolved
+    return resolve_cycles(cycles, cycle_files, "compare", CompareError)
 
 
 def _resolve_layouts(layouts) -> list[str]:
-    names = _as_list(layouts, list(LAYOUTS))
-    for name in names:
-        _layout(name)  # ModelInputError naming the nearest layouts
-    if not names:
-        raise CompareError("compare: no layout to run")
-    return list(dict.fromkeys(names))
+    return resolve_layouts(layouts, "compare", CompareError)
 
 
 def _resolve_models(models) -> list[str]:
@@ -188,26 +124,6 @@ class _Task:
         return {"cycle": self.cycle.name, "layout": self.layout, "model": self.model, "solver": self.solver,
                 "vehicle": self.vehicle, "settings": _settings_dict(self.settings),
                 "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": _cycle_sha256(self.cycle)}
-
-
-@functools.lru_cache(maxsize=None)
-def code_sha256() -> str:
-    """Digest of the solving code (the .py files of models/, ocp/, drive_cycles/ and their
-    data files), recorded per pair: the report flags a study solved with several versions."""
-    import models
-    import ocp
-
-    h = hashlib.sha256()
-    for package in (models, ocp, drive_cycles):
-        root = Path(package.__file__).parent
-        for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".csv", ".json") and p.is_file()):
-            h.update(str(path.relative_to(root.parent)).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _commit(task: _Task, tmp: Path, record: dict) -> dict:
@@ -280,10 +196,7 @@ def _context():
 
 # --- the study -----------------------------------------------------------------------
 def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise CompareError(f"{path}: cannot read ({exc})") from None
+    return read_json(path, CompareError)
 
 
 def study_info(out_dir) -> dict:
@@ -414,13 +327,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
 
 
 def _run_all(todo: list[_Task], total: int, jobs: int, show: bool) -> None:
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
-        TimeRemainingColumn
-
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TextColumn("left"), TimeRemainingColumn())
-    with Progress(*columns, console=Console(stderr=True), disable=not show, transient=False) as bar:
+    with _progress(show) as bar:
         done0 = total - len(todo)
         job = bar.add_task(f"pairs ({done0} reused)" if done0 else "pairs", total=total, completed=done0)
 

@@ -1,0 +1,102 @@
+"""`cvpst sweep`: a design sweep over named parameters, one optimisation per case, on Dask."""
+from __future__ import annotations
+
+import sys
+
+HELP = ("optimise a full factorial (or Latin hypercube) of design-parameter values per layout and cycle, on Dask; "
+        "results.csv/parquet, best_designs.csv, figures")
+
+
+def add_arguments(p):
+    import drive_cycles
+    from models.layouts import LAYOUTS
+    from models.parameters import VARIANTS
+    from ocp import SOLVERS
+
+    p.add_argument("--param", metavar="NAME=LIST", action="append", default=[],
+                   help="a design parameter and its values: comma list (pgt_ratio=4,5,6) or start:stop:count "
+                        "(pgt_ratio=4:6:5, linspace, stop included); repeatable; --list-params names them")
+    p.add_argument("--list-params", action="store_true", help="print every parameter with unit, default, range")
+    p.add_argument("--samples", type=int, metavar="K", default=None,
+                   help="a Latin hypercube of K points over each parameter's [min(LIST), max(LIST)] instead of the "
+                        "full factorial")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Latin hypercube (default 0)")
+    p.add_argument("--cycles", metavar="LIST", default=None,
+                   help=f"comma-separated shipped cycles or 'all' (default: wltc_class3b, or none when --cycle-file "
+                        f"is given; {', '.join(drive_cycles.names())})")
+    p.add_argument("--cycle-file", metavar="PATH", action="append", default=[],
+                   help="a cycle file (t_s + v_kmh columns, docs/cycles.md); repeatable")
+    p.add_argument("--layouts", metavar="LIST", default="modified_cvpst",
+                   help=f"comma-separated layouts or 'all' (default: modified_cvpst; {', '.join(LAYOUTS)})")
+    p.add_argument("--solver", default="dp", choices=list(SOLVERS),
+                   help="dp: dynamic programming (default, robust); nlp: IPOPT with the DP's modes (lower fuel, "
+                        "about 2x slower)")
+    p.add_argument("--model", default="default", choices=list(VARIANTS), help="transmission model variant")
+    p.add_argument("--vehicle", default="reference", metavar="NAME", help="vehicle (default: reference)")
+    p.add_argument("--allow-trace-miss", action="store_true",
+                   help="follow the trace as closely as the car can (default: a trace miss fails the case)")
+    p.add_argument("--scheduler", default="local", metavar="local|serial|ADDRESS",
+                   help="local: a Dask LocalCluster on this machine (default); ADDRESS: an existing Dask scheduler "
+                        "(tcp://host:8786); serial: this process, no Dask")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of the local cluster (default: one per core); ignored with an ADDRESS")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="sweep directory (required except with --list-params); its stored cases are reused")
+    p.add_argument("--retry-failed", action="store_true", help="compute again the cases that failed earlier")
+    p.add_argument("--report-only", action="store_true",
+                   help="only rewrite results.csv/parquet, best_designs.csv and figures from DIR's stored cases")
+    p.add_argument("--no-figures", action="store_true", help="no PNG figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _print_params() -> None:
+    """The parameter table, left-aligned, one parameter a line, its description last."""
+    from cvpst.sweep import list_params
+
+    table = list_params()
+    cols = ["name", "unit", "default", "range", "kind"]
+    width = {c: max(len(c), *(len(str(v)) for v in table[c])) for c in cols}
+    print("  ".join(c.ljust(width[c]) for c in cols) + "  description")
+    for row in table.itertuples(index=False):
+        print("  ".join(str(getattr(row, c)).ljust(width[c]) for c in cols) + "  " + row.description)
+
+
+def run(args) -> int:
+    from cvpst.sweep import (
+        SweepError,
+        best_designs,
+        parse_params,
+        results_table,
+        sweep,
+        sweep_info,
+        write_results,
+    )
+
+    if args.list_params:
+        _print_params()
+        return 0
+    if not args.out:
+        raise SweepError("sweep: give --out DIR (the sweep directory)")
+    if args.report_only:
+        write_results(args.out, figures=not args.no_figures)
+        table = results_table(args.out)
+    else:
+        params = parse_params(args.param)
+        table = sweep(params, args.cycles, args.layouts, args.out, scheduler=args.scheduler, workers=args.workers,
+                      samples=args.samples, seed=args.seed, solver=args.solver, cycle_files=args.cycle_file,
+                      model=args.model, vehicle=args.vehicle, allow_trace_miss=args.allow_trace_miss,
+                      retry_failed=args.retry_failed, progress_bar=not args.no_progress, figures=not args.no_figures)
+    swept = list(sweep_info(args.out)["parameters"])
+    best = best_designs(table, swept)
+    print(f"{len(table)} case(s) stored, {int((~table['success'].astype(bool)).sum())} failed; best design per layout "
+          "and cycle:")
+    print(best.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    print(f"{args.out}/results.csv, results.parquet, best_designs.csv"
+          + ("" if args.no_figures else ", fuel_vs_*.png, losses_vs_*.png"))
+    failed = table[~table["success"].astype(bool)]
+    if len(failed):
+        print(f"cvpst sweep: {len(failed)} case(s) failed (in results.csv with their error; --retry-failed computes "
+              "them again): " + ", ".join(failed["case_id"].head(10)) + (" ..." if len(failed) > 10 else ""),
+              file=sys.stderr)
+        return 1
+    return 0

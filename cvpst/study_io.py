@@ -1,0 +1,174 @@
+"""Helpers shared by the resumable studies (`cvpst.compare`, `cvpst.sweep`).
+
+Digests that tie a saved result to what produced it (the solving code, a cycle's trace),
+the comparison of a saved study definition with a new request, atomic JSON writes, and
+the progress bar on stderr.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import functools
+import hashlib
+import json
+import os
+import re
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+import drive_cycles
+from drive_cycles import DriveCycle
+
+
+@functools.cache
+def code_sha256() -> str:
+    """Digest of the solving code (the .py files of models/, ocp/, drive_cycles/ and their
+    data files), recorded per result: a study solved with several versions shows."""
+    import models
+    import ocp
+
+    h = hashlib.sha256()
+    for package in (models, ocp, drive_cycles):
+        root = Path(package.__file__).parent
+        for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".csv", ".json") and p.is_file()):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def cycle_sha256(cycle) -> str:
+    """Digest of a `DriveCycle`'s trace (time, speed, grade as float64 bytes): a cycle
+    changed in place under the same name shows."""
+    h = hashlib.sha256()
+    for array in (cycle.t_s, cycle.v_m_s, cycle.grade_rad):
+        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def safe_name(text) -> str:
+    """``text`` with everything but letters, digits, ``_ . -`` replaced by ``_``: a file name."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", str(text)).strip(".") or "cycle"
+
+
+def as_list(value, everything: list[str]) -> list:
+    """None or ``"all"``: ``everything``; a comma-separated string or a list of them (or of
+    objects, e.g. `DriveCycle`s): the items in order."""
+    if value is None or (isinstance(value, str) and value.strip().lower() == "all"):
+        return list(everything)
+    if isinstance(value, (str, DriveCycle)):
+        value = [value]
+    out = []
+    for item in value:
+        if isinstance(item, str):
+            out += [x.strip() for x in item.split(",") if x.strip()]
+        else:
+            out.append(item)
+    return out
+
+
+def resolve_cycles(cycles, cycle_files, who: str, error: type[Exception]) -> list[DriveCycle]:
+    """Shipped cycles by name (or `DriveCycle` objects; None or ``"all"``: every shipped
+    cycle, or none when ``cycle_files`` are given), then the cycle files; their file names
+    (`safe_name`) unique, else ``error``."""
+    if cycles is None and cycle_files:
+        cycles = []
+    resolved = [c if isinstance(c, DriveCycle) else drive_cycles.get(c) for c in as_list(cycles, drive_cycles.names())]
+    resolved += [drive_cycles.load_csv(path) for path in (cycle_files or ())]
+    seen = {}
+    for c in resolved:
+        name = safe_name(c.name)
+        if name in seen:
+            raise error(f"{who}: two cycles named {seen[name]!r} and {c.name!r} would share the name {name!r} in "
+                        "the study's files; rename one of the files")
+        seen[name] = c.name
+    if not resolved:
+        raise error(f"{who}: no cycle to run (give --cycles and/or --cycle-file)")
+    return resolved
+
+
+def resolve_layouts(layouts, who: str, error: type[Exception]) -> list[str]:
+    """Layout names (None or ``"all"``: every layout), each checked (`models.layouts.layout`
+    names the nearest ones), duplicates dropped."""
+    from models.layouts import LAYOUTS, layout
+
+    names = as_list(layouts, list(LAYOUTS))
+    for name in names:
+        layout(name)  # ModelInputError naming the nearest layouts
+    if not names:
+        raise error(f"{who}: no layout to run")
+    return list(dict.fromkeys(names))
+
+
+def normalised(value):
+    """JSON round trip (tuples become lists), so saved and requested values compare equal."""
+    return json.loads(json.dumps(value, default=str))
+
+
+def settings_dict(settings) -> dict:
+    """An `OCPSettings` as the JSON-normalised dict a study records."""
+    return normalised(dataclasses.asdict(settings))
+
+
+def differences(saved: dict, wanted: dict, keys) -> list[str]:
+    """The keys (and for dicts such as the settings, the fields present in both) on which
+    two records differ, as readable lines."""
+    out = []
+    for key in keys:
+        a, b = saved.get(key), wanted.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            # fields added to or removed from OCPSettings since the record was saved do not count
+            out += [f"{key}.{k}: saved {a[k]!r}, asked {b[k]!r}" for k in a.keys() & b.keys() if a[k] != b[k]]
+        elif a != b:
+            out.append(f"{key}: saved {a!r}, asked {b!r}")
+    return out
+
+
+def now() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def read_json(path: Path, error: type[Exception] = ValueError) -> dict:
+    """A JSON file's content; an unreadable or invalid file raises ``error`` naming it."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise error(f"{path}: cannot read ({exc})") from None
+
+
+def write_json_atomic(path: Path, record) -> Path:
+    """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and
+    `os.replace`: a reader (or a run killed half-way) sees the old file or the new one,
+    never a part. Temporaries are named ``.tmp-<name>-<pid>-<id>``."""
+    path = Path(path)
+    tmp = path.with_name(f".tmp-{path.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(json.dumps(record, indent=2, allow_nan=True, default=str) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def progress(show: bool):
+    """A rich progress bar on stderr (description, bar, done/total, elapsed, time left);
+    disabled unless ``show``. Use as a context manager."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("left"), TimeRemainingColumn())
+    return Progress(*columns, console=Console(stderr=True), disable=not show, transient=False)
