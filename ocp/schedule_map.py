@@ -42,9 +42,9 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -71,6 +71,9 @@ CSV_NAME, JSON_NAME = "policy.csv", "policy.json"
 #: policy.csv columns, in order; the policy reads the first four, the others are derived
 CSV_COLUMNS = ["v_kmh", "wheel_power_W", "engine_speed_rpm", "lock_score", "ratio", "lock_engage", "lock_hold",
                "training_time_s"]
+#: decimals of policy.csv (engine speed in rpm, lock score, training time in s); the fitted
+#: tables are rounded to them, so the file holds the map exactly
+RPM_DECIMALS, SCORE_DECIMALS, TIME_DECIMALS = 2, 4, 3
 #: solver label of a policy run in `Solution.summary`
 SOLVER_LABEL = "policy:schedule-map"
 
@@ -372,7 +375,10 @@ def fit_policy(solutions: Sequence[Solution], layout: str, settings: MapSettings
     if lay.has_lock:
         never = _lock_impossible(powertrain(layout, str(first.get("model")), str(first.get("vehicle"))), vb, pb)
         lock = table((f["mode"].to_numpy() == "lock").astype(float), median=False, known=np.where(never, 0.0, np.nan))
-        lock = np.minimum(np.maximum(lock, 0.0), 1.0)
+        lock = np.round(np.minimum(np.maximum(lock, 0.0), 1.0), SCORE_DECIMALS)
+    # at the precision of policy.csv, so that a saved and loaded map is this one
+    speed = np.round(speed / RAD_S_PER_RPM, RPM_DECIMALS) * RAD_S_PER_RPM
+    support = np.round(support, TIME_DECIMALS)
     if training is None:
         training = [_training_record(s) for s in solutions]
     return SchedulePolicy(layout, vb, pb, speed, lock, settings.lock_engage, settings.lock_release,
@@ -651,11 +657,11 @@ def policy_table(policy: SchedulePolicy) -> pd.DataFrame:
     score = policy.lock_score if policy.has_lock else np.full(v.shape, np.nan)
     return pd.DataFrame({
         "v_kmh": _kmh(v).ravel(), "wheel_power_W": p.ravel(),
-        "engine_speed_rpm": (policy.engine_speed_target_rad_s / RAD_S_PER_RPM).ravel(), "lock_score": score.ravel(),
-        "ratio": policy.ratio_target(pt).ravel(),
+        "engine_speed_rpm": np.round(policy.engine_speed_target_rad_s / RAD_S_PER_RPM, RPM_DECIMALS).ravel(),
+        "lock_score": np.round(score, SCORE_DECIMALS).ravel(), "ratio": np.round(policy.ratio_target(pt), 4).ravel(),
         "lock_engage": (score >= policy.lock_engage).astype(int).ravel() if policy.has_lock else 0,
         "lock_hold": (score >= policy.lock_release).astype(int).ravel() if policy.has_lock else 0,
-        "training_time_s": policy.training_time_s.ravel()})[CSV_COLUMNS]
+        "training_time_s": np.round(policy.training_time_s, TIME_DECIMALS).ravel()})[CSV_COLUMNS]
 
 
 def policy_info(policy: SchedulePolicy) -> dict:
@@ -706,7 +712,7 @@ def save_policy(policy: SchedulePolicy, out_dir) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / CSV_NAME, out / JSON_NAME]
-    policy_table(policy).to_csv(paths[0], index=False, float_format="%.17g")
+    policy_table(policy).to_csv(paths[0], index=False)
     paths[1].write_text(json.dumps(_jsonable(policy_info(policy)), indent=2, allow_nan=True) + "\n", encoding="utf-8")
     return paths
 
@@ -854,7 +860,7 @@ def plot_policy(policy: SchedulePolicy, solutions: Sequence[Solution], out_dir) 
         ax.set_title(label + "; dotted: edge of the training data", fontsize=9)
     ax_w.set_ylabel("wheel power demand (kW)")
     if solutions:
-        ax_r.legend(loc="upper left", fontsize=7, markerscale=2, facecolor="0.6")
+        ax_r.legend(loc="upper left", fontsize=7, markerscale=3, facecolor="0.35", labelcolor="w")
     fig.suptitle(f"{policy.layout}: ratio surface of the schedule map\noptimal points of the training cycles "
                  f"({', '.join(map(str, names))})", fontsize=9)
     paths.append(out / "ratio_surface.png")

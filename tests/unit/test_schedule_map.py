@@ -12,6 +12,7 @@ import pytest
 
 import drive_cycles
 from drive_cycles import DriveCycle
+from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, rpm_to_rad_s
 from ocp import Solution
 from ocp.schedule_map import (CSV_NAME, JSON_NAME, MapSettings, PolicyError, SchedulePolicy, fit_policy, load_policy,
@@ -72,9 +73,15 @@ def test_the_map_follows_the_data_where_it_has_some(trained):
     assert policy.engine_speed_target_rad_s.min() >= 0.9 * rpm_to_rad_s(800.0)
 
 
+@pytest.fixture(scope="module")
+def trained_cvpst():
+    """The map of the common CVPST (no lock) from the same optimum."""
+    return train_policy([urban()], "cvpst", check=False)[0]
+
+
 @pytest.mark.parametrize("layout", ["modified_cvpst", "cvpst"])
-def test_constant_speed_cruise_gives_one_steady_mode(trained, layout):
-    policy = trained[0] if layout == "modified_cvpst" else train_policy([urban()], layout, check=False)[0]
+def test_constant_speed_cruise_gives_one_steady_mode(trained, trained_cvpst, layout):
+    policy = trained[0] if layout == "modified_cvpst" else trained_cvpst
     table = simulate_policy(cruise(), layout, policy).to_dataframe()
     steady = table[(table.t_s >= 2 + 25 + 5) & (table.t_s < 2 + 25 + 60)]
     assert steady["mode"].nunique() == 1 and steady["ratio"].nunique() == 1
@@ -135,6 +142,18 @@ def test_save_and_load_round_trip(trained, tmp_path):
     a = simulate_policy(cruise(50.0), "modified_cvpst", policy).frame
     b = simulate_policy(cruise(50.0), "modified_cvpst", loaded).frame
     assert (a["mode"] == b["mode"]).all() and np.allclose(a["fuel_rate_kg_s"], b["fuel_rate_kg_s"])
+
+
+def test_a_layout_without_lock_round_trips_without_a_lock_score(trained_cvpst, tmp_path):
+    assert not trained_cvpst.has_lock
+    save_policy(trained_cvpst, tmp_path)
+    table = pd.read_csv(tmp_path / CSV_NAME)
+    assert table.lock_score.isna().all() and (table.lock_engage == 0).all()
+    loaded = load_policy(tmp_path)
+    assert loaded.lock_score is None and loaded.layout == "cvpst"
+    np.testing.assert_allclose(loaded.engine_speed_target_rad_s, trained_cvpst.engine_speed_target_rad_s, rtol=1e-12)
+    lo, hi = powertrain("cvpst").ratio_range("split")
+    assert ((table.ratio >= lo - 1e-12) & (table.ratio <= hi + 1e-12)).all() and table.ratio.min() < hi
 
 
 def broken(folder, tmp_path, change):
@@ -204,7 +223,7 @@ def test_fit_refuses_mixed_solutions(trained):
 
 @pytest.mark.slow
 def test_train_on_three_cycles_and_meet_the_goal_on_an_unseen_one():
-    policy, _, runs = train_policy(["wltc_class3b", "udds", "hwfet"], "modified_cvpst", "dp")
+    policy, _, _ = train_policy(["wltc_class3b", "udds", "hwfet"], "modified_cvpst", "dp")
     for record in policy.training:  # the training cycles themselves: within 1 %
         assert abs(record["fuel_gap_percent"]) < 1.0
         assert record["policy_mode_switches"] <= 2 * record["optimum_mode_switches"]
