@@ -122,12 +122,12 @@ class MapSettings:
 
     @property
     def speed_breakpoints_m_s(self) -> np.ndarray:
-        n = int(math.floor(self.speed_max_m_s / self.speed_step_m_s + 1e-9)) + 1
+        n = math.floor(self.speed_max_m_s / self.speed_step_m_s + 1e-9) + 1
         return self.speed_step_m_s * np.arange(n)
 
     @property
     def power_breakpoints_W(self) -> np.ndarray:
-        n = int(math.floor((self.power_max_W - self.power_min_W) / self.power_step_W + 1e-9)) + 1
+        n = math.floor((self.power_max_W - self.power_min_W) / self.power_step_W + 1e-9) + 1
         return self.power_min_W + self.power_step_W * np.arange(n)
 
 
@@ -409,10 +409,12 @@ def _cycle_sha256(cycle) -> str:
 
 def _training_record(solution: Solution, cycle=None, source: str | None = None) -> dict:
     s = solution.summary
-    record = {"cycle": s.get("cycle"), "solver": s.get("solver"), "intervals": int(len(solution.frame)),
+    record = {"cycle": s.get("cycle"), "solver": s.get("solver"), "intervals": len(solution.frame),
               "duration_s": s["duration_s"], "distance_km": s["distance_km"], "optimum_fuel_g": s["fuel_g"],
               "optimum_fuel_L_per_100km": s["fuel_L_per_100km"], "optimum_mode_switches": s["mode_switches"],
               "optimum_trace_miss": s["trace_miss"]["count"], "solve_time_s": s["solve_time_s"]}
+    if s.get("settings") is not None:
+        record["ocp_settings"] = s["settings"]
     if cycle is not None:
         meta = cycle.metadata or {}
         record["source"] = source or "shipped"
@@ -843,8 +845,8 @@ def plot_policy(policy: SchedulePolicy, solutions: Sequence[Solution], out_dir) 
     fig = Figure(figsize=(12.0, 4.8), layout="constrained")
     ax_w, ax_r = fig.subplots(1, 2, sharey=True)
     surfaces = [(ax_w, policy.engine_speed_target_rad_s / RAD_S_PER_RPM, "engine-speed target (rpm)", "viridis"),
-                (ax_r, policy.ratio_target(pt), f"{layouts.layout(policy.layout).drive_mode} ratio target "
-                                                "(input/output)", "magma")]
+                (ax_r, policy.ratio_target(pt),
+                 f"{layouts.layout(policy.layout).drive_mode} ratio target (input/output)", "magma")]
     for ax, values, label, cmap in surfaces:
         mesh = ax.pcolormesh(v_kmh, p_kw, values.T, shading="gouraud", cmap=cmap)
         fig.colorbar(mesh, ax=ax, label=label)

@@ -62,4 +62,7 @@ def _run_policy(args) -> int:
         print(f"  gap to the optimum ({gap['optimum_solver']}, {gap['gap_basis']}): fuel {gap['gap_policy_fuel_g']:.2f} g "
               f"against {gap['optimum_fuel_g']:.2f} g = {gap['fuel_gap_percent']:+.2f} %; mode switches "
               f"{gap['mode_switches']} against {gap['optimum_mode_switches']} ({ratio})")
+        if gap["gap_basis"] != "cycle demand" and gap["gap_policy_trace_miss"]:
+            print(f"  on that demand the policy falls short at {gap['gap_policy_trace_miss']} more interval(s), "
+                  f"{gap['gap_policy_energy_short_J'] / 1e3:.1f} kJ")
     return 0
