@@ -24,6 +24,7 @@ COMMANDS = {
     "report": "report",
     "sweep": "sweep",
     "schedule-map": "schedule_map",
+    "sensitivity": "sensitivity",
 }
 
 
