@@ -100,11 +100,17 @@ def candidate_set(pt, demand) -> CandidateSet:
     return CandidateSet.concatenate(parts)
 
 
-def choose(c: CandidateSet, demand, policy: str, rate_max: float | None = None):
-    """Greedy causal choice per interval: (modes, ratios, floors) arrays.
+def causal_pass(c: CandidateSet, demand, pick, rate_max: float | None = None, chosen=None):
+    """The causal loop every policy shares: (modes, ratios, floors) arrays.
 
-    ``rate_max``: ratio-rate limit, 1/s (default the pump model's maximum ratio rate, the
-    optimiser's default limit); kept wherever some admissible candidate allows it.
+    Interval by interval, with the history actually chosen (engine speed for the inertia,
+    CVT state for the pump's ratio-rate term): the admissible candidates ``cols`` (neutral
+    never above the previous engine speed, which would spin the engine up for nothing),
+    their engine side ``side``, ``feasible`` (kept within the ratio-rate limit ``rate_max``,
+    1/s, default the pump model's maximum ratio rate, wherever some candidate allows it) and
+    ``engaged`` (feasible and not neutral). ``pick(k, cols, side, feasible, engaged)``
+    returns the chosen column or None (a trace miss: the candidate closest to the demand);
+    ``chosen(k, mode)``, if given, is told the mode finally taken.
     """
     pt, e = c.pt, c.pt.engine
     if rate_max is None:
@@ -114,35 +120,44 @@ def choose(c: CandidateSet, demand, policy: str, rate_max: float | None = None):
     modes = np.empty(n, dtype=object)
     ratios, floors = np.empty(n), np.empty(n)
     w_prev, s_prev = e.idle_speed_rad_s, pt.ratio_range("neutral")[0]
-    if policy == "best_efficiency":  # rank by the fuel each candidate needs when held steady
-        steady = c.engine_side(c.engine_speed_rad_s, c.state, demand.dt_s[:, None])
-        steady_fuel = np.where(steady["category"] > 0, steady["fuel_rate_kg_s"], np.inf)
     for k in range(n):
-        # neutral above the previous engine speed would spin the engine up for nothing
         cols = np.flatnonzero(c.admissible[k] & (~neutral | (c.floor[k] <= max(w_prev, e.idle_speed_rad_s) + 1e-9)))
         side = c.engine_side(w_prev, s_prev, demand.dt_s[k], rows=k, columns=cols, margin_Nm=SCREEN_MARGIN_Nm)
         feasible = side["feasible"]
-        # the CVT shifts no faster than the optimiser's ratio-rate limit (where it can)
         in_rate = np.abs(c.state[k, cols] - s_prev) <= rate_max * demand.dt_s[k] + 1e-9
         feasible = feasible & in_rate if (feasible & in_rate).any() else feasible
-        engaged = feasible & ~neutral[cols]
-        pool = engaged if engaged.any() else feasible
-        if pool.any():
-            if policy == "min_engine_speed":
-                w = np.where(pool, c.engine_speed_rad_s[k, cols], np.inf)
-                pool = pool & (w <= w.min() + SPEED_TIE_RAD_S)
-            else:
-                f = np.where(pool, steady_fuel[k, cols], np.inf)
-                pool = pool & (f <= f.min() * (1 + 1e-9))
-            j = int(cols[np.argmin(np.where(pool, side["fuel_rate_kg_s"], np.inf))])
-        else:
-            j = _closest_to_demand(c, k, w_prev, s_prev, demand.dt_s[k])
+        j = pick(k, cols, side, feasible, feasible & ~neutral[cols])
+        if j is None:
+            j = closest_to_demand(c, k, w_prev, s_prev, demand.dt_s[k])
         modes[k], ratios[k], floors[k] = c.mode[j], c.ratio[k, j], c.floor[k, j]
+        if chosen is not None:
+            chosen(k, modes[k])
         w_prev, s_prev = c.engine_speed_rad_s[k, j], c.state[k, j]
     return modes, ratios, floors
 
 
-def _closest_to_demand(c: CandidateSet, k, w_prev, s_prev, dt) -> int:
+def choose(c: CandidateSet, demand, policy: str, rate_max: float | None = None):
+    """Greedy causal choice per interval by a ratio policy (module docstring): (modes, ratios, floors)."""
+    if policy == "best_efficiency":  # rank by the fuel each candidate needs when held steady
+        steady = c.engine_side(c.engine_speed_rad_s, c.state, demand.dt_s[:, None])
+        steady_fuel = np.where(steady["category"] > 0, steady["fuel_rate_kg_s"], np.inf)
+
+    def pick(k, cols, side, feasible, engaged):
+        pool = engaged if engaged.any() else feasible
+        if not pool.any():
+            return None
+        if policy == "min_engine_speed":
+            w = np.where(pool, c.engine_speed_rad_s[k, cols], np.inf)
+            pool = pool & (w <= w.min() + SPEED_TIE_RAD_S)
+        else:
+            f = np.where(pool, steady_fuel[k, cols], np.inf)
+            pool = pool & (f <= f.min() * (1 + 1e-9))
+        return int(cols[np.argmin(np.where(pool, side["fuel_rate_kg_s"], np.inf))])
+
+    return causal_pass(c, demand, pick, rate_max)
+
+
+def closest_to_demand(c: CandidateSet, k, w_prev, s_prev, dt) -> int:
     """A trace miss: the engaged candidate whose maximum torque covers most of the demand
     (neutral at idle where none is admissible)."""
     side = c.engine_side(w_prev, s_prev, dt, rows=k)

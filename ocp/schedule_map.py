@@ -484,36 +484,23 @@ def train_policy(cycles: Sequence, layout: str, solver: str = "dp", model: str =
 def choose(c, demand: WheelDemand, policy: SchedulePolicy, rate_max: float | None = None):
     """Causal choice per interval by the map: (modes, ratios, floors) arrays.
 
-    Like `ocp.baseline.choose` (same candidates, history, ratio-rate limit, neutral only
-    where nothing engaged is admissible, trace misses), but the engaged candidate is the
-    one of the map's mode (with hysteresis and dwell) whose engine speed is nearest to the
-    map's target; ties go to the lower fuel rate.
+    `ocp.baseline.causal_pass` (same candidates, history, ratio-rate limit, neutral only
+    where nothing engaged is admissible, trace misses), choosing the engaged candidate of
+    the map's mode (with hysteresis and dwell) whose engine speed is nearest to the map's
+    target; ties go to the lower fuel rate.
     """
-    pt, e = c.pt, c.pt.engine
-    lay = layouts.layout(pt.layout)
-    if rate_max is None:
-        rate_max = pt.transmission(lay.drive_mode).params.pump.max_ratio_rate_per_s
-    n = c.shape[0]
-    neutral = c.mode == "neutral"
+    lay = layouts.layout(c.pt.layout)
     target = policy.engine_speed_rad_s(demand.v_m_s, demand.wheel_power_W)
     score = policy.lock_score_at(demand.v_m_s, demand.wheel_power_W)
-    modes = np.empty(n, dtype=object)
-    ratios, floors = np.empty(n), np.empty(n)
-    w_prev, s_prev = e.idle_speed_rad_s, pt.ratio_range("neutral")[0]
-    engaged_mode, chosen, held_s = lay.drive_mode, "neutral", math.inf
-    for k in range(n):
-        cols = np.flatnonzero(c.admissible[k] & (~neutral | (c.floor[k] <= max(w_prev, e.idle_speed_rad_s) + 1e-9)))
-        side = c.engine_side(w_prev, s_prev, demand.dt_s[k], rows=k, columns=cols, margin_Nm=baseline.SCREEN_MARGIN_Nm)
-        feasible = side["feasible"]
-        in_rate = np.abs(c.state[k, cols] - s_prev) <= rate_max * demand.dt_s[k] + 1e-9
-        feasible = feasible & in_rate if (feasible & in_rate).any() else feasible
-        engaged = feasible & ~neutral[cols]
+    state = {"engaged": lay.drive_mode, "chosen": "neutral", "held_s": math.inf}
+
+    def pick(k, cols, side, feasible, engaged):
         fuel = np.where(feasible, side["fuel_rate_kg_s"], np.inf)
         if engaged.any():
             pool = engaged
             if lay.has_lock:
-                dwell = held_s < policy.min_dwell_s and chosen != "neutral"
-                if engaged_mode == "lock":
+                dwell = state["held_s"] < policy.min_dwell_s and state["chosen"] != "neutral"
+                if state["engaged"] == "lock":
                     want = "lock" if (score[k] >= policy.lock_release or dwell) else lay.drive_mode
                 else:
                     want = "lock" if (score[k] >= policy.lock_engage and not dwell) else lay.drive_mode
@@ -521,21 +508,21 @@ def choose(c, demand: WheelDemand, policy: SchedulePolicy, rate_max: float | Non
                 pool = wanted if wanted.any() else engaged
             distance = np.where(pool, np.abs(c.engine_speed_rad_s[k, cols] - target[k]), np.inf)
             pool = pool & (distance <= distance.min() + baseline.SPEED_TIE_RAD_S)
-            j = int(cols[np.argmin(np.where(pool, fuel, np.inf))])
         elif feasible.any():  # neutral: the engine idles or spins down as far as it can
             w = np.where(feasible, c.engine_speed_rad_s[k, cols], np.inf)
             pool = feasible & (w <= w.min() + baseline.SPEED_TIE_RAD_S)
-            j = int(cols[np.argmin(np.where(pool, fuel, np.inf))])
         else:
-            j = baseline._closest_to_demand(c, k, w_prev, s_prev, demand.dt_s[k])
-        modes[k], ratios[k], floors[k] = c.mode[j], c.ratio[k, j], c.floor[k, j]
-        if modes[k] != chosen:
-            chosen, held_s = modes[k], 0.0
-        held_s += demand.dt_s[k]
-        if chosen != "neutral":
-            engaged_mode = chosen
-        w_prev, s_prev = c.engine_speed_rad_s[k, j], c.state[k, j]
-    return modes, ratios, floors
+            return None
+        return int(cols[np.argmin(np.where(pool, fuel, np.inf))])
+
+    def chosen(k, mode):
+        if mode != state["chosen"]:
+            state["chosen"], state["held_s"] = mode, 0.0
+        state["held_s"] += demand.dt_s[k]
+        if mode != "neutral":
+            state["engaged"] = mode
+
+    return baseline.causal_pass(c, demand, pick, rate_max, chosen)
 
 
 def _check_policy(policy: SchedulePolicy, layout: str, where: str = "") -> None:
