@@ -13,8 +13,13 @@ on the first 600 intervals of WLTC 3b. Three runs of the same cases:
 Each Dask run starts from an empty sweep directory; its cluster start (processes spawned,
 workers registered) and close are timed apart from the sweep itself, which includes
 submitting, gathering, writing the case files and the results table (no figures). The
-speed-up is that of the sweep; the per-case overhead is (Dask 1 worker - loop) / cases.
-The load average is printed with each run: the machine may be shared.
+speed-up is that of the sweep. Per-case overhead, two ways: (Dask 1 worker - loop) / cases,
+which includes any change of the cases' own run time (the host's load drifts between the
+runs); and the orchestration alone, (workers x sweep time - sum of the cases' wall times) /
+cases: scheduling, transfer, storing, and workers idle at the end.
+The load average and the CPU time the hypervisor stole from this machine (the steal
+column of /proc/stat, as a share of both cores' time) are printed with each run: the
+machine may be shared, inside (load) and outside (steal) this virtual machine.
 """
 import argparse
 import os
@@ -47,7 +52,19 @@ def main() -> int:
     def load() -> str:
         return "load " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
+    def cpu_ticks() -> np.ndarray:
+        try:
+            with open("/proc/stat") as f:
+                return np.array([int(x) for x in f.readline().split()[1:9]], dtype=float)
+        except OSError:
+            return np.full(8, np.nan)
+
+    def steal(since: np.ndarray) -> str:
+        d = cpu_ticks() - since
+        return f"steal {d[7] / d.sum():.0%}"
+
     print(f"plain loop ... ({load()})", flush=True)
+    ticks = cpu_ticks()
     t0 = time.perf_counter()
     records = [run_case(task) for task in tasks]
     loop = time.perf_counter() - t0
@@ -55,9 +72,9 @@ def main() -> int:
     cpu = sum(r["cpu_time_s"] for r in records)
     failed = sum(not r["success"] for r in records)
     print(f"plain loop: {loop:.1f} s, {loop / n:.2f} s/case (case wall {walls.min():.1f}-{walls.max():.1f} s), "
-          f"CPU {cpu:.1f} s ({cpu / loop:.0%} of the wall time), {failed} failed ({load()})", flush=True)
+          f"CPU {cpu:.1f} s ({cpu / loop:.0%} of the wall time), {failed} failed ({load()}, {steal(ticks)})", flush=True)
 
-    results = {}
+    results, orchestration = {}, {}
     for w in (int(x) for x in args.workers.split(",")):
         from distributed import Client
 
@@ -68,9 +85,11 @@ def main() -> int:
         client = Client(cluster)
         start = time.perf_counter() - t0
         try:
+            ticks = cpu_ticks()
             t0 = time.perf_counter()
             table = sweep(params, [cycle], [args.layout], out, scheduler=client, solver=args.solver, figures=False)
             run = time.perf_counter() - t0
+            stolen = steal(ticks)
         finally:
             t0 = time.perf_counter()
             client.close()
@@ -78,6 +97,7 @@ def main() -> int:
             stop = time.perf_counter() - t0
             shutil.rmtree(out, ignore_errors=True)
         results[w] = run
+        orchestration[w] = (w * run - table["wall_time_s"].sum()) / n
         ok = table[table["success"]]
         same = np.allclose(ok.sort_values("case_id")["fuel_g"].to_numpy(),
                            np.array([r["fuel_g"] for r in sorted(records, key=lambda r: r["case_id"])
@@ -85,7 +105,8 @@ def main() -> int:
         cpu, wall = table["cpu_time_s"].sum(), table["wall_time_s"].sum()
         print(f"dask {w} worker(s): sweep {run:.1f} s ({run / n:.2f} s/case), cluster start {start:.1f} s, close "
               f"{stop:.1f} s; cases: wall {wall:.1f} s, CPU {cpu:.1f} s ({cpu / wall:.0%}); "
-              f"{len(table) - len(ok)} failed; fuel equal to the loop's: {same} ({load()})", flush=True)
+              f"{len(table) - len(ok)} failed; fuel equal to the loop's: {same} ({load()}, {stolen}); "
+              f"orchestration {orchestration[w] * 1e3:.0f} ms/case", flush=True)
 
     if 1 in results:
         print(f"per-case overhead of Dask (1 worker) against the loop: {(results[1] - loop) / n * 1e3:+.0f} ms")

@@ -70,6 +70,9 @@ STUDY_KEY = ("format", "parameters", "samples", "seed", "cycles", "layouts", "so
 #: case per worker process; more threads would oversubscribe the cores)
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
+#: glibc's mmap threshold, bytes: its dynamic maximum on 64-bit systems (32 MiB), fixed in
+#: the workers (see `_tune_malloc`)
+MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024
 #: number columns of a case record and of results.csv, after the parameters
 NUMBERS = (["fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "duration_s"]
            + [f"loss_{c}_kJ" for c in LOSS_COMPONENTS]
@@ -229,12 +232,39 @@ def _numbers(summary: dict) -> dict:
     return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in out.items()}
 
 
+_MALLOC_TUNED = False
+
+
+def _tune_malloc() -> None:
+    """Undo a slowdown of Dask's workers, once per process.
+
+    Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``). Setting any malloc threshold stops glibc
+    from raising its mmap threshold (128 KiB) dynamically, so every larger array is mapped
+    and unmapped afresh (page faults, zeroing): a DP case then takes about 35 % more CPU
+    (bench/README.md). Where that variable is set and ``MALLOC_MMAP_THRESHOLD_`` is not,
+    the mmap threshold is set to glibc's dynamic maximum (`mallopt`, glibc only)."""
+    global _MALLOC_TUNED
+    if _MALLOC_TUNED:
+        return
+    _MALLOC_TUNED = True
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ:
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").mallopt(-3, MMAP_THRESHOLD_BYTES)  # -3: M_MMAP_THRESHOLD
+    except (OSError, AttributeError):
+        pass  # not glibc
+
+
 def run_case(task: CaseTask) -> dict:
     """Optimise one case and return its record (the content of cases/<case_id>.json).
     Never raises: an exception is the case's result (``success`` false, its type, message
     and traceback)."""
     for name, value in WORKER_ENV.items():  # for what this process loads from here on
         os.environ.setdefault(name, value)
+    _tune_malloc()
     record = {"format": SWEEP_FORMAT, **task.key(), "design": task.design, "solver": task.solver,
               "model": task.model, "vehicle": task.vehicle, "allow_trace_miss": task.allow_trace_miss,
               "worker": f"{socket.gethostname()}:{os.getpid()}", "started": now()}
@@ -439,14 +469,19 @@ def _run(todo: list[CaseTask], total: int, cases_dir: Path, scheduler, workers, 
 
 def local_cluster(workers: int):
     """The `distributed.LocalCluster` of ``scheduler="local"``: ``workers`` processes of one
-    thread each, single-threaded BLAS/OpenMP (`WORKER_ENV`), this module imported at the
-    workers' start (not in the first case), no dashboard, quiet logs."""
+    thread each, single-threaded BLAS/OpenMP (`WORKER_ENV`) and glibc's mmap threshold at
+    its dynamic maximum (`_tune_malloc`) set before the processes start, this module
+    imported at the workers' start (not in the first case), no dashboard, quiet logs."""
     import logging
 
+    import dask.config
     from distributed import LocalCluster
 
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                        silence_logs=logging.ERROR, env=dict(WORKER_ENV), preload=["cvpst.sweep"])
+    key = "distributed.nanny.pre-spawn-environ"
+    environ = {**dask.config.get(key, {}), **WORKER_ENV, "MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES)}
+    with dask.config.set({key: environ}):  # read by each nanny as the cluster starts
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR, preload=["cvpst.sweep"])
 
 
 def _run_dask(todo: list[CaseTask], scheduler, workers, store) -> None:
@@ -597,7 +632,7 @@ def plot_results(table: pd.DataFrame, study: dict, out: Path) -> list[Path]:
     paths = []
     for p in swept:
         label = f"{p} ({units.get(p, D.parameter(p).unit)})"
-        fig = Figure(figsize=(4.2 * len(cycles) + 1.0, 3.6), layout="constrained")
+        fig = Figure(figsize=(4.2 * len(cycles) + 2.0, 3.6), layout="constrained")
         axes = np.atleast_1d(fig.subplots(1, len(cycles), squeeze=False)[0])
         for ax, cyc in zip(axes, cycles):
             for lay in layouts:
@@ -617,7 +652,8 @@ def plot_results(table: pd.DataFrame, study: dict, out: Path) -> list[Path]:
             ax.set_xlabel(label)
             ax.grid(alpha=0.3)
         axes[0].set_ylabel("fuel (L/100 km)")
-        axes[0].legend(fontsize=7)
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, fontsize=7, loc="outside right upper")
         fig.suptitle(f"Fuel against {p}")
         paths.append(out / f"fuel_vs_{p}.png")
         fig.savefig(paths[-1], dpi=100)
@@ -643,7 +679,8 @@ def plot_results(table: pd.DataFrame, study: dict, out: Path) -> list[Path]:
                 ax.grid(alpha=0.3)
             grid[i, 0].set_ylabel("loss energy (kJ)" + ("" if sampled or len(study["parameters"]) == 1
                                                         else ", mean over the others"))
-        grid[0, -1].legend(fontsize=7, loc="best")
+        handles, labels = grid[0, -1].get_legend_handles_labels()
+        fig.legend(handles, labels, fontsize=7, loc="outside right upper")
         fig.suptitle(f"Losses against {p}")
         paths.append(out / f"losses_vs_{p}.png")
         fig.savefig(paths[-1], dpi=100)

@@ -269,3 +269,46 @@ def test_a_latin_hypercube_sweep_has_its_figures(tmp_path, fake):
     for name in ("fuel_vs_pgt_ratio.png", "losses_vs_vehicle_mass_kg.png"):
         assert (out / name).stat().st_size > 0
     assert Path(out / "sweep.json").exists()
+
+
+# --- the workers' environment ------------------------------------------------------------------
+def test_the_local_cluster_starts_its_workers_single_threaded_with_a_fixed_mmap_threshold(monkeypatch):
+    import dask.config
+    import distributed
+
+    seen = {}
+
+    def fake_cluster(**kw):
+        seen.update(kw, environ=dask.config.get("distributed.nanny.pre-spawn-environ"))
+        return "cluster"
+
+    monkeypatch.setattr(distributed, "LocalCluster", fake_cluster)
+    assert sw.local_cluster(3) == "cluster"
+    assert seen["n_workers"] == 3 and seen["threads_per_worker"] == 1 and seen["processes"] is True
+    env = seen["environ"]
+    assert env["MALLOC_MMAP_THRESHOLD_"] == str(32 * 1024 * 1024)
+    assert all(env[k] == "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"))
+    assert "MALLOC_MMAP_THRESHOLD_" not in dask.config.get("distributed.nanny.pre-spawn-environ")  # restored
+
+
+def test_a_worker_with_only_the_trim_threshold_gets_the_mmap_threshold(monkeypatch):
+    import ctypes
+
+    calls = []
+
+    class Libc:
+        def mallopt(self, option, value):
+            calls.append((option, value))
+
+    monkeypatch.setattr(ctypes, "CDLL", lambda name: Libc())
+    for environ, expected in (({"MALLOC_TRIM_THRESHOLD_": "65536"}, [(-3, 32 * 1024 * 1024)]),
+                              ({"MALLOC_TRIM_THRESHOLD_": "65536", "MALLOC_MMAP_THRESHOLD_": "1"}, []), ({}, [])):
+        calls.clear()
+        monkeypatch.setattr(sw, "_MALLOC_TUNED", False)
+        for name in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"):
+            monkeypatch.delenv(name, raising=False)
+        for name, value in environ.items():
+            monkeypatch.setenv(name, value)
+        sw._tune_malloc()
+        sw._tune_malloc()  # once per process
+        assert calls == expected
