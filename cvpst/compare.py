@@ -38,9 +38,9 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
-from cvpst.study_io import as_list as _as_list, code_sha256, cycle_sha256 as _cycle_sha256, \
+from cvpst.study_io import as_list as _as_list, code_sha256, \
     differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
-    safe_name, settings_dict as _settings_dict
+    safe_name, settings_dict as _settings_dict, summary_columns, vehicle_by_name
 from drive_cycles import DriveCycle
 from models.errors import ModelInputError
 from models.layouts import LAYOUTS
@@ -75,12 +75,6 @@ class CompareError(ModelInputError):
 def pair_name(cycle: str, layout: str, model: str = "default") -> str:
     """The pair's folder name: ``<cycle>__<layout>``, ``__<model>`` appended unless default."""
     return f"{safe_name(cycle)}__{layout}" + ("" if model == "default" else f"__{model}")
-
-
-def _vehicle_name(vehicle) -> str:
-    if isinstance(vehicle, str):
-        return vehicle
-    raise CompareError("compare: give the vehicle by name (models.vehicle.VEHICLES); a study records it by name")
 
 
 # --- inputs ------------------------------------------------------------------------
@@ -123,7 +117,7 @@ class _Task:
     def key(self) -> dict:
         return {"cycle": self.cycle.name, "layout": self.layout, "model": self.model, "solver": self.solver,
                 "vehicle": self.vehicle, "settings": _settings_dict(self.settings),
-                "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": _cycle_sha256(self.cycle)}
+                "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": self.cycle.trace_sha256}
 
 
 def _commit(task: _Task, tmp: Path, record: dict) -> dict:
@@ -277,7 +271,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     model_list = _resolve_models(models)
     if trace_cycle is not None:
         trace_cycle = _canonical_cycle(trace_cycle)
-    vehicle = _vehicle_name(vehicle)
+    vehicle = vehicle_by_name(vehicle, "compare", CompareError)
     out = Path(out_dir)
     pairs_dir = out / "pairs"
     pairs_dir.mkdir(parents=True, exist_ok=True)
@@ -394,13 +388,7 @@ def _row(folder: Path) -> dict:
     lock = mode == "lock"
     distance = series["v_kmh"].to_numpy() / 3.6 * dt
     duration = float(s["duration_s"])
-    row.update({
-        "fuel_L_per_100km": s["fuel_L_per_100km"], "co2_g_per_km": s["co2_g_per_km"], "fuel_g": s["fuel_g"],
-        "distance_km": s["distance_km"], "duration_s": duration,
-    })
-    for c in LOSS_COMPONENTS:
-        row[f"loss_{c}_kJ"] = e.get(c, 0.0) / 1e3
-    row["loss_total_kJ"] = sum(e.get(c, 0.0) for c in LOSS_COMPONENTS) / 1e3
+    row.update(summary_columns(s))
     # losses while the engine delivers positive work (fuelled): the ones fuel pays for; in
     # overrun a loss only displaces friction braking
     fuelled = series["engine_power_W"].to_numpy() > 0.0
@@ -410,10 +398,6 @@ def _row(folder: Path) -> dict:
                                        if col in series else 0.0)
     row["fuelled_loss_total_kJ"] = sum(row[f"fuelled_loss_{c}_kJ"] for c in LOSS_COMPONENTS)
     row.update({
-        "friction_brakes_kJ": e["friction_brakes"] / 1e3, "engine_work_kJ": e["engine_work"] / 1e3,
-        "engine_work_positive_kJ": e.get("engine_work_positive", math.nan) / 1e3,
-        "engine_inertia_kJ": e.get("engine_inertia", 0.0) / 1e3, "wheel_traction_kJ": e["wheel_traction"] / 1e3,
-        "fuel_energy_kJ": e["fuel"] / 1e3,
         "engine_efficiency": e.get("engine_work_positive", e["engine_work"]) / e["fuel"] if e["fuel"] > 0 else math.nan,
         "lock_time_s": float(np.sum(dt[lock])),
         "lock_time_fraction": float(np.sum(dt[lock])) / duration if duration > 0 else math.nan,
@@ -421,11 +405,6 @@ def _row(folder: Path) -> dict:
         "time_to_first_lock_s": _first_lock_s(series),
         "cvt_loss_in_lock_kJ": float(np.sum(series["loss_cvt_W"].to_numpy()[lock] * dt[lock])) / 1e3,
         "neutral_time_fraction": float(np.sum(dt[mode == "neutral"])) / duration if duration > 0 else math.nan,
-        "mode_switches": int(s["mode_switches"]),
-        "trace_miss_count": int(s["trace_miss"]["count"]),
-        "trace_miss_energy_kJ": s["trace_miss"]["energy_short_J"] / 1e3,
-        "solve_time_s": s["solve_time_s"],
-        "energy_balance_residual_J": s.get("energy_balance_residual_J", math.nan),
     })
     return row
 

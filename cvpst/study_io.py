@@ -11,12 +11,11 @@ import datetime as _dt
 import functools
 import hashlib
 import json
+import math
 import os
 import re
 import uuid
 from pathlib import Path
-
-import numpy as np
 
 import drive_cycles
 from drive_cycles import DriveCycle
@@ -35,15 +34,6 @@ def code_sha256() -> str:
         for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".csv", ".json") and p.is_file()):
             h.update(str(path.relative_to(root.parent)).encode())
             h.update(path.read_bytes())
-    return h.hexdigest()
-
-
-def cycle_sha256(cycle) -> str:
-    """Digest of a `DriveCycle`'s trace (time, speed, grade as float64 bytes): a cycle
-    changed in place under the same name shows."""
-    h = hashlib.sha256()
-    for array in (cycle.t_s, cycle.v_m_s, cycle.grade_rad):
-        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
     return h.hexdigest()
 
 
@@ -99,6 +89,34 @@ def resolve_layouts(layouts, who: str, error: type[Exception]) -> list[str]:
     if not names:
         raise error(f"{who}: no layout to run")
     return list(dict.fromkeys(names))
+
+
+def vehicle_by_name(vehicle, who: str, error: type[Exception]) -> str:
+    """The vehicle's name: a study records it by name (`models.vehicle.VEHICLES`)."""
+    if isinstance(vehicle, str):
+        return vehicle
+    raise error(f"{who}: give the vehicle by name (models.vehicle.VEHICLES); a {who} records it by name")
+
+
+def summary_columns(summary: dict) -> dict:
+    """The per-run numbers of a study's table from a `Solution.summary`: fuel, distance,
+    one ``loss_<component>_kJ`` per component and their total, the energies in kJ, mode
+    switches, trace miss, solve time and the energy-balance residual."""
+    from models.powertrain import LOSS_COMPONENTS
+
+    e = summary["energy_J"]
+    out = {k: summary[k] for k in ("fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "duration_s")}
+    for c in LOSS_COMPONENTS:
+        out[f"loss_{c}_kJ"] = e.get(c, 0.0) / 1e3
+    out["loss_total_kJ"] = sum(e.get(c, 0.0) for c in LOSS_COMPONENTS) / 1e3
+    for key in ("friction_brakes", "engine_work", "engine_work_positive", "engine_inertia", "wheel_traction"):
+        out[f"{key}_kJ"] = e.get(key, math.nan) / 1e3
+    out["fuel_energy_kJ"] = e["fuel"] / 1e3
+    out.update(mode_switches=int(summary["mode_switches"]), trace_miss_count=int(summary["trace_miss"]["count"]),
+               trace_miss_energy_kJ=summary["trace_miss"]["energy_short_J"] / 1e3,
+               solve_time_s=summary.get("solve_time_s", math.nan),
+               energy_balance_residual_J=summary.get("energy_balance_residual_J", math.nan))
+    return out
 
 
 def normalised(value):

@@ -37,7 +37,6 @@ import pandas as pd
 
 from cvpst.study_io import (
     code_sha256,
-    cycle_sha256,
     differences,
     normalised,
     now,
@@ -47,6 +46,8 @@ from cvpst.study_io import (
     resolve_layouts,
     safe_name,
     settings_dict,
+    summary_columns,
+    vehicle_by_name,
     write_json_atomic,
 )
 from drive_cycles import DriveCycle
@@ -216,19 +217,7 @@ def _solve(task: CaseTask, design: D.Design):
 
 
 def _numbers(summary: dict) -> dict:
-    e = summary["energy_J"]
-    out = {k: summary[k] for k in ("fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "duration_s")}
-    for c in LOSS_COMPONENTS:
-        out[f"loss_{c}_kJ"] = e.get(c, 0.0) / 1e3
-    out["loss_total_kJ"] = sum(e.get(c, 0.0) for c in LOSS_COMPONENTS) / 1e3
-    for key in ("friction_brakes", "engine_work", "engine_work_positive", "engine_inertia", "wheel_traction"):
-        out[f"{key}_kJ"] = e.get(key, math.nan) / 1e3
-    out["fuel_energy_kJ"] = e["fuel"] / 1e3
-    out.update(mode_switches=int(summary["mode_switches"]), trace_miss_count=int(summary["trace_miss"]["count"]),
-               trace_miss_energy_kJ=summary["trace_miss"]["energy_short_J"] / 1e3,
-               final_drive_ratio=summary.get("final_drive_ratio", math.nan),
-               solve_time_s=summary.get("solve_time_s", math.nan),
-               energy_balance_residual_J=summary.get("energy_balance_residual_J", math.nan))
+    out = dict(summary_columns(summary), final_drive_ratio=summary.get("final_drive_ratio", math.nan))
     return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in out.items()}
 
 
@@ -293,12 +282,6 @@ def _lost(task: CaseTask, exc: BaseException) -> dict:
             "finished": now()}
 
 
-def _vehicle_name(vehicle) -> str:
-    if isinstance(vehicle, str):
-        return vehicle
-    raise SweepError("sweep: give the vehicle by name (models.vehicle.VEHICLES); a sweep records it by name")
-
-
 def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: int = 0, solver: str = "dp", *,
          cycle_files=(), model: str = "default", vehicle: str = "reference", settings: OCPSettings | None = None,
          allow_trace_miss: bool = False) -> tuple[dict, list[CaseTask]]:
@@ -311,7 +294,7 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
     if model not in VARIANTS:
         raise SweepError(unknown_name_message(model, list(VARIANTS), "model variant"))
     settings = settings or OCPSettings()
-    vehicle = _vehicle_name(vehicle)
+    vehicle = vehicle_by_name(vehicle, "sweep", SweepError)
     params = _checked(params)
     if samples is not None and (not isinstance(samples, (int, np.integer)) or isinstance(samples, bool)
                                 or samples < 1):
@@ -319,7 +302,7 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
     points = factorial(params) if samples is None else latin_hypercube(params, int(samples), seed)
     cycle_list = resolve_cycles(cycles, cycle_files, "sweep", SweepError)
     layout_list = resolve_layouts(layouts, "sweep", SweepError)
-    digests = {c.name: cycle_sha256(c) for c in cycle_list}
+    digests = {c.name: c.trace_sha256 for c in cycle_list}
     width = max(4, len(str(len(points) - 1)))
     tasks = []
     for i, point in enumerate(points):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,6 +86,15 @@ class DriveCycle:
     def dt_s(self) -> np.ndarray:
         """The interval lengths t[k+1] - t[k] (one fewer than samples)."""
         return np.diff(self.t_s)
+
+    @property
+    def trace_sha256(self) -> str:
+        """Digest of the trace (time, speed, grade as float64 bytes): a cycle changed in
+        place under the same name shows in a study's records."""
+        h = hashlib.sha256()
+        for array in (self.t_s, self.v_m_s, self.grade_rad):
+            h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+        return h.hexdigest()
 
     @property
     def duration_s(self) -> float:

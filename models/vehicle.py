@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import casadi as ca
 import numpy as np
@@ -167,6 +167,12 @@ class WheelDemand:
     wheel_speed_rad_s: np.ndarray
     wheel_torque_Nm: np.ndarray
     wheel_power_W: np.ndarray
+
+    def with_wheel_torque(self, wheel_torque_Nm) -> "WheelDemand":
+        """The same intervals asked for other wheel torques (and the powers that go with
+        them), e.g. cut to what the car can deliver where it cannot follow the trace."""
+        torque = np.asarray(wheel_torque_Nm, dtype=float)
+        return replace(self, wheel_torque_Nm=torque, wheel_power_W=torque * self.wheel_speed_rad_s)
 
     @property
     def traction_energy_J(self) -> float:

@@ -49,11 +49,11 @@ def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     # what the baseline delivered with its own engine-speed history, less a margin so that
     # the optimiser's history (another engine speed before the interval) can deliver it too
     torque[miss] = (1.0 - TRACE_MISS_MARGIN) * frame["wheel_torque_Nm"].to_numpy()[miss]
-    return dataclasses.replace(demand, wheel_torque_Nm=torque, wheel_power_W=torque * demand.wheel_speed_rad_s), miss
+    return demand.with_wheel_torque(torque), miss
 
 
 def _x_from(prob, modes, ratio, engine_speed, brake, cvt):
-    """A scaled NLP start from a schedule (DP result)."""
+    """A scaled NLP start from a schedule."""
     x = prob.guess_like(ratio)
     x[0], x[1], x[2] = ratio, engine_speed / SPEED_NOMINAL_RAD_S, brake / BRAKE_NOMINAL_NM
     for m in range(len(prob.idx.modes)):
@@ -62,7 +62,14 @@ def _x_from(prob, modes, ratio, engine_speed, brake, cvt):
     return x
 
 
-def _solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss: bool):
+def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
+    """The NLP's start (scaled decision matrix) from the DP's schedule."""
+    prob = problem(pt, len(demand.dt_s), settings)
+    return _x_from(prob, dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
+                   dp["cvt_torque_in_Nm"])
+
+
+def solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss: bool):
     """The DP; where a missed interval has no admissible state, its demand is cut further.
 
     The baseline's delivered torque (with its own engine-speed history) may still be out of
@@ -78,7 +85,7 @@ def _solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_mis
                 raise
             torque = demand.wheel_torque_Nm.copy()
             torque[k] *= 0.9
-            demand = dataclasses.replace(demand, wheel_torque_Nm=torque, wheel_power_W=torque * demand.wheel_speed_rad_s)
+            demand = demand.with_wheel_torque(torque)
 
 
 def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = "default", vehicle="reference",
@@ -112,7 +119,7 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
             "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings)}
     if solver == "dp" or settings.integer == "dp":
-        dp, demand = _solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
+        dp, demand = solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
         meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_ratio_step=dp["ratio_grid_step"])
     if solver == "dp":
         # exact numbers of the DP's schedule; the brake share is settled with the actual
@@ -123,11 +130,7 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
                                  allow_trace_miss=allow_trace_miss, where=f"{layout} on {cycle.name}: ")
         meta.update(solver="dp", success=True, dp_relaxed_intervals=len(dp["relaxed_intervals"]))
     else:
-        x0 = None
-        if settings.integer == "dp":
-            prob = problem(pt, len(demand.dt_s), settings)
-            x0 = _x_from(prob, dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
-                         dp["cvt_torque_in_Nm"])
+        x0 = dp_start(pt, demand, settings, dp) if settings.integer == "dp" else None
         result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=dp["modes"] if settings.integer == "dp" else None)
         traj = result.trajectory
         meta.update(solver="nlp", success=True, integer=settings.integer, relaxed_fuel_g=result.relaxed_fuel_g,

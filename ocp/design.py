@@ -148,10 +148,6 @@ def _settings_field(name: str, default_from=None):
     return get, set_
 
 
-def _tp(d: Design):
-    return d.transmission
-
-
 def _final_drive(d: Design):
     return d.powertrain.driveline.final_drive_ratio if d.final_drive_ratio is None else d.final_drive_ratio
 
@@ -159,19 +155,19 @@ def _final_drive(d: Design):
 PARAMETERS: dict[str, DesignParameter] = {p.name: p for p in (
     DesignParameter("pump_power_W", "W", "powertrain",
                     "pump power with the CVT clamped at steady ratio; the shifting, idle and clutch-only "
-                    "levels scale in proportion", lambda d: _tp(d).pump.steady_power_W, _set_pump_power),
+                    "levels scale in proportion", lambda d: d.transmission.pump.steady_power_W, _set_pump_power),
     DesignParameter("pgt_ratio", "-", "powertrain", "planetary ratio N_ring / N_sun (Fox 2003, Eq. 3-6)",
-                    lambda d: _tp(d).geometry.pgt_ratio, _set_pgt_ratio, lower=1.5, upper=12.0),
+                    lambda d: d.transmission.geometry.pgt_ratio, _set_pgt_ratio, lower=1.5, upper=12.0),
     DesignParameter("fixed_gear_ratio", "-", "powertrain",
                     "gear train gamma_1 = speed of gear 3 / gear 1 (Fox 2003, Eq. 3-33); within the CVT's range",
-                    lambda d: _tp(d).geometry.fixed_gear_ratio, _set_fixed_gear_ratio, lower=0.4, upper=2.5),
+                    lambda d: d.transmission.geometry.fixed_gear_ratio, _set_fixed_gear_ratio, lower=0.4, upper=2.5),
     DesignParameter("final_drive", "-", "powertrain",
                     "final drive ratio, transmission output / wheel speed (default: the layout's rule, "
                     "models.driveline)", _final_drive, lambda d, v: dataclasses.replace(d, final_drive_ratio=v),
                     lower=0.5, upper=20.0),
     DesignParameter("cvt_rated_torque_Nm", "N m", "powertrain",
                     "CVT rated input torque: the loss model's torque scale and the input torque limit",
-                    lambda d: _tp(d).cvt.rated_torque_Nm, _set_cvt_rated_torque, lower=20.0, upper=1000.0),
+                    lambda d: d.transmission.cvt.rated_torque_Nm, _set_cvt_rated_torque, lower=20.0, upper=1000.0),
     DesignParameter("cvt_idle_spin_fraction", "-", "powertrain",
                     "drag of the idling CVT as a fraction of the clamped spin torque (an assumption)",
                     *_field("cvt", "idle_spin_fraction"), upper=1.0),
@@ -187,7 +183,7 @@ PARAMETERS: dict[str, DesignParameter] = {p.name: p for p in (
     DesignParameter("rolling_coefficient", "-", "vehicle", "rolling-resistance coefficient c_r",
                     *_vehicle_field("rolling_coefficient"), upper=0.1),
     DesignParameter("ratio_rate_max_per_s", "1/s", "powertrain", "largest rate of change of the overall ratio",
-                    *_settings_field("ratio_rate_max_per_s", lambda d: _tp(d).pump.max_ratio_rate_per_s),
+                    *_settings_field("ratio_rate_max_per_s", lambda d: d.transmission.pump.max_ratio_rate_per_s),
                     upper=100.0),
     DesignParameter("mode_switch_cost_g", "g", "integer", "fuel-equivalent cost of one mode switch",
                     *_settings_field("mode_switch_cost_g")),

@@ -38,7 +38,6 @@ hysteresis, training cycles with their provenance and optimum, solver, model).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import time
@@ -55,7 +54,7 @@ from models.errors import ModelInputError
 from models.parameters_base import from_dict
 from models.powertrain import Powertrain, evaluate_schedule, powertrain
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
-from models.vehicle import WheelDemand, wheel_demand
+from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
 from ocp.api import SOLVERS, optimise
 from ocp.settings import OCPSettings
@@ -399,14 +398,6 @@ def _lock_impossible(pt: Powertrain, speeds_m_s, powers_W) -> np.ndarray:
     return outside[:, None] | (np.asarray(powers_W, dtype=float)[None, :] > full_load_W[:, None])
 
 
-def _cycle_sha256(cycle) -> str:
-    """Digest of a trace (time, speed, grade as float64 bytes)."""
-    h = hashlib.sha256()
-    for array in (cycle.t_s, cycle.v_m_s, cycle.grade_rad):
-        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
 def _training_record(solution: Solution, cycle=None, source: str | None = None) -> dict:
     s = solution.summary
     record = {"cycle": s.get("cycle"), "solver": s.get("solver"), "intervals": len(solution.frame),
@@ -418,7 +409,7 @@ def _training_record(solution: Solution, cycle=None, source: str | None = None) 
     if cycle is not None:
         meta = cycle.metadata or {}
         record["source"] = source or "shipped"
-        record["cycle_sha256"] = _cycle_sha256(cycle)
+        record["cycle_sha256"] = cycle.trace_sha256
         for key in ("title", "defined_by", "construction", "file", "sha256"):
             if key in meta and isinstance(meta[key], (str, int, float)):
                 record[f"cycle_{key}"] = meta[key]
@@ -547,18 +538,26 @@ def simulate_policy(cycle, layout: str, policy: SchedulePolicy, model: str | Non
     """
     _check_policy(policy, layout)
     cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
+    return _run(cycle, layout, policy, model, vehicle, allow_trace_miss)
+
+
+def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_Nm=None) -> Solution:
+    """The policy's causal run on the cycle's demand, or on ``wheel_torque_Nm`` instead."""
     model = policy.model if model is None else model
     vehicle = policy.vehicle if vehicle is None else vehicle
     t0 = time.perf_counter()
     pt = powertrain(layout, model, vehicle)
     demand = wheel_demand(cycle, pt.vehicle)
+    if wheel_torque_Nm is not None:
+        demand = demand.with_wheel_torque(wheel_torque_Nm)
     frame = _drive(pt, demand, policy, allow_trace_miss, f"{layout} on {cycle.name}: ")
     meta = {"success": True, "layout": layout, "cycle": cycle.name, "solver": SOLVER_LABEL, "model": model,
-            "vehicle": vehicle if isinstance(vehicle, str) else "custom",
-            "final_drive_ratio": pt.driveline.final_drive_ratio,
+            "vehicle": vehicle_name(pt.vehicle), "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
             "policy_training_cycles": [t.get("cycle") for t in policy.training],
             "policy_training_solver": policy.solver, "solve_time_s": time.perf_counter() - t0}
+    if wheel_torque_Nm is not None:
+        meta["demand"] = "followed by the optimum"
     return Solution(frame, meta, pt.engine)
 
 
@@ -572,21 +571,10 @@ def _policy_on(cycle, layout, policy, model, vehicle, allow_trace_miss, optimum:
 def _on_followed_demand(cycle, layout, policy, model, vehicle, optimum: Solution) -> Solution:
     """The policy on the wheel torques the optimum delivered (its demand cut where the car
     cannot follow), trace misses allowed: the same demand for both."""
-    model = policy.model if model is None else model
-    vehicle = policy.vehicle if vehicle is None else vehicle
-    t0 = time.perf_counter()
-    pt = powertrain(layout, model, vehicle)
-    original = wheel_demand(cycle, pt.vehicle)
     torque = optimum.frame["wheel_torque_Nm"].to_numpy(dtype=float)
-    if torque.size != original.dt_s.size:
-        raise PolicyError(f"optimum on {cycle.name}: {torque.size} intervals, the cycle has {original.dt_s.size}")
-    followed = dataclasses.replace(original, wheel_torque_Nm=torque, wheel_power_W=torque * original.wheel_speed_rad_s)
-    frame = _drive(pt, followed, policy, True, f"{layout} on {cycle.name}: ")
-    meta = {"success": True, "layout": layout, "cycle": cycle.name, "solver": SOLVER_LABEL, "model": model,
-            "vehicle": vehicle if isinstance(vehicle, str) else "custom",
-            "final_drive_ratio": pt.driveline.final_drive_ratio, "demand": "followed by the optimum",
-            "solve_time_s": time.perf_counter() - t0}
-    return Solution(frame, meta, pt.engine)
+    if torque.size != len(cycle.t_s) - 1:
+        raise PolicyError(f"optimum on {cycle.name}: {torque.size} intervals, the cycle has {len(cycle.t_s) - 1}")
+    return _run(cycle, layout, policy, model, vehicle, True, torque)
 
 
 def _gap_fields(run: Solution, optimum: Solution) -> dict:

@@ -38,7 +38,7 @@ import pandas as pd
 import drive_cycles
 from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
 from ocp import design as D
-from ocp.api import _solve_dp_following, _x_from, followable_demand
+from ocp.api import dp_start, followable_demand, solve_dp_following
 from ocp.optimise import solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, N_DATA, problem
 from ocp.settings import OCPSettings
@@ -74,15 +74,12 @@ def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | No
     original = wheel_demand(cycle, pt.vehicle)
     if like is None:
         demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
-        dp, demand = _solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
-        modes = dp["modes"]
-        prob = problem(pt, len(demand.dt_s), settings)
-        x0 = _x_from(prob, modes, dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
-                     dp["cvt_torque_in_Nm"])
+        dp, demand = solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
+        modes, x0 = dp["modes"], dp_start(pt, demand, settings, dp)
     else:
         miss, modes, x0 = like.miss, like.modes, like.kkt["x0"]
-        torque = np.where(miss, like.demand.wheel_torque_Nm, original.wheel_torque_Nm)  # road load of this design
-        demand = dataclasses.replace(original, wheel_torque_Nm=torque, wheel_power_W=torque * original.wheel_speed_rad_s)
+        # the road load of this design, the torque held where the car could not follow
+        demand = original.with_wheel_torque(np.where(miss, like.demand.wheel_torque_Nm, original.wheel_torque_Nm))
     result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=modes)
     meta = {"layout": pt.layout, "cycle": cycle.name, "model": pt.model_name, "vehicle": vehicle_name(pt.vehicle),
             "solver": "nlp", "success": True, "final_drive_ratio": pt.driveline.final_drive_ratio,
@@ -116,9 +113,9 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     partials = ca.Function("interval_partials", [xp, x, p, lam, theta],
                            [ca.jacobian(ell, theta), ca.jacobian(ell, p[1])])
     X = kkt["x"]
-    start = prob.parameters(demand, kkt["x0"])[-size:]
-    prev = np.column_stack([start, X[:, :-1]])
-    P = prob.parameters(demand, kkt["x0"])[:-size].reshape(N_DATA, n, order="F")
+    p_all = prob.parameters(demand, kkt["x0"])
+    prev = np.column_stack([p_all[-size:], X[:, :-1]])  # the start, then the previous interval
+    P = p_all[:-size].reshape(N_DATA, n, order="F")
     theta0 = np.array([D.parameter(name).get(d) for name in names], dtype=float)
     d_theta, d_torque = (np.asarray(v) for v in partials.map(n)(prev, X, P, kkt["lam_g"].reshape(n_g, n, order="F"),
                                                                 theta0))
@@ -185,7 +182,8 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
     continuous = [nm for nm in names if D.parameter(nm).continuous]
     grad = dict(zip(continuous, gradient(opt, continuous))) if continuous else {}
     fuel = float(opt.kkt["objective_g"])
-    switches = opt.solution.summary["mode_switches"]
+    summary = opt.solution.summary
+    switches = summary["mode_switches"]
     rows = []
     for nm in names:
         p = D.parameter(nm)
@@ -208,7 +206,7 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
         table.loc[kink, "note"] = ("kink: forward and backward differences differ (an active-set change at this "
                                    "design); the derivative is a subgradient between them")
     meta = {"layout": d.layout, "cycle": opt.cycle.name, "model": d.powertrain.model_name, "solver": "nlp",
-            "objective_g": fuel, "fuel_g": float(opt.solution.summary["fuel_g"]), "mode_switches": switches,
+            "objective_g": fuel, "fuel_g": float(summary["fuel_g"]), "mode_switches": switches,
             "method": "envelope theorem on the NLP's KKT point (CasADi derivatives), modes held",
             "time_s": time.perf_counter() - t0}
     return SensitivityResult(table, opt, meta)

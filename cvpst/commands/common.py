@@ -58,6 +58,25 @@ def add_solution_arguments(p) -> None:
     p.add_argument("--no-plots", action="store_true", help="with --out: skip the PNG figures")
 
 
+def add_study_arguments(p, cycles_default: str, layouts_default: str, layouts_note: str = "") -> None:
+    """--cycles, --cycle-file (repeatable) and --layouts of the studies (compare, sweep).
+
+    ``cycles_default`` names the study's cycles when neither option is given (for the help
+    text; the study resolves them), ``layouts_default`` is --layouts' default value.
+    """
+    import drive_cycles
+    from models.layouts import LAYOUTS
+
+    p.add_argument("--cycles", metavar="LIST", default=None,
+                   help=f"comma-separated shipped cycles or 'all' (default: {cycles_default}, or none when "
+                        f"--cycle-file is given; {', '.join(drive_cycles.names())})")
+    p.add_argument("--cycle-file", metavar="PATH", action="append", default=[],
+                   help="a cycle file (t_s + v_kmh columns, docs/cycles.md); repeatable")
+    p.add_argument("--layouts", metavar="LIST", default=layouts_default,
+                   help=f"comma-separated layouts or 'all' (default: {layouts_default}{layouts_note}; "
+                        f"{', '.join(LAYOUTS)})")
+
+
 def cycle_from_args(args):
     """The shipped cycle named by --cycle, or the validated --cycle-file."""
     import drive_cycles

@@ -7,19 +7,11 @@ HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/
 
 
 def add_arguments(p):
-    import drive_cycles
-    from models.layouts import LAYOUTS
+    from cvpst.commands.common import add_study_arguments
     from models.parameters import VARIANTS
     from ocp import SOLVERS
 
-    p.add_argument("--cycles", metavar="LIST", default=None,
-                   help=f"comma-separated shipped cycles or 'all' (default: all, or none when --cycle-file is "
-                        f"given; {', '.join(drive_cycles.names())})")
-    p.add_argument("--cycle-file", metavar="PATH", action="append", default=[],
-                   help="a cycle file (t_s + v_kmh columns, docs/cycles.md); repeatable")
-    p.add_argument("--layouts", metavar="LIST", default="all",
-                   help=f"comma-separated layouts or 'all' (default: all, the shaft_cvt baseline included; "
-                        f"{', '.join(LAYOUTS)})")
+    add_study_arguments(p, "all", "all", ", the shaft_cvt baseline included")
     p.add_argument("--model", metavar="LIST", default="default",
                    help=f"transmission model variant(s), comma-separated or 'all' ({', '.join(VARIANTS)}; default: "
                         f"default). Pairs of other variants join the same study.")

@@ -8,8 +8,7 @@ HELP = ("optimise a full factorial (or Latin hypercube) of design-parameter valu
 
 
 def add_arguments(p):
-    import drive_cycles
-    from models.layouts import LAYOUTS
+    from cvpst.commands.common import add_study_arguments
     from models.parameters import VARIANTS
     from ocp import SOLVERS
 
@@ -21,13 +20,7 @@ def add_arguments(p):
                    help="a Latin hypercube of K points over each parameter's [min(LIST), max(LIST)] instead of the "
                         "full factorial")
     p.add_argument("--seed", type=int, default=0, help="seed of the Latin hypercube (default 0)")
-    p.add_argument("--cycles", metavar="LIST", default=None,
-                   help=f"comma-separated shipped cycles or 'all' (default: wltc_class3b, or none when --cycle-file "
-                        f"is given; {', '.join(drive_cycles.names())})")
-    p.add_argument("--cycle-file", metavar="PATH", action="append", default=[],
-                   help="a cycle file (t_s + v_kmh columns, docs/cycles.md); repeatable")
-    p.add_argument("--layouts", metavar="LIST", default="modified_cvpst",
-                   help=f"comma-separated layouts or 'all' (default: modified_cvpst; {', '.join(LAYOUTS)})")
+    add_study_arguments(p, "wltc_class3b", "modified_cvpst")
     p.add_argument("--solver", default="dp", choices=list(SOLVERS),
                    help="dp: dynamic programming (default, robust); nlp: IPOPT with the DP's modes (lower fuel, "
                         "about 2x slower)")
