@@ -56,6 +56,7 @@ import numpy as np
 import pandas as pd
 
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
+from models.compiled import compiled
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
@@ -305,8 +306,8 @@ def point_function(pt: Powertrain, mode: str) -> ca.Function:
     syms = [ca.SX.sym(n) for n in POINT_INPUTS]
     p = point(pt, mode, *syms)
     outs = [getattr(p, f) if not f.startswith("loss_") else p.losses_W[f[5:-2]] for f in POINT_FIELDS]
-    return ca.Function(f"powertrain_{pt.layout}_{mode}", syms, [ca.SX(o) if not isinstance(o, ca.SX) else o
-                                                                  for o in outs])
+    return compiled(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
+                                [ca.SX(o) if not isinstance(o, ca.SX) else o for o in outs]))
 
 
 def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
@@ -392,11 +393,12 @@ class _TransmissionSolver:
         #: False where no CVT carries torque in this mode: the residual is the CVT torque itself
         self.turns = not ca.is_equal(res, t)
         args = [w, t_out, r, rate, t]
-        self._newton = ca.Function("tm_newton", args, [t_in, res, ca.jacobian(res, t)])
-        self._plain = ca.Function("tm_plain", args, [t_in, res])
-        self._start = ca.Function("tm_start", args, [bp.cvt_output_torque_Nm, bp.cvt_ratio])
-        self._forward = ca.Function("tm_forward", args, [t_in, res, ca.jacobian(t_in, t_out), ca.jacobian(t_in, t),
-                                                         ca.jacobian(res, t_out), ca.jacobian(res, t)])
+        self._newton = compiled(ca.Function("tm_newton", args, [t_in, res, ca.jacobian(res, t)]))
+        self._plain = compiled(ca.Function("tm_plain", args, [t_in, res]))
+        self._start = compiled(ca.Function("tm_start", args, [bp.cvt_output_torque_Nm, bp.cvt_ratio]))
+        self._forward = compiled(ca.Function("tm_forward", args, [t_in, res, ca.jacobian(t_in, t_out),
+                                                                  ca.jacobian(t_in, t), ca.jacobian(res, t_out),
+                                                                  ca.jacobian(res, t)]))
 
     def _guess(self, w, t_out, r, rate):
         """Lossless CVT torque plus its loss at that torque (one fixed-point step)."""
@@ -497,8 +499,9 @@ def _solver(layout: str, mode: str, model_variant: str) -> _TransmissionSolver:
 def _engine_functions(p: EngineParameters):
     """(fuel(w, T), limits(w) -> (T_max, T_mot)) as casadi Functions of `models.engine`."""
     w, t = ca.SX.sym("w"), ca.SX.sym("t")
-    fuel = ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)])
-    limits = ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p), engine_model.motoring_torque_Nm(w, p)])
+    fuel = compiled(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
+    limits = compiled(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
+                                                  engine_model.motoring_torque_Nm(w, p)]))
     return fuel, limits
 
 
@@ -533,7 +536,7 @@ def _pump_function(layout, mode, model_variant, duty):
     params = transmission_model(layout, mode, model_variant).params
     w, rate = ca.SX.sym("w"), ca.SX.sym("rate")
     change = pump.torque_Nm(w, duty, params.pump, rate) - pump.torque_Nm(w, duty, params.pump, 0.0)
-    return ca.Function("pump_change", [w, rate], [change])
+    return compiled(ca.Function("pump_change", [w, rate], [change]))
 
 
 # --- candidates over all intervals -----------------------------------------------------

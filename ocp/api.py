@@ -88,6 +88,26 @@ def solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss
             demand = demand.with_wheel_torque(torque)
 
 
+def dp_following(pt, cycle, demand: WheelDemand, settings, allow_trace_miss: bool):
+    """(DP result, demand it followed, missed intervals) for a cycle's wheel demand.
+
+    The DP first tries the demand as it is: if it reaches every interval within all its
+    constraints (rate limit, torque reserve, dwell), the car follows the trace and no
+    causal probe is needed. Otherwise `followable_demand` finds where and by how much the
+    car falls short (raising `TraceMissError` unless ``allow_trace_miss``) and the DP runs
+    on the demand the car can follow.
+    """
+    try:
+        dp = solve_dp(pt, demand, settings)
+        if not dp["relaxed_intervals"]:
+            return dp, demand, np.zeros(len(demand.dt_s), dtype=bool)
+    except NoAdmissibleState:
+        pass
+    followed, miss = followable_demand(pt, cycle, demand, allow_trace_miss)
+    dp, followed = solve_dp_following(pt, followed, settings, miss, allow_trace_miss)
+    return dp, followed, miss
+
+
 def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = "default", vehicle="reference",
              settings: OCPSettings = OCPSettings(), allow_trace_miss: bool = False) -> Solution:
     """Minimum-fuel CVT ratio and clutch modes over a whole cycle (a `DriveCycle` or a name).
@@ -114,13 +134,14 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
             f"model {model!r} is not smooth (the thesis's CVT fit jumps at t = 0.3 and 0.5 and is singular at "
             "zero torque), which IPOPT needs: use solver 'dp' with it, or the default model")
     original = wheel_demand(cycle, pt.vehicle)
-    demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
     meta = {"layout": layout, "cycle": cycle.name, "model": model,
             "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings)}
     if solver == "dp" or settings.integer == "dp":
-        dp, demand = solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
+        dp, demand, miss = dp_following(pt, cycle, original, settings, allow_trace_miss)
         meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_ratio_step=dp["ratio_grid_step"])
+    else:
+        demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
     if solver == "dp":
         # exact numbers of the DP's schedule; the brake share is settled with the actual
         # engine-speed history (inertia), which the DP's stage costs only linearise

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
@@ -82,6 +83,53 @@ def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: n
     return out
 
 
+@numba.njit(cache=True)
+def _relax(value, speed_prev, state, cols, stage, lam, w, pump, reserve, reserve_low, dt, J, band, strict, braking,
+           sources, mp, new, arg):  # pragma: no cover (compiled)
+    """Best moves from the states of mode ``mp`` (``value``: state x dwell) into the feasible
+    candidates ``cols`` of one mode (``new``, ``arg``: state x dwell, updated in place).
+
+    A move from ratio state i to candidate j costs the candidate's stage fuel plus its
+    marginal fuel ``lam`` times the coupling energy: engine inertia (from the previous
+    engine speed) and pump work of the ratio step. Strict moves respect the ratio-rate
+    ``band``, the engine's torque reserve for that energy (``reserve``, ``reserve_low``)
+    and, while ``braking``, do not rev the engine up. ``sources``: rows (dwell counter
+    before, after, extra cost in g). Ties go to the lowest state index.
+    """
+    g = value.shape[0]
+    for s in range(sources.shape[0]):
+        d, d_next, extra = int(sources[s, 0]), int(sources[s, 1]), sources[s, 2]
+        for c in range(cols.size):
+            j = cols[c]
+            wj = w[c]
+            inertia_next = J * wj * wj / (2 * dt)
+            pump_power = pump[c] * wj / dt
+            pump_torque = pump[c] / dt
+            best, best_i = np.inf, -1
+            for i in range(g):
+                v = value[i, d]
+                if not v < np.inf:
+                    continue
+                step = abs(state[i] - state[j])
+                inertia = inertia_next - J * speed_prev[i] ** 2 / (2 * dt)
+                if strict:
+                    if step > band:
+                        continue
+                    extra_torque = inertia / wj + pump_torque * step
+                    if extra_torque > reserve[c] or extra_torque < -reserve_low[c]:
+                        continue
+                    if braking and wj > speed_prev[i] + 1.0:
+                        continue
+                total = v + (stage[c] + lam[c] * (inertia + pump_power * step)) + extra
+                if total < best:
+                    best, best_i = total, i
+            if best_i >= 0 and best < new[j, d_next]:
+                new[j, d_next] = best
+                arg[j, d_next, 0] = mp
+                arg[j, d_next, 1] = best_i
+                arg[j, d_next, 2] = d
+
+
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
              ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0) -> dict:
     """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval."""
@@ -97,7 +145,6 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     n, g, nm = len(demand.dt_s), state.size, len(modes)
     dwell = max(1, int(np.ceil(settings.min_dwell_s / max(float(np.min(demand.dt_s)), 1e-9) - 1e-9)))
     J = pt.engine.inertia_kg_m2
-    dr = np.abs(state[:, None] - state[None, :])  # [previous, next]
     switch_g = settings.mode_switch_cost_g
     braking = demand.wheel_torque_Nm < 0.0
     # value[m, i, d]: best cost (g) to reach mode m, ratio i, d intervals into the mode (capped)
@@ -111,7 +158,6 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     for k in range(n):
         for strict in (True, False):  # strict: rate limit, torque reserve, dwell; else a trace miss
             dt = demand.dt_s[k]
-            band = (dr <= rate_max * dt + 1e-9) if strict else np.ones_like(dr, dtype=bool)
             new = np.full((nm, g, dwell), np.inf)
             arg = np.zeros((nm, g, dwell, 3), dtype=np.int32)
             for m, mode in enumerate(modes):
@@ -124,7 +170,6 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
                 lam = 1e3 * c["marginal"][k][cols] * dt  # g per W
                 w = c["engine_speed_rad_s"][k][cols]
                 pump = c["pump"][k][cols]
-                inertia_next = J * w * w / (2 * dt)
                 # the engine must also supply its inertia torque within its full-load torque
                 reserve = c["max_torque_Nm"][k][cols] - c["engine_torque_Nm"][k][cols]
                 # ... and may release its inertia energy only down to its motoring torque, unless
@@ -132,34 +177,14 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
                 braked = (mode != "neutral") & (c["brake_torque_Nm"][k][cols] > 0)
                 reserve_low = np.where(braked, np.inf, c["engine_torque_Nm"][k][cols] - c["motoring_torque_Nm"][k][cols])
                 for mp in range(nm):
-                    rows = np.flatnonzero(np.isfinite(value[mp]).any(axis=1))  # reachable states
-                    if rows.size == 0:
-                        continue
-                    step = dr[np.ix_(rows, cols)]
-                    w_prev = speed_prev[mp][rows][:, None]
-                    inertia = inertia_next[None, :] - J * w_prev ** 2 / (2 * dt)
-                    trans = stage[None, :] + lam[None, :] * (inertia + (pump * w / dt)[None, :] * step)
-                    ok = band[np.ix_(rows, cols)]
-                    if strict:
-                        extra_torque = inertia / w[None, :] + (pump / dt)[None, :] * step
-                        ok = ok & (extra_torque <= reserve[None, :]) & (extra_torque >= -reserve_low[None, :])
-                        if braking[k]:  # no revving the engine while braking (its cost is not linear there)
-                            ok &= w[None, :] <= w_prev + 1.0
-                    trans = np.where(ok, trans, np.inf)
                     if mp == m:  # stay: dwell counter advances (saturating)
                         sources = [(d, min(d + 1, dwell - 1), 0.0) for d in range(dwell)]
                     else:  # switch: only after the dwell time, unless the held mode cannot go on
                         held_can_go_on = cand[modes[mp]]["feasible"][k].any() and strict
                         sources = [(d, 0, switch_g) for d in ([dwell - 1] if held_can_go_on else range(dwell))]
-                    for d, d_next, extra in sources:
-                        total = value[mp, rows, d][:, None] + trans + extra
-                        i_local = np.argmin(total, axis=0)
-                        best = total[i_local, np.arange(cols.size)]
-                        better = best < new[m, cols, d_next]
-                        hit = cols[better]
-                        new[m, hit, d_next] = best[better]
-                        arg[m, hit, d_next] = np.stack([np.full(hit.size, mp), rows[i_local[better]],
-                                                        np.full(hit.size, d)], axis=1)
+                    _relax(value[mp], speed_prev[mp], state, cols, stage, lam, w, pump, reserve, reserve_low,
+                           float(dt), float(J), float(rate_max * dt + 1e-9), strict, bool(braking[k]),
+                           np.array(sources, dtype=np.float64), mp, new[m], arg[m])
             if np.isfinite(new).any():
                 break
             relaxed.append(k)

@@ -38,7 +38,7 @@ import pandas as pd
 import drive_cycles
 from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
 from ocp import design as D
-from ocp.api import dp_start, followable_demand, solve_dp_following
+from ocp.api import dp_following, dp_start
 from ocp.optimise import solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, N_DATA, problem
 from ocp.settings import OCPSettings
@@ -73,8 +73,7 @@ def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | No
     pt = d.powertrain
     original = wheel_demand(cycle, pt.vehicle)
     if like is None:
-        demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
-        dp, demand = solve_dp_following(pt, demand, settings, miss, allow_trace_miss)
+        dp, demand, miss = dp_following(pt, cycle, original, settings, allow_trace_miss)
         modes, x0 = dp["modes"], dp_start(pt, demand, settings, dp)
     else:
         miss, modes, x0 = like.miss, like.modes, like.kkt["x0"]

@@ -1,0 +1,49 @@
+"""models.compiled: the C-compiled twin of a casadi Function gives the same numbers."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from models import compiled as C
+
+
+def _function(offset=0.0):
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    e = x
+    for _ in range(12):
+        e = ca.sin(e) * y + ca.exp(-e * e) + offset
+    return ca.Function("twin", [x, y], [e, ca.jacobian(e, x)], ["x", "y"], ["e", "de_dx"])
+
+
+def test_compiled_twin_is_bitwise_equal_and_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    f = _function()
+    g = C.compiled(f)
+    assert g.is_a("External") and g.name_in() == f.name_in() and g.name_out() == f.name_out()
+    x, y = np.random.default_rng(1).uniform(-2, 2, (2, 500))
+    for a, b in zip(f.map(500)(x[None], y[None]), g.map(500)(x[None], y[None])):
+        assert np.array_equal(np.asarray(a), np.asarray(b))  # no fast-math: the VM's numbers
+    libraries = list(tmp_path.glob("twin-*.so"))
+    assert len(libraries) == 1
+    C.compiled(f)  # the same code: the cached library, nothing new
+    assert list(tmp_path.glob("twin-*.so")) == libraries
+
+
+def test_functions_of_the_same_name_get_their_own_library(tmp_path, monkeypatch):
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    a, b = C.compiled(_function(0.0)), C.compiled(_function(1.0))
+    assert float(a(0.3, 0.7)[0]) == float(_function(0.0)(0.3, 0.7)[0])
+    assert float(b(0.3, 0.7)[0]) == float(_function(1.0)(0.3, 0.7)[0])
+    assert len(list(tmp_path.glob("twin-*.so"))) == 2
+
+
+def test_switched_off_or_failing_compiler_falls_back_to_the_function(tmp_path, monkeypatch):
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    f = _function()
+    monkeypatch.setenv("CVPST_COMPILE", "0")
+    assert C.compiled(f) is f
+    monkeypatch.setenv("CVPST_COMPILE", "1")
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setattr(C, "_warned", False)
+    with pytest.warns(RuntimeWarning, match="compiling CasADi functions failed"):
+        assert C.compiled(f) is f
+    assert not list(tmp_path.glob("*.so"))
