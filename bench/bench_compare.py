@@ -33,16 +33,16 @@ def main() -> int:
     try:
         t0 = time.perf_counter()
         table = compare(args.cycles, args.layouts, out, jobs=args.jobs, solver=args.solver, models=args.models,
-                        progress=True, report=False)
+                        progress=True)
         t1 = time.perf_counter()
-        write_report(out, thesis_maps="missing")
+        write_report(out, thesis_maps="always")
         t2 = time.perf_counter()
         ok = table[table["success"]]
         print(f"{len(table)} pairs ({len(ok)} solved, {len(table) - len(ok)} failed), solver {args.solver}, "
               f"jobs {args.jobs}, models {args.models}")
-        print(f"  solves  {t1 - t0:8.1f} s wall (sum of the pairs' solve times {ok['solve_time_s'].sum():.1f} s)")
-        print(f"  report  {t2 - t1:8.1f} s (figures; thesis-style maps of both variants drawn)")
-        print(f"  total   {t2 - t0:8.1f} s")
+        print(f"  total   {t1 - t0:8.1f} s wall: solves, report, figures and the thesis-style maps of both variants "
+              f"(sum of the pairs' solve times {ok['solve_time_s'].sum():.1f} s)")
+        print(f"  (the report alone, again, serial, maps redrawn: {t2 - t1:.1f} s)")
         print("slowest pairs:")
         print(ok.sort_values("solve_time_s", ascending=False)[["cycle", "layout", "model", "solve_time_s"]]
               .head(8).to_string(index=False, float_format=lambda x: f"{x:.1f}"))

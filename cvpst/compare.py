@@ -314,13 +314,33 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
 
     # longest cycles first: the pool's last pairs are then the short ones
     todo.sort(key=lambda t: -t.cycle.duration_s)
-    _run_all(todo, len(tasks), jobs, progress)
-    if report:
-        write_report(out, thesis_maps=thesis_maps)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_context()) if jobs > 1 and todo else None
+    try:
+        maps = None
+        if pool is not None and report and thesis_maps != "never":
+            # the thesis-style maps are model maps, not results: drawn while the pairs solve
+            from cvpst.report import draw_thesis_maps
+
+            maps = pool.submit(draw_thesis_maps, out / "figures", thesis_maps)
+        usable = _run_all(todo, len(tasks), pool, progress)
+        if maps is not None:
+            try:
+                maps.result()
+                thesis_maps = "missing"  # drawn: the report takes them as they are
+            except Exception:  # noqa: BLE001 - the report draws them itself then
+                pass
+        if report:
+            write_report(out, trace_cycle=None, thesis_maps=thesis_maps, executor=pool if usable else None)
+    finally:
+        if pool is not None:
+            # on an interrupt (Ctrl-C) drop the queued pairs instead of solving them all first;
+            # the running ones stop on their own SIGINT and leave only temporaries
+            pool.shutdown(wait=False, cancel_futures=True)
     return results_table(out)
 
 
-def _run_all(todo: list[_Task], total: int, jobs: int, show: bool) -> None:
+def _run_all(todo: list[_Task], total: int, pool: ProcessPoolExecutor | None, show: bool) -> bool:
+    """Solve the pairs (in ``pool`` if given, else here); False if a worker process died."""
     with _progress(show) as bar:
         done0 = total - len(todo)
         job = bar.add_task(f"pairs ({done0} reused)" if done0 else "pairs", total=total, completed=done0)
@@ -329,32 +349,27 @@ def _run_all(todo: list[_Task], total: int, jobs: int, show: bool) -> None:
             state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
             bar.update(job, advance=1, description=f"{record['pair']}: {state}")
 
-        if jobs == 1 or len(todo) <= 1:
+        if pool is None or len(todo) <= 1:
             for task in todo:
                 bar.update(job, description=f"{task.name} ...")
                 finished(_run_pair(task))
-            return
+            return True
         unfinished = list(todo)
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=_context())
-        try:
-            futures = {pool.submit(_run_pair, task): task for task in todo}
-            for future in as_completed(futures):
-                try:
-                    record = future.result()
-                except BrokenProcessPool:
-                    break
-                unfinished.remove(futures[future])
-                finished(record)
-        finally:
-            # on an interrupt (Ctrl-C) drop the queued pairs instead of solving them all first;
-            # the running ones stop on their own SIGINT and leave only temporaries
-            pool.shutdown(wait=False, cancel_futures=True)
+        futures = {pool.submit(_run_pair, task): task for task in todo}
+        for future in as_completed(futures):
+            try:
+                record = future.result()
+            except BrokenProcessPool:
+                break
+            unfinished.remove(futures[future])
+            finished(record)
         # a worker died (native crash): the rest one by one, each in its own process
         for task in unfinished:
             if (Path(task.pairs_dir) / task.name / "pair.json").exists():
                 finished(_read_json(Path(task.pairs_dir) / task.name / "pair.json"))
                 continue
             finished(_run_isolated(task))
+        return not unfinished
 
 
 def _canonical_cycle(name: str) -> str:
@@ -465,9 +480,9 @@ def steady_table() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing") -> list[Path]:
+def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing", executor=None) -> list[Path]:
     """comparison.csv, report.md, report.html and figures/ of a study, from its saved files
     only (`cvpst.report.write_report`)."""
     from cvpst.report import write_report as _write
 
-    return _write(out_dir, trace_cycle=trace_cycle, thesis_maps=thesis_maps)
+    return _write(out_dir, trace_cycle=trace_cycle, thesis_maps=thesis_maps, executor=executor)

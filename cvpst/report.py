@@ -177,7 +177,9 @@ def _fig_traces(out: Path, table: pd.DataFrame, cycle: str, model: str, path: Pa
     return path
 
 
-def _thesis_maps(fig_dir: Path, when: str) -> list[Path]:
+def draw_thesis_maps(fig_dir: Path, when: str) -> list[Path]:
+    """The thesis-style efficiency maps (`cvpst.plots.thesis_figures`) of `THESIS_MAPS` in
+    ``fig_dir/maps``: drawn if ``when`` is "always", or "missing" and some are missing."""
     from cvpst.plots import thesis_figures
 
     if when not in ("missing", "always", "never"):
@@ -513,11 +515,13 @@ def markdown_to_html(text: str, title: str = "report") -> str:
 
 
 # --- the entry point -----------------------------------------------------------------
-def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing") -> list[Path]:
+def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing",
+                 executor=None) -> list[Path]:
     """comparison.csv, report.md, report.html and figures/ of the study in ``out_dir``, from
     its saved files only; returns the paths written. ``trace_cycle``: the cycle of the
     trace figure (default: the study's, else its first cycle); ``thesis_maps``: draw the
-    thesis-style maps if "missing" (default), "always" or "never"."""
+    thesis-style maps if "missing" (default), "always" or "never". ``executor``: a
+    `concurrent.futures` executor that draws the figures in parallel (else one by one)."""
     out = Path(out_dir)
     study = study_info(out)
     table = results_table(out)
@@ -537,16 +541,21 @@ def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "mi
     trace = wanted if wanted in cycles else cycles[0]
     fig_dir = out / "figures"
     fig_dir.mkdir(exist_ok=True)
-    figures = {}
+    jobs = {}  # figure key -> (function, arguments)
     for model in dict.fromkeys(table["model"]):
         part = table[table["model"] == model]
         ok = part[part["success"]]
-        figures[("fuel", model)] = _fig_fuel(part, model, fig_dir / f"fuel_{model}.png")
-        if not ok.empty:
-            figures[("losses", model)] = _fig_losses(ok, model, fig_dir / f"losses_{model}.png")
-        figures[("lock", model)] = _fig_lock(part, model, fig_dir / f"lock_{model}.png")
-        figures[("traces", model)] = _fig_traces(out, part, trace, model, fig_dir / f"traces_{trace}_{model}.png")
-    figures[("maps", None)] = _thesis_maps(fig_dir, thesis_maps)
+        if not ok.empty:  # the slowest first
+            jobs[("losses", model)] = (_fig_losses, ok, model, fig_dir / f"losses_{model}.png")
+        jobs[("fuel", model)] = (_fig_fuel, part, model, fig_dir / f"fuel_{model}.png")
+        jobs[("lock", model)] = (_fig_lock, part, model, fig_dir / f"lock_{model}.png")
+        jobs[("traces", model)] = (_fig_traces, out, part, trace, model, fig_dir / f"traces_{trace}_{model}.png")
+    jobs[("maps", None)] = (draw_thesis_maps, fig_dir, thesis_maps)
+    if executor is None:
+        figures = {key: f(*args) for key, (f, *args) in jobs.items()}
+    else:
+        futures = {key: executor.submit(f, *args) for key, (f, *args) in jobs.items()}
+        figures = {key: future.result() for key, future in futures.items()}
     figures = {k: v for k, v in figures.items() if v}
     text = _markdown(out, study, table, steady, figures, trace)
     if trace != wanted:
