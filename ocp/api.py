@@ -15,7 +15,7 @@ from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
 from ocp.dp import NoAdmissibleState, solve_dp
 from ocp.optimise import solve_nlp
-from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, SPEED_NOMINAL_RAD_S, problem
+from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, SPEED_NOMINAL_RAD_S
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
 
@@ -52,21 +52,10 @@ def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     return demand.with_wheel_torque(torque), miss
 
 
-def _x_from(prob, modes, ratio, engine_speed, brake, cvt):
-    """A scaled NLP start from a schedule."""
-    x = prob.guess_like(ratio)
-    x[0], x[1], x[2] = ratio, engine_speed / SPEED_NOMINAL_RAD_S, brake / BRAKE_NOMINAL_NM
-    for m in range(len(prob.idx.modes)):
-        x[prob.idx.weight(m)] = modes == m
-        x[prob.idx.cvt(m)] = np.where(modes == m, cvt, 5.0) / CVT_TORQUE_NOMINAL_NM  # > 0: see problem.bounds
-    return x
-
-
 def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
-    """The NLP's start (scaled decision matrix) from the DP's schedule."""
-    prob = problem(pt, len(demand.dt_s), settings)
-    return _x_from(prob, dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
-                   dp["cvt_torque_in_Nm"])
+    """The fixed-mode NLP's start (scaled decision matrix) from the DP's schedule."""
+    return np.vstack([dp["ratio"], dp["engine_speed_rad_s"] / SPEED_NOMINAL_RAD_S,
+                      dp["brake_torque_Nm"] / BRAKE_NOMINAL_NM, dp["cvt_torque_in_Nm"] / CVT_TORQUE_NOMINAL_NM])
 
 
 def solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss: bool):

@@ -73,8 +73,7 @@ def evaluate_trajectory(pt: Powertrain, demand: WheelDemand, mode_index: np.ndar
 
 def _trajectory_of(pt, demand, prob, mode_index, x):
     """`evaluate_trajectory` of an NLP iterate (scaled decision matrix `x`)."""
-    idx = prob.idx
-    cvt = np.array([x[idx.cvt(m)] for m in range(len(idx.modes))])[mode_index, np.arange(x.shape[1])]
+    cvt = (x if prob.idx.fixed else prob.fixed_start(x, mode_index))[3]
     return evaluate_trajectory(pt, demand, mode_index, x[0], x[1] * SPEED_NOMINAL_RAD_S, x[2] * BRAKE_NOMINAL_NM,
                                cvt * CVT_TORQUE_NOMINAL_NM)
 
@@ -90,12 +89,12 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
     sum-up rounding with dwell time and a re-solve with the rounded modes fixed."""
     n = len(demand.dt_s)
     t0 = time.perf_counter()
-    prob = problem(pt, n, settings)
+    fixed = problem(pt, n, settings, fixed_modes=True)
     build = time.perf_counter() - t0  # ~0 when the problem was built before (cached)
-    x_start = prob.guess(demand) if x0 is None else x0
     if fixed_modes is not None:
-        final = prob.solve(demand, x_start, fixed_modes=fixed_modes, warm=x0 is not None)
-        traj = _trajectory_of(pt, demand, prob, fixed_modes, final["x"])
+        x_start = fixed.guess(demand) if x0 is None else x0
+        final = fixed.solve(demand, x_start, fixed_modes=fixed_modes, warm=x0 is not None)
+        traj = _trajectory_of(pt, demand, fixed, fixed_modes, final["x"])
         if not final["success"]:
             raise OptimisationError(f"{pt.layout}: the NLP with fixed modes did not converge (IPOPT: "
                                     f"{final['status']}, {final['iterations']} iterations)", traj, final["status"])
@@ -104,6 +103,10 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                      function_evaluation_time_s=_function_time(final), objective_g=float(final["f"]))
         return NLPResult(traj, fixed_modes, float("nan"), float((traj.fuel_rate_kg_s * traj.dt_s).sum() * 1e3), stats,
                          _kkt(final, x_start))
+    t0 = time.perf_counter()
+    prob = problem(pt, n, settings)
+    build += time.perf_counter() - t0
+    x_start = prob.guess(demand) if x0 is None else x0
     relaxed = prob.solve(demand, x_start)
     if not relaxed["success"]:
         last = _trajectory_of(pt, demand, prob, np.argmax(prob.mode_weights(relaxed["x"]), axis=0), relaxed["x"])
@@ -115,15 +118,16 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  fractional_share=float(np.mean((weights > 1e-3) & (weights < 1 - 1e-3))))
     available = prob.available_modes(demand)
     chosen, forced = sum_up_rounding(weights, demand.dt_s, available, settings.min_dwell_s)
-    final = prob.solve(demand, relaxed["x"], fixed_modes=chosen)
+    x_fixed = fixed.fixed_start(relaxed["x"], chosen)
+    final = fixed.solve(demand, x_fixed, fixed_modes=chosen, warm=True)  # the relaxed optimum is near
     stats.update(fixed_iterations=final["iterations"], fixed_time_s=final["solve_time_s"],
                  fixed_status=final["status"], dwell_forced=forced,
                  dwell_violations=dwell_violations(chosen, demand.dt_s, settings.min_dwell_s))
     if not final["success"]:
-        last = _trajectory_of(pt, demand, prob, chosen, final["x"])
+        last = _trajectory_of(pt, demand, fixed, chosen, final["x"])
         raise OptimisationError(f"{pt.layout}: the NLP with rounded modes did not converge (IPOPT: "
                                 f"{final['status']}, {final['iterations']} iterations)", last, final["status"])
-    traj = _trajectory_of(pt, demand, prob, chosen, final["x"])
+    traj = _trajectory_of(pt, demand, fixed, chosen, final["x"])
     fuel_g = float((traj.fuel_rate_kg_s * traj.dt_s).sum() * 1e3)
     relaxed_fuel = relaxed["fuel_g"]  # sum of weight x fuel, switch costs left out
     stats.update(build_time_s=build + relaxed["build_time_s"] + final["build_time_s"],
@@ -131,7 +135,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  ipopt_time_s=stats["relaxed_time_s"] + stats["fixed_time_s"],
                  function_evaluation_time_s=_function_time(relaxed) + _function_time(final),
                  relaxed_objective_g=float(relaxed["f"]), objective_g=float(final["f"]))
-    return NLPResult(traj, chosen, relaxed_fuel, fuel_g, stats, _kkt(final, relaxed["x"]))
+    return NLPResult(traj, chosen, relaxed_fuel, fuel_g, stats, _kkt(final, x_fixed))
 
 
 def _kkt(solve: dict, x0: np.ndarray) -> dict:

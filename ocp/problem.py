@@ -12,6 +12,11 @@ Per interval k (decisions, scaled to nominal sizes):
   a_k,m      mode weights in [0, 1], sum 1 (outer convexification)
   T_cvt,k,m  each mode's CVT torque unknown, its residual an equality constraint
 
+With the modes fixed (``fixed_modes=True``: the DP's modes, or the rounded ones) the
+weights are data (a one-hot row per mode, a parameter like the cycle), one CVT torque
+unknown serves the interval's mode, and what the mode makes a simple bound (the CVT's
+rated torque, lock's ratio 1) is one: a KKT system half the size per interval.
+
 The physics of every interval and mode is `models.powertrain.point`, the same expression
 the reports evaluate. Couplings between intervals: engine inertia (w_e,k-1, w_e,k), the
 pump's ratio-rate term and the ratio-rate limit (r_k-1, r_k), the mode-switch cost
@@ -28,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from models import layouts
+from models.compiled import compiled
 from models.powertrain import Powertrain, evaluate_candidates, point
 from models.vehicle import WheelDemand
 from ocp.settings import OCPSettings
@@ -43,36 +49,49 @@ POSITIVE_CVT_TORQUE_NM = 1e-3
 #: IPOPT options for a start near the optimum
 WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
                       "ipopt.mu_strategy": "monotone"}
+#: CVT torque at which a fixed-mode NLP evaluates the modes an interval is not in, N m
+IDLE_CVT_TORQUE_NM = 5.0
 #: data rows per interval: wheel speed, wheel torque, length, slip allowed (driving)
 N_DATA = 4
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Index bookkeeping of one interval's decision vector."""
+    """Index bookkeeping of one interval's decision vector: (r, w_e, T_b, weights, CVT
+    torques) with free modes; (r, w_e, T_b, CVT torque) with fixed ones."""
 
     modes: tuple[str, ...]
+    fixed: bool = False
 
     @property
     def size(self) -> int:
-        return 3 + 2 * len(self.modes)
+        return 4 if self.fixed else 3 + 2 * len(self.modes)
 
     def weight(self, m: int) -> int:
+        if self.fixed:
+            raise ValueError("with fixed modes the weights are data, not decisions")
         return 3 + m
 
     def cvt(self, m: int) -> int:
-        return 3 + len(self.modes) + m
+        return 3 if self.fixed else 3 + len(self.modes) + m
+
+    @property
+    def n_parameters(self) -> int:
+        """Data rows per interval: the cycle's, and with fixed modes the one-hot mode rows."""
+        return N_DATA + (len(self.modes) if self.fixed else 0)
 
 
 class CycleProblem:
     """The NLP of one powertrain over N intervals; call `solve` with a cycle's demand."""
 
-    def __init__(self, pt: Powertrain, n_intervals: int, settings: OCPSettings = OCPSettings()):
+    def __init__(self, pt: Powertrain, n_intervals: int, settings: OCPSettings = OCPSettings(),
+                 fixed_modes: bool = False):
         t0 = time.perf_counter()
         self.pt, self.n, self.settings = pt, n_intervals, settings
         self.lay = layouts.layout(pt.layout)
         self.ratio_min, self.ratio_max = pt.ratio_range(self.lay.drive_mode)
-        self.idx = Layout(self.lay.modes)
+        self.idx = Layout(self.lay.modes, fixed_modes)
+        self.rated_cvt_torque_Nm = pt.transmission(self.lay.drive_mode).params.cvt.rated_torque_Nm
         params = pt.transmission(self.lay.drive_mode).params
         self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
         #: the thesis's CVT fit (Eq. 3-31) is singular at zero torque: keep its unknown positive
@@ -84,9 +103,9 @@ class CycleProblem:
     def _interval(self):
         """The interval's cost and constraints as an SX Function of (x_prev, x, p)."""
         x_prev, x, p = (ca.SX.sym(name, size) for name, size in
-                        (("x_prev", self.idx.size), ("x", self.idx.size), ("p", N_DATA)))
+                        (("x_prev", self.idx.size), ("x", self.idx.size), ("p", self.idx.n_parameters)))
         cost, g, fuel_g = self.interval_expressions(x_prev, x, p)
-        return ca.Function("interval", [x_prev, x, p], [cost, g, fuel_g])
+        return ca.Function("interval", [x_prev, x, p], [cost, g, fuel_g], {"cse": True})
 
     def interval_expressions(self, x_prev, x, p, pt: Powertrain | None = None, rate_max=None):
         """(cost, constraints, fuel) of one interval as SX expressions of (x_prev, x, p).
@@ -104,15 +123,18 @@ class CycleProblem:
         r, w_e, t_b = x[0], x[1] * SPEED_NOMINAL_RAD_S, x[2] * BRAKE_NOMINAL_NM
         r_prev, w_prev = x_prev[0], x_prev[1] * SPEED_NOMINAL_RAD_S
         rate = (r - r_prev) / dt
-        weights = [x[idx.weight(m)] for m in range(len(modes))]
+        weights = [p[N_DATA + m] if idx.fixed else x[idx.weight(m)] for m in range(len(modes))]
         a_neutral = weights[modes.index("neutral")]
-        fuel = torque_excess = torque_reserve = clutch = cvt_hi = cvt_lo = 0.0
+        fuel = torque_excess = torque_reserve = clutch = cvt_hi = cvt_lo = residual = 0.0
         residuals = []
         for m, mode in enumerate(modes):
             t_cvt = x[idx.cvt(m)] * CVT_TORQUE_NOMINAL_NM
+            if idx.fixed:  # the other modes (weight 0) at a harmless torque: finite, derivative-free
+                t_cvt = weights[m] * t_cvt + (1.0 - weights[m]) * IDLE_CVT_TORQUE_NM
             q = point(pt, mode, wheel_speed, wheel_torque, r, t_cvt, t_b, w_prev, dt, rate, w_e)
             a = weights[m]
             residuals.append(q.cvt_residual_Nm / TORQUE_SCALE_NM)
+            residual += a * q.cvt_residual_Nm / TORQUE_SCALE_NM
             fuel += a * q.fuel_rate_kg_s
             torque_excess += a * (q.engine_torque_Nm - q.max_torque_Nm)
             torque_reserve += a * (q.engine_torque_Nm - q.motoring_torque_Nm)
@@ -120,9 +142,17 @@ class CycleProblem:
             cvt_lo += a * (t_cvt + rated_cvt_torque)
             if mode != "neutral":
                 clutch += a * (w_e - q.input_speed_rad_s)
+        fuel_g = 1e3 * fuel * dt
+        inf = math.inf
+        if idx.fixed:
+            # the switch costs are constant (added in `solve`); the CVT torque within its rating
+            # and lock's ratio 1 are bounds (`bounds`); the clutch's upper bound is data (`solve`)
+            g = [residual, torque_excess / TORQUE_SCALE_NM, torque_reserve / TORQUE_SCALE_NM,
+                 clutch / SPEED_NOMINAL_RAD_S, rate / rate_max]
+            self.g_lb, self.g_ub = np.array([0.0, -inf, 0.0, 0.0, -1.0]), np.array([0.0, 0.0, inf, inf, 1.0])
+            return fuel_g, ca.vertcat(*g), fuel_g
         switches = sum(ca.sqrt((x[idx.weight(m)] - x_prev[idx.weight(m)]) ** 2 + self.settings.switch_smoothing ** 2)
                        - self.settings.switch_smoothing for m in range(len(modes))) / 2
-        fuel_g = 1e3 * fuel * dt
         cost = fuel_g + self.settings.mode_switch_cost_g * switches
         g = residuals + [
             sum(weights) - 1.0,
@@ -136,12 +166,12 @@ class CycleProblem:
             (clutch - (slip_allowed + a_neutral) * pt.engine.max_speed_rad_s) / SPEED_NOMINAL_RAD_S,
             rate / rate_max,
         ]
-        lb = [0.0] * len(residuals) + [0.0, -math.inf, 0.0, -math.inf, 0.0, 0.0, -math.inf, -1.0]
-        ub = [0.0] * len(residuals) + [0.0, 0.0, math.inf, 0.0, math.inf, math.inf, 0.0, 1.0]
+        lb = [0.0] * len(residuals) + [0.0, -inf, 0.0, -inf, 0.0, 0.0, -inf, -1.0]
+        ub = [0.0] * len(residuals) + [0.0, 0.0, inf, 0.0, inf, inf, 0.0, 1.0]
         if "lock" in modes:  # lock only at 1:1: r <= 1 + (r_max - 1)(1 - a_lock), linear
             a_lock = weights[modes.index("lock")]
             g.append(r - 1.0 - (ratio_max - 1.0) * (1.0 - a_lock))
-            lb.append(-math.inf)
+            lb.append(-inf)
             ub.append(0.0)
         self.g_lb, self.g_ub = np.array(lb), np.array(ub)
         return cost, ca.vertcat(*g), fuel_g
@@ -149,28 +179,29 @@ class CycleProblem:
     def _build(self):
         n, size = self.n, self.idx.size
         interval = self._interval()
+        self.n_g = interval.size1_out(1)
+        self._derivatives = self._structured_derivatives(interval) if self.settings.structured_derivatives else {}
         X = ca.MX.sym("X", size, n)
-        P = ca.MX.sym("P", N_DATA, n)
+        P = ca.MX.sym("P", self.idx.n_parameters, n)
         start = ca.MX.sym("start", size)  # the state before the cycle: idling, no rate, no switch
         prev = ca.horzcat(start, X[:, :-1])
-        cost, g, fuel_g = interval.map(n)(prev, X, P)
+        cost, g, fuel_g = (compiled(interval, derivatives=True) if self.settings.compiled else interval).map(n)(prev, X, P)
         self.nlp = {"x": ca.vec(X), "p": ca.vertcat(ca.vec(P), start), "f": ca.sum2(cost), "g": ca.vec(g)}
-        self._derivatives = self._structured_derivatives(interval, X, P, prev)
+        if self._derivatives:
+            self._derivatives = self._assemble(self._derivatives, X, P, prev)
         #: the fuel part of the objective (no switch costs), g: for the relaxed optimum
         self.fuel_function = ca.Function("fuel_g", [self.nlp["x"], self.nlp["p"]], [ca.sum2(fuel_g)])
         self._solvers: dict[bool, ca.Function] = {}
-        self.n_g = interval.size1_out(1)
 
-    def _structured_derivatives(self, interval, X, P, prev) -> dict:
-        """Gradient, constraint Jacobian and Lagrangian Hessian from each interval's SX derivatives.
+    def _structured_derivatives(self, interval) -> dict:
+        """One interval's gradient, constraint Jacobian and Lagrangian Hessian in z = (x_k-1, x_k).
 
         CasADi's default differentiates the mapped MX graph as a whole (the Hessian by
         colouring: dozens of directional passes over all intervals). Here the derivatives
-        of one interval in z = (x_k-1, x_k) are derived once symbolically, mapped over the
-        cycle, and scattered into the NLP's sparse (block-banded) matrices by constant
-        sparse products; overlapping entries of neighbouring intervals add up.
+        of one interval are derived once symbolically (as `casadi.Function`s of the
+        interval's own expressions, compiled to C by `models.compiled` unless
+        ``settings.compiled`` is off), then mapped over the cycle by :meth:`_assemble`.
         """
-        n, size = self.n, self.idx.size
         n_g = interval.size1_out(1)
         xp, x, p = (ca.SX.sym(nm, interval.size1_in(i)) for i, nm in enumerate(("xp", "x", "p")))
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", n_g)
@@ -178,16 +209,30 @@ class CycleProblem:
         z = ca.vertcat(xp, x)
         jac_local = ca.jacobian(g, z)
         hess_local = ca.triu(ca.hessian(sigma * cost + ca.dot(lam, g), z)[0])
-        # only the structural nonzeros: the KKT system keeps CasADi's own sparsity
-        jac_rows, jac_cols = (np.array(v) for v in jac_local.sparsity().get_triplet())
-        hess_rows, hess_cols = (np.array(v) for v in hess_local.sparsity().get_triplet())
-        first = ca.Function("interval_jacobians", [xp, x, p],
-                            [ca.gradient(cost, z), ca.vertcat(*jac_local.nonzeros())], {"cse": True})
-        second = ca.Function("interval_hessian", [xp, x, p, sigma, lam], [ca.vertcat(*hess_local.nonzeros())],
-                             {"cse": True})
+        build = compiled if self.settings.compiled else (lambda f: f)
+        return {
+            "n_g": n_g,
+            # only the structural nonzeros: the KKT system keeps CasADi's own sparsity
+            "jac_pattern": [np.array(v) for v in jac_local.sparsity().get_triplet()],
+            "hess_pattern": [np.array(v) for v in hess_local.sparsity().get_triplet()],
+            "gradient": build(ca.Function("interval_gradient", [xp, x, p], [ca.gradient(cost, z)], {"cse": True})),
+            "jacobian": build(ca.Function("interval_jacobian", [xp, x, p], [ca.vertcat(*jac_local.nonzeros())],
+                                          {"cse": True})),
+            "hessian": build(ca.Function("interval_hessian", [xp, x, p, sigma, lam],
+                                         [ca.vertcat(*hess_local.nonzeros())], {"cse": True})),
+        }
+
+    def _assemble(self, local: dict, X, P, prev) -> dict:
+        """The NLP's gradient, Jacobian and Hessian Functions from the interval derivatives,
+        scattered into its sparse (block-banded) matrices by constant sparse products;
+        overlapping entries of neighbouring intervals add up."""
+        n, size = self.n, self.idx.size
+        n_g = local["n_g"]
+        (jac_rows, jac_cols), (hess_rows, hess_cols) = local["jac_pattern"], local["hess_pattern"]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g * n)
-        grads, jacs = first.map(n)(prev, X, P)
-        hessians = second.map(n)(prev, X, P, ca.repmat(lam_f, 1, n), ca.reshape(lam_g, n_g, n))
+        grads = local["gradient"].map(n)(prev, X, P)
+        jacs = local["jacobian"].map(n)(prev, X, P)
+        hessians = local["hessian"].map(n)(prev, X, P, ca.repmat(lam_f, 1, n), ca.reshape(lam_g, n_g, n))
         nv = n * size
 
         def variables(k):  # global index of z's entries; -1 for x_-1 (the start, a parameter)
@@ -240,7 +285,8 @@ class CycleProblem:
 
     # --- data, bounds, guesses ----------------------------------------------------
     def bounds(self, demand: WheelDemand, fixed_modes: np.ndarray | None = None):
-        """Variable bounds for a cycle (mode availability, brakes) and optionally fixed modes."""
+        """Variable bounds for a cycle (mode availability, brakes) and the modes if fixed
+        (required by a fixed-mode problem: the CVT torque within its rating, lock at 1:1)."""
         n, idx, modes, pt = self.n, self.idx, self.idx.modes, self.pt
         e = pt.engine
         lo, hi = np.zeros((idx.size, n)), np.zeros((idx.size, n))
@@ -248,12 +294,25 @@ class CycleProblem:
         lo[1], hi[1] = e.idle_speed_rad_s / SPEED_NOMINAL_RAD_S, e.max_speed_rad_s / SPEED_NOMINAL_RAD_S
         braking = np.maximum(-demand.wheel_torque_Nm, 0.0) / BRAKE_NOMINAL_NM
         lo[2], hi[2] = (braking if pt.traction_only else 0.0), braking
+        floor = POSITIVE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM  # the thesis's fit needs T > 0
+        if idx.fixed:
+            if fixed_modes is None:
+                raise ValueError("a fixed-mode problem needs the modes (fixed_modes)")
+            rated = self.rated_cvt_torque_Nm / CVT_TORQUE_NOMINAL_NM
+            lo[3], hi[3] = -rated, rated
+            for m, mode in enumerate(modes):
+                on = fixed_modes == m
+                if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
+                    lo[3, on] = floor
+                if mode == "lock":
+                    hi[0, on] = 1.0  # lock only at 1:1
+            return lo, hi
         allowed = self.available_modes(demand)
         for m, mode in enumerate(modes):
             hi[idx.weight(m)] = allowed[m]
             lo[idx.cvt(m)], hi[idx.cvt(m)] = -np.inf, np.inf
             if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
-                lo[idx.cvt(m)] = POSITIVE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM  # the thesis's fit needs T > 0
+                lo[idx.cvt(m)] = floor
             if fixed_modes is not None:
                 on = (fixed_modes == m).astype(float)
                 lo[idx.weight(m)] = hi[idx.weight(m)] = on
@@ -281,12 +340,18 @@ class CycleProblem:
                 out[m] = ~braking | (w_out * self.ratio_max >= idle)
         return out
 
-    def parameters(self, demand: WheelDemand, x0: np.ndarray):
-        """The NLP's parameter vector: the cycle's data rows and the state before the
-        first interval (engine idling; ratio and mode weights of ``x0``'s first interval,
-        so the first interval starts without a ratio rate or a switch)."""
-        data = np.vstack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s,
-                          (demand.wheel_torque_Nm > 0.0).astype(float)])
+    def parameters(self, demand: WheelDemand, x0: np.ndarray, fixed_modes: np.ndarray | None = None):
+        """The NLP's parameter vector: the cycle's data rows (and with fixed modes their
+        one-hot rows) and the state before the first interval (engine idling; ratio and
+        mode weights of ``x0``'s first interval, so the first interval starts without a
+        ratio rate or a switch)."""
+        rows = [demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s,
+                (demand.wheel_torque_Nm > 0.0).astype(float)]
+        if self.idx.fixed:
+            if fixed_modes is None:
+                raise ValueError("a fixed-mode problem needs the modes (fixed_modes)")
+            rows += [(np.asarray(fixed_modes) == m).astype(float) for m in range(len(self.idx.modes))]
+        data = np.vstack(rows)
         start = x0[:, 0].copy()
         start[1] = self.pt.engine.idle_speed_rad_s / SPEED_NOMINAL_RAD_S
         return np.concatenate([data.ravel(order="F"), start])
@@ -301,13 +366,20 @@ class CycleProblem:
         x[1] = np.clip(np.maximum(r * w_out, pt.engine.idle_speed_rad_s), pt.engine.idle_speed_rad_s,
                        pt.engine.max_speed_rad_s) / SPEED_NOMINAL_RAD_S
         x[2] = np.maximum(-demand.wheel_torque_Nm, 0.0) / BRAKE_NOMINAL_NM * 0.5
-        lo, hi = self.bounds(demand)
-        weights = hi[[idx.weight(m) for m in range(len(idx.modes))]]
-        x[[idx.weight(m) for m in range(len(idx.modes))]] = weights / weights.sum(axis=0)
+        if not idx.fixed:
+            lo, hi = self.bounds(demand)
+            weights = hi[[idx.weight(m) for m in range(len(idx.modes))]]
+            x[[idx.weight(m) for m in range(len(idx.modes))]] = weights / weights.sum(axis=0)
         t_out = np.abs(demand.wheel_torque_Nm) / pt.driveline.final_drive_ratio
         for m in range(len(idx.modes)):
             x[idx.cvt(m)] = (t_out / r + 2.0) / CVT_TORQUE_NOMINAL_NM
         return x
+
+    def fixed_start(self, x: np.ndarray, fixed_modes: np.ndarray) -> np.ndarray:
+        """A free-mode decision matrix ``x`` as the start of the fixed-mode problem: each
+        interval's ratio, engine speed, brake and the CVT torque of its mode."""
+        cvt = np.array([x[self.idx.cvt(m)] for m in range(len(self.idx.modes))])
+        return np.vstack([x[:3], cvt[np.asarray(fixed_modes), np.arange(x.shape[1])]])
 
     def guess_like(self, ratio: np.ndarray) -> np.ndarray:
         """An all-zero scaled decision matrix of this problem's shape (ratio row set)."""
@@ -322,17 +394,26 @@ class CycleProblem:
         if len(demand.dt_s) != self.n:
             raise ValueError(f"this problem has {self.n} intervals, the cycle {len(demand.dt_s)}")
         lo, hi = self.bounds(demand, fixed_modes)
-        p = self.parameters(demand, x0)  # the start from x0 as given: independent of the bounds
+        # the start from x0 as given: independent of the bounds
+        p = self.parameters(demand, x0, fixed_modes)
         x0 = np.clip(x0, lo, hi)
-        args = dict(x0=x0.ravel(order="F"), p=p, lbx=lo.ravel(order="F"),
-                    ubx=hi.ravel(order="F"), lbg=np.tile(self.g_lb, self.n), ubg=np.tile(self.g_ub, self.n))
+        g_lb, g_ub = np.tile(self.g_lb[:, None], self.n), np.tile(self.g_ub[:, None], self.n)
+        constant_g = 0.0
+        if self.idx.fixed:
+            # the clutch (row 3) slips only while driving, never in neutral (Eq. of `interval_expressions`)
+            neutral = np.asarray(fixed_modes) == self.idx.modes.index("neutral")
+            slip = (demand.wheel_torque_Nm > 0.0) | neutral
+            g_ub[3] = np.where(slip, self.pt.engine.max_speed_rad_s / SPEED_NOMINAL_RAD_S, 0.0)
+            constant_g = self.settings.mode_switch_cost_g * float(np.count_nonzero(np.diff(fixed_modes)))
+        args = dict(x0=x0.ravel(order="F"), p=p, lbx=lo.ravel(order="F"), ubx=hi.ravel(order="F"),
+                    lbg=g_lb.ravel(order="F"), ubg=g_ub.ravel(order="F"))
         t0 = time.perf_counter()
         solver = self._solver(warm)
         built = time.perf_counter() - t0
         t0 = time.perf_counter()
         out = solver(**args)
         stats = solver.stats()
-        return dict(x=np.asarray(out["x"]).reshape(self.idx.size, self.n, order="F"), f=float(out["f"]),
+        return dict(x=np.asarray(out["x"]).reshape(self.idx.size, self.n, order="F"), f=float(out["f"]) + constant_g,
                     fuel_g=float(self.fuel_function(out["x"], args["p"])),
                     lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
                     success=bool(stats["success"]), status=stats["return_status"], iterations=stats["iter_count"],
@@ -343,6 +424,8 @@ class CycleProblem:
 
 
 @functools.lru_cache(maxsize=16)
-def problem(pt: Powertrain, n_intervals: int, settings: OCPSettings = OCPSettings()) -> CycleProblem:
-    """The cached NLP of a powertrain and cycle length (built once, reused)."""
-    return CycleProblem(pt, n_intervals, settings)
+def problem(pt: Powertrain, n_intervals: int, settings: OCPSettings = OCPSettings(),
+            fixed_modes: bool = False) -> CycleProblem:
+    """The cached NLP of a powertrain and cycle length (built once, reused); ``fixed_modes``:
+    the formulation for modes given as data."""
+    return CycleProblem(pt, n_intervals, settings, fixed_modes)

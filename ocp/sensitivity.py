@@ -40,7 +40,7 @@ from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
 from ocp import design as D
 from ocp.api import dp_following, dp_start
 from ocp.optimise import solve_nlp
-from ocp.problem import BRAKE_NOMINAL_NM, N_DATA, problem
+from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, problem
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
 
@@ -97,7 +97,7 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     d, demand, kkt = opt.design, opt.demand, opt.kkt
     pt = d.powertrain
     settings = dataclasses.replace(d.settings, integer="dp")
-    prob = problem(pt, len(demand.dt_s), settings)
+    prob = problem(pt, len(demand.dt_s), settings, fixed_modes=True)
     theta, d_sym = _symbolic_design(d, names)
     pt_sym = d_sym.powertrain
     rate_max = d_sym.settings.ratio_rate_max_per_s
@@ -106,15 +106,16 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     n, size, n_g = prob.n, prob.idx.size, prob.n_g
 
     # interval k: l_k = cost_k + lambda_k' g_k, its partials in theta and in the wheel torque
-    xp, x, p, lam = ca.SX.sym("xp", size), ca.SX.sym("x", size), ca.SX.sym("p", N_DATA), ca.SX.sym("lam", n_g)
+    xp, x, lam = ca.SX.sym("xp", size), ca.SX.sym("x", size), ca.SX.sym("lam", n_g)
+    p = ca.SX.sym("p", prob.idx.n_parameters)
     cost, g, _ = prob.interval_expressions(xp, x, p, pt_sym, rate_max)
     ell = cost + ca.dot(lam, g)
     partials = ca.Function("interval_partials", [xp, x, p, lam, theta],
                            [ca.jacobian(ell, theta), ca.jacobian(ell, p[1])])
     X = kkt["x"]
-    p_all = prob.parameters(demand, kkt["x0"])
+    p_all = prob.parameters(demand, kkt["x0"], opt.modes)
     prev = np.column_stack([p_all[-size:], X[:, :-1]])  # the start, then the previous interval
-    P = p_all[:-size].reshape(N_DATA, n, order="F")
+    P = p_all[:-size].reshape(prob.idx.n_parameters, n, order="F")
     theta0 = np.array([D.parameter(name).get(d) for name in names], dtype=float)
     d_theta, d_torque = (np.asarray(v) for v in partials.map(n)(prev, X, P, kkt["lam_g"].reshape(n_g, n, order="F"),
                                                                 theta0))
@@ -129,15 +130,20 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     dtw[opt.miss] = 0.0
     total += (d_torque.ravel()[:, None] * dtw).sum(axis=0)
 
-    # parameter-dependent bounds: the ratio's upper bound, the brake torque's upper bound
+    # parameter-dependent bounds (x <= ub(theta): -lam_x+ dub/dtheta; x >= lb(theta): -lam_x- dlb/dtheta):
+    # the ratio's upper bound (lock: 1), the brake torque's, the CVT's rated torque (+-)
     lam_x = kkt["lam_x"].reshape(size, n, order="F")
-    upper = np.maximum(lam_x, 0.0)
-    r_max = pt_sym.ratio_range(prob.lay.drive_mode)[1]
-    d_rmax = np.asarray(ca.Function("drmax", [theta], [ca.jacobian(r_max, theta)])(theta0)).ravel()
-    total -= upper[0].sum() * d_rmax
+    upper, lower = np.maximum(lam_x, 0.0), np.minimum(lam_x, 0.0)
+    params_sym = pt_sym.transmission(prob.lay.drive_mode).params
+    d_rmax, d_rated = (np.asarray(ca.Function("dbound", [theta], [ca.jacobian(ca.SX(v), theta)])(theta0)).ravel()
+                       for v in (pt_sym.ratio_range(prob.lay.drive_mode)[1], params_sym.cvt.rated_torque_Nm))
+    lo, hi = prob.bounds(demand, opt.modes)
+    total -= upper[0][hi[0] == prob.ratio_max].sum() * d_rmax
     braking = demand.wheel_torque_Nm < 0.0
     d_brake_hi = np.where(braking[:, None], -dtw / BRAKE_NOMINAL_NM, 0.0)  # d max(-T_w, 0)/NOM
     total -= (upper[2][:, None] * d_brake_hi).sum(axis=0)
+    rated = prob.rated_cvt_torque_Nm / CVT_TORQUE_NOMINAL_NM
+    total -= (upper[3][hi[3] == rated].sum() - lower[3][lo[3] == -rated].sum()) * d_rated / CVT_TORQUE_NOMINAL_NM
     return total
 
 

@@ -36,7 +36,10 @@ class OCPSettings:
     #: each interval's symbolic derivatives (much faster than CasADi's default
     #: differentiation of the whole mapped graph; same numbers)
     structured_derivatives: bool = True
-    #: compile the NLP's functions to C (CasADi JIT with the system's C compiler): slower
+    #: evaluate each interval's functions and derivatives as C code compiled once and cached
+    #: on disk (`models.compiled`; same numbers, several times faster than CasADi's VM)
+    compiled: bool = True
+    #: compile the whole NLP's functions to C (CasADi JIT with the system's C compiler): slower
     #: to build (seconds), several times faster per IPOPT iteration
     jit: bool = False
     #: extra solver options as (name, value) pairs, e.g. (("expand", True),)
