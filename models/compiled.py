@@ -47,16 +47,18 @@ def cache_dir() -> Path:
     return Path(base) / "cvpst"
 
 
-def compiled(f: ca.Function) -> ca.Function:
+def compiled(f: ca.Function, derivatives: bool = False) -> ca.Function:
     """``f`` compiled to C (a `casadi.external` on a cached shared library), or ``f``.
 
-    Falls back to ``f`` with one warning per process when the compiler fails; silently
+    ``derivatives``: also compile its first-order forward and reverse derivatives, so that
+    CasADi can differentiate expressions that call it once (a compiled Function has no
+    symbolic derivatives of its own). Falls back to ``f`` with one warning per process when the compiler fails; silently
     when compiling is off or ``f`` is too small to gain.
     """
     if not enabled() or not f.is_a("SXFunction") or f.n_instructions() < MIN_INSTRUCTIONS:
         return f
     try:
-        return _load(f)
+        return _load(f, derivatives)
     except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
         global _warned
         if not _warned:
@@ -67,11 +69,12 @@ def compiled(f: ca.Function) -> ca.Function:
         return f
 
 
-def _load(f: ca.Function) -> ca.Function:
+def _load(f: ca.Function, derivatives: bool) -> ca.Function:
     compiler = shlex.split(os.environ.get("CC", "cc"))
     with tempfile.TemporaryDirectory(prefix="cvpst-cg-") as tmp:
         gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
-        gen.add(f)
+        for part in [f] + ([f.forward(1), f.reverse(1)] if derivatives else []):
+            gen.add(part)
         gen.generate(tmp + os.sep)
         source = Path(tmp, f"{f.name()}.c").read_bytes()
         key = hashlib.sha256(b"\0".join([source, " ".join(compiler + list(FLAGS)).encode(),
