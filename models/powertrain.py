@@ -245,9 +245,16 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
                if engine_speed_rad_s is None else engine_speed_rad_s)
         t_out = driveline.output_torque_Nm(delivered, pt.driveline)
     loss_fd = t_out * w_out - delivered * wheel_speed_rad_s
-    bp = tm.point(w_in, t_out, r, cvt_torque_in_Nm, ratio_rate_per_s if mode in DRIVE_MODES else 0.0)
-    t_in = bp.torque_in_Nm
-    loss_clutch = launch_clutch.loss_W(t_in, w_e, w_in)
+    rate = ratio_rate_per_s if mode in DRIVE_MODES else 0.0
+    bp = tm.point(w_in, t_out, r, cvt_torque_in_Nm, rate)
+    # the pump is engine-driven (ahead of the launch clutch): the transmission's input torque
+    # holds it at the input speed; while the clutch slips it turns at the engine's speed
+    duty = layouts.pump_duty(pt.layout, mode, tm.params)
+    pump_in = pump.torque_Nm(w_in, duty, tm.params.pump, rate)
+    pump_engine = pump.torque_Nm(w_e, duty, tm.params.pump, rate)
+    t_clutch = bp.torque_in_Nm - pump_in  # through the launch clutch
+    t_in = t_clutch + pump_engine  # what the engine delivers, inertia apart
+    loss_clutch = launch_clutch.loss_W(t_clutch, w_e, w_in)
     w_prev = w_e if engine_speed_prev_rad_s is None else engine_speed_prev_rad_s
     p_inertia = inertia_power_W(w_prev, w_e, dt_s, e)
     t_e = t_in + p_inertia / w_e
@@ -255,6 +262,7 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
     t_max = engine_model.max_torque_Nm(w_e, e)
     t_mot = engine_model.motoring_torque_Nm(w_e, e)
     losses = dict(bp.losses_W)
+    losses["pump"] = pump_engine * w_e
     losses["launch_clutch"] = loss_clutch
     losses["final_drive"] = loss_fd
     inf = math.inf
@@ -518,25 +526,31 @@ def fuel_rate_kg_s(pt: Powertrain, engine_speed_rad_s, engine_torque_Nm):
     return _call(_engine_functions(pt.engine)[0], engine_speed_rad_s, engine_torque_Nm)
 
 
-def pump_torque_change_Nm(pt: Powertrain, mode: str, input_speed_rad_s, ratio_rate_per_s):
-    """Extra pump torque at the input for a ratio rate, against the steady ratio.
+def pump_torque_change_Nm(pt: Powertrain, mode: str, input_speed_rad_s, ratio_rate_per_s, engine_speed_rad_s=None):
+    """Pump torque on the engine at a ratio rate and engine speed, less the steady pump at
+    the input speed that the transmission's input torque holds.
 
-    The pump enters the transmission's input torque additively (`models.layouts.backward`):
-    ``T_in(rate) = T_in(0) + this``.
+    The pump enters the transmission's input torque additively (`models.layouts.backward`)
+    at the input speed; it is engine-driven, so while the launch clutch slips it turns at
+    the engine's speed (:func:`point`): engine-side torque ``= T_in(0) + this``
+    (``engine_speed_rad_s`` defaults to the input speed: no slip).
     """
-    if mode not in DRIVE_MODES:
-        return 0.0 * np.asarray(input_speed_rad_s, dtype=float)
+    w_in = np.asarray(input_speed_rad_s, dtype=float)
+    w_e = w_in if engine_speed_rad_s is None else engine_speed_rad_s
+    if mode == "neutral":
+        return 0.0 * w_in
     params = pt.transmission(mode).params
     duty = layouts.pump_duty(pt.layout, mode, params)
-    return _call(_pump_function(pt.layout, mode, pt.model_variant, duty), input_speed_rad_s, ratio_rate_per_s)
+    rate = ratio_rate_per_s if mode in DRIVE_MODES else 0.0 * w_in
+    return _call(_pump_function(pt.layout, mode, pt.model_variant, duty), w_in, w_e, rate)
 
 
 @functools.lru_cache(maxsize=64)
 def _pump_function(layout, mode, model_variant, duty):
     params = transmission_model(layout, mode, model_variant).params
-    w, rate = ca.SX.sym("w"), ca.SX.sym("rate")
-    change = pump.torque_Nm(w, duty, params.pump, rate) - pump.torque_Nm(w, duty, params.pump, 0.0)
-    return compiled(ca.Function("pump_change", [w, rate], [change]))
+    w_in, w_e, rate = ca.SX.sym("w_in"), ca.SX.sym("w_e"), ca.SX.sym("rate")
+    change = pump.torque_Nm(w_e, duty, params.pump, rate) - pump.torque_Nm(w_in, duty, params.pump, 0.0)
+    return compiled(ca.Function("pump_change", [w_in, w_e, rate], [change]))
 
 
 # --- candidates over all intervals -----------------------------------------------------
@@ -597,9 +611,10 @@ class CandidateSet:
         dt = np.asarray(dt_s, dtype=float)
         rate = np.where(drive, (self.state[at] - np.asarray(cvt_state_prev, dtype=float)) / dt, 0.0) + 0.0 * w_e
         d_pump = np.zeros_like(w_e)
-        if drive.any():
-            d_pump = np.where(drive, pump_torque_change_Nm(pt, layouts.layout(pt.layout).drive_mode,
-                                                           self.input_speed_rad_s[at], rate), 0.0)
+        for m in set(mode) - {"neutral"}:  # the rate's pump work, the pump at the engine's speed
+            on = mode == m
+            if on.any():
+                d_pump = np.where(on, pump_torque_change_Nm(pt, m, self.input_speed_rad_s[at], rate, w_e), d_pump)
         p_j = inertia_power_W(w_prev, w_e, dt, e)
         t_j = p_j / w_e
         t_lim = self.motoring_torque_Nm[at] - t_j
@@ -926,10 +941,12 @@ def _deliver_max(grid: CandidateGrid, rows, w_prev, s_prev, dt):
     rate = (grid.state[rows, cols] - s_prev) / dt if mode in DRIVE_MODES else 0.0 * w_e
     t_j = inertia_power_W(w_prev, w_e, dt, e) / w_e
     target = grid.max_torque_Nm[rows, cols] - t_j
-    t_dem = grid.input_torque_Nm[rows, cols] + pump_torque_change_Nm(pt, mode, w_in, rate)
+    t_dem = grid.input_torque_Nm[rows, cols] + pump_torque_change_Nm(pt, mode, w_in, rate, w_e)
     scale = np.clip(target / np.where(t_dem > 0, t_dem, 1.0), 0.0, 1.0)
     solver = _solver(pt.layout, mode, pt.model_variant)
-    t_out, t_cvt = solver.forward(w_in, target, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
+    # the transmission's input torque holds the pump at the input speed, the engine turns it at its own
+    slip_pump = pump_torque_change_Nm(pt, mode, w_in, rate, w_e) - pump_torque_change_Nm(pt, mode, w_in, rate)
+    t_out, t_cvt = solver.forward(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
                                   scale * grid.cvt_torque_in_Nm[rows, cols])
     t_wheel = driveline.wheel_torque_Nm(t_out, pt.driveline)
     frame = evaluate_points(pt, mode, wheel_speed_rad_s=w_w, wheel_torque_Nm=t_wheel, ratio=r, cvt_torque_in_Nm=t_cvt,

@@ -77,7 +77,7 @@ def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: n
         if ok.any():
             f1 = fuel_rate_kg_s(pt, w[ok], t[ok] + _DT_NM)
             marginal[ok] = (f1 - cols["fuel_rate_kg_s"][ok]) / (_DT_NM * w[ok])  # kg/s per W
-            pump[ok] = pump_torque_change_Nm(pt, mode, cols["input_speed_rad_s"][ok], 1.0)
+            pump[ok] = pump_torque_change_Nm(pt, mode, w[ok], 1.0)  # the rate part, at the engine speed
         cols["fuel_rate_kg_s"] = np.where(ok, cols["fuel_rate_kg_s"], np.inf)
         out[mode] = dict(cols, feasible=ok, marginal=marginal, pump=pump)
     return out

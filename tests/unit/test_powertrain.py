@@ -178,6 +178,32 @@ def test_launch_clutch_slips_only_in_the_launch_ratio_and_below_idle():
     assert np.all(w_in < pt.engine.idle_speed_rad_s + pt.clutch.blend_width_rad_s / 2)
 
 
+@pytest.mark.parametrize("layout", list(LAYOUTS))
+def test_the_engine_driven_pump_turns_at_engine_speed_while_the_clutch_slips(layout):
+    """Launch candidates (clutch slipping, input below idle): the pump absorbs its torque at
+    the engine's speed, not at the input's, and the energy balance still closes."""
+    from models import layouts, pump
+
+    pt = powertrain(layout)
+    mode = layouts.layout(layout).drive_mode
+    demand = wheel_demand(ramp_cycle(), pt.vehicle)
+    r_max = pt.ratio_range(mode)[1]
+    c = evaluate_candidates(pt, demand, mode, ratios=[r_max], engine_speed_floors_rad_s=[130.0])
+    slip = c["feasible"][:, 0] & (c["slip_speed_rad_s"][:, 0] > 1.0)
+    assert slip.any()
+    params = pt.transmission(mode).params
+    duty = layouts.pump_duty(layout, mode, params)
+    w_e, w_in = c["engine_speed_rad_s"][slip, 0], c["input_speed_rad_s"][slip, 0]
+    at_engine = np.array([float(pump.torque_Nm(w, duty, params.pump)) * w for w in w_e])
+    at_input = np.array([float(pump.torque_Nm(w, duty, params.pump)) * w for w in w_in])
+    np.testing.assert_allclose(c["loss_pump_W"][slip, 0], at_engine, rtol=1e-12)
+    if duty != "none":
+        # below full-power speed the pump's power follows its speed
+        assert np.all(at_engine >= at_input * (1 - 1e-12)) and np.any(at_engine > 1.5 * at_input)
+    values = {k: v[slip, 0] for k, v in c.items() if k in POINT_FIELDS}
+    assert np.all(balance_residual(values) < 1e-9)
+
+
 def test_schedule_with_a_trace_miss():
     """A launch far beyond the engine: TraceMissError naming the time, or delivered power."""
     pt = powertrain("cvpst")
