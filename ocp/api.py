@@ -15,7 +15,7 @@ from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
 from ocp.dp import NoAdmissibleState, solve_dp
 from ocp.optimise import solve_nlp
-from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, SPEED_NOMINAL_RAD_S
+from ocp.problem import problem
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
 
@@ -28,7 +28,8 @@ TRACE_MISS_MARGIN = 0.03
 
 
 def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
-    """The demand the car can follow, and the intervals it cannot.
+    """The demand the car can follow, the intervals it cannot, and the causal probe's
+    `Solution` (a schedule that follows it).
 
     The causal baseline (`ocp.baseline`, delivering the engine's maximum where it falls
     short) finds the intervals where no admissible mode and ratio meets the demand.
@@ -40,7 +41,7 @@ def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     frame = probe.frame
     miss = frame["trace_miss"].to_numpy(dtype=bool)
     if not miss.any():
-        return demand, miss
+        return demand, miss, probe
     table = pd.DataFrame({"t_s": frame["t_s"][miss], "demand_W": frame["wheel_power_demand_W"][miss],
                           "available_W": frame["wheel_power_W"][miss]})
     if not allow_trace_miss:
@@ -49,13 +50,22 @@ def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     # what the baseline delivered with its own engine-speed history, less a margin so that
     # the optimiser's history (another engine speed before the interval) can deliver it too
     torque[miss] = (1.0 - TRACE_MISS_MARGIN) * frame["wheel_torque_Nm"].to_numpy()[miss]
-    return demand.with_wheel_torque(torque), miss
+    return demand.with_wheel_torque(torque), miss, probe
 
 
 def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
     """The fixed-mode NLP's start (scaled decision matrix) from the DP's schedule."""
-    return np.vstack([dp["ratio"], dp["engine_speed_rad_s"] / SPEED_NOMINAL_RAD_S,
-                      dp["brake_torque_Nm"] / BRAKE_NOMINAL_NM, dp["cvt_torque_in_Nm"] / CVT_TORQUE_NOMINAL_NM])
+    return problem(pt, len(demand.dt_s), settings, fixed_modes=True).start_from(
+        dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"], dp["cvt_torque_in_Nm"])
+
+
+def probe_start(pt, demand: WheelDemand, settings: OCPSettings, probe: Solution) -> np.ndarray:
+    """The relaxed NLP's start from the causal probe's schedule (`followable_demand`)."""
+    f = probe.frame
+    modes = np.array([pt.modes.index(m) for m in f["mode"]])
+    return problem(pt, len(demand.dt_s), settings).start_from(
+        modes, f["ratio"].to_numpy(), f["engine_speed_rad_s"].to_numpy(), f["brake_torque_Nm"].to_numpy(),
+        f["cvt_torque_in_Nm"].to_numpy())
 
 
 def solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss: bool):
@@ -92,7 +102,7 @@ def dp_following(pt, cycle, demand: WheelDemand, settings, allow_trace_miss: boo
             return dp, demand, np.zeros(len(demand.dt_s), dtype=bool)
     except NoAdmissibleState:
         pass
-    followed, miss = followable_demand(pt, cycle, demand, allow_trace_miss)
+    followed, miss, _ = followable_demand(pt, cycle, demand, allow_trace_miss)
     dp, followed = solve_dp_following(pt, followed, settings, miss, allow_trace_miss)
     return dp, followed, miss
 
@@ -130,7 +140,7 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
         dp, demand, miss = dp_following(pt, cycle, original, settings, allow_trace_miss)
         meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_ratio_step=dp["ratio_grid_step"])
     else:
-        demand, miss = followable_demand(pt, cycle, original, allow_trace_miss)
+        demand, miss, probe = followable_demand(pt, cycle, original, allow_trace_miss)
     if solver == "dp":
         # exact numbers of the DP's schedule; the brake share is settled with the actual
         # engine-speed history (inertia), which the DP's stage costs only linearise
@@ -140,7 +150,9 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
                                  allow_trace_miss=allow_trace_miss, where=f"{layout} on {cycle.name}: ")
         meta.update(solver="dp", success=True, dp_relaxed_intervals=len(dp["relaxed_intervals"]))
     else:
-        x0 = dp_start(pt, demand, settings, dp) if settings.integer == "dp" else None
+        # the NLP starts from the DP's schedule, or (sum-up rounding) the causal probe's
+        x0 = dp_start(pt, demand, settings, dp) if settings.integer == "dp" else probe_start(pt, demand, settings,
+                                                                                            probe)
         result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=dp["modes"] if settings.integer == "dp" else None)
         traj = result.trajectory
         meta.update(solver="nlp", success=True, integer=settings.integer, relaxed_fuel_g=result.relaxed_fuel_g,

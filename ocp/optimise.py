@@ -107,7 +107,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
     prob = problem(pt, n, settings)
     build += time.perf_counter() - t0
     x_start = prob.guess(demand) if x0 is None else x0
-    relaxed = prob.solve(demand, x_start)
+    relaxed = prob.solve(demand, x_start, warm=x0 is not None)
     if not relaxed["success"]:
         last = _trajectory_of(pt, demand, prob, np.argmax(prob.mode_weights(relaxed["x"]), axis=0), relaxed["x"])
         raise OptimisationError(f"{pt.layout}: the relaxed NLP did not converge (IPOPT: {relaxed['status']}, "

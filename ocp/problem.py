@@ -375,6 +375,22 @@ class CycleProblem:
             x[idx.cvt(m)] = (t_out / r + 2.0) / CVT_TORQUE_NOMINAL_NM
         return x
 
+    def start_from(self, modes, ratio, engine_speed_rad_s, brake_torque_Nm, cvt_torque_in_Nm) -> np.ndarray:
+        """A scaled decision matrix from a schedule (mode indices and SI values per interval);
+        with free modes one-hot weights, the other modes' CVT torques at a harmless value."""
+        modes = np.asarray(modes)
+        cvt = np.nan_to_num(np.asarray(cvt_torque_in_Nm, dtype=float), nan=IDLE_CVT_TORQUE_NM) / CVT_TORQUE_NOMINAL_NM
+        x = np.zeros((self.idx.size, self.n))
+        x[0], x[1] = ratio, np.asarray(engine_speed_rad_s, dtype=float) / SPEED_NOMINAL_RAD_S
+        x[2] = np.asarray(brake_torque_Nm, dtype=float) / BRAKE_NOMINAL_NM
+        if self.idx.fixed:
+            x[3] = cvt
+            return x
+        for m in range(len(self.idx.modes)):
+            x[self.idx.weight(m)] = modes == m
+            x[self.idx.cvt(m)] = np.where(modes == m, cvt, IDLE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM)
+        return x
+
     def fixed_start(self, x: np.ndarray, fixed_modes: np.ndarray) -> np.ndarray:
         """A free-mode decision matrix ``x`` as the start of the fixed-mode problem: each
         interval's ratio, engine speed, brake and the CVT torque of its mode."""
