@@ -1,6 +1,7 @@
 """`cvpst compare`: every layout optimised over every cycle, saved pair by pair, and the study report."""
 from __future__ import annotations
 
+import os
 import sys
 
 HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/html and figures"
@@ -20,7 +21,9 @@ def add_arguments(p):
     p.add_argument("--vehicle", default="reference", metavar="NAME", help="vehicle (default: reference)")
     p.add_argument("--out", metavar="DIR", default="out/compare",
                    help="study directory (default out/compare); finished pairs in it are reused")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="pairs solved in parallel processes (default 1)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="pairs solved in parallel processes (default: the machine's CPU count, here "
+                        f"{os.cpu_count() or 1}; 1: in this process)")
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="follow every cycle as closely as the car can (default: only us06; a miss elsewhere fails "
                         "the pair)")
