@@ -358,7 +358,7 @@ class CycleProblem:
 
     def guess(self, demand: WheelDemand) -> np.ndarray:
         """A start: engine near 1500 rpm where the ratio allows, modes evenly weighted."""
-        idx, pt, lay = self.idx, self.pt, self.lay
+        idx, pt = self.idx, self.pt
         w_out = demand.wheel_speed_rad_s * pt.driveline.final_drive_ratio
         r = np.clip(157.0 / np.maximum(w_out, 1e-3), self.ratio_min, self.ratio_max)
         x = np.zeros((idx.size, self.n))
@@ -396,12 +396,6 @@ class CycleProblem:
         interval's ratio, engine speed, brake and the CVT torque of its mode."""
         cvt = np.array([x[self.idx.cvt(m)] for m in range(len(self.idx.modes))])
         return np.vstack([x[:3], cvt[np.asarray(fixed_modes), np.arange(x.shape[1])]])
-
-    def guess_like(self, ratio: np.ndarray) -> np.ndarray:
-        """An all-zero scaled decision matrix of this problem's shape (ratio row set)."""
-        x = np.zeros((self.idx.size, self.n))
-        x[0] = ratio
-        return x
 
     # --- solve --------------------------------------------------------------------
     def solve(self, demand: WheelDemand, x0: np.ndarray, fixed_modes: np.ndarray | None = None,

@@ -73,7 +73,6 @@ def test_point_function_is_the_point_expression():
 
 @pytest.mark.parametrize("layout, mode", [m for m in MODES if m[1] != "neutral"] + [("cvpst", "neutral")])
 def test_vectorised_newton_agrees_with_the_transmission_solver(layout, mode):
-    lay = LAYOUTS[layout]
     rng = np.random.default_rng(2)
     n = 40
     w = rng.uniform(90.0, 400.0, n)
