@@ -96,7 +96,8 @@ def report_solution(solution, args) -> None:
           f"CO2 {s['co2_g_per_km']:.1f} g/km, {s['mode_switches']} mode switches, {s['solve_time_s']:.1f} s")
     print(f"  energy (kJ): fuel {e['fuel'] / 1e3:.0f}, engine work {e['engine_work'] / 1e3:.0f}, wheel traction "
           f"{e['wheel_traction'] / 1e3:.0f}, friction brakes {e['friction_brakes'] / 1e3:.0f}")
-    print("  losses (kJ): " + ", ".join(f"{c} {e[c] / 1e3:.1f}" for c in LOSS_COMPONENTS if c in e))
+    # + 0.0 turns a rounded -0.0 (a lossless component's numerical noise) into 0.0
+    print("  losses (kJ): " + ", ".join(f"{c} {round(e[c] / 1e3, 1) + 0.0:.1f}" for c in LOSS_COMPONENTS if c in e))
     miss = s["trace_miss"]
     if miss["count"]:
         print(f"  trace miss at {miss['count']} interval(s), {miss['energy_short_J'] / 1e3:.1f} kJ short "
