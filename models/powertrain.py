@@ -586,13 +586,14 @@ class CandidateSet:
         parts = list(parts)
         out = cls.__new__(cls)
         out.pt, out.rows = parts[0].pt, parts[0].rows
+        out.tolerance_Nm = max(p.tolerance_Nm for p in parts)
         out.mode = np.concatenate([p.mode for p in parts])
         for name in cls._CELL:
             setattr(out, name, np.concatenate([np.broadcast_to(getattr(p, name), p.shape) for p in parts], axis=1))
         return out
 
     def engine_side(self, engine_speed_prev_rad_s, cvt_state_prev, dt_s, rows=slice(None), margin_Nm=0.0,
-                    columns=slice(None)):
+                    columns=slice(None), fuel=True):
         """Torques, fuel and feasibility for a history, at cells ``[rows, columns]``
         (the history arrays broadcast against them).
 
@@ -600,7 +601,8 @@ class CandidateSet:
         ``fuel_rate_kg_s``, ``engine_inertia_power_W``, ``ratio_rate_per_s``, ``category``
         (0 infeasible, 1 no brakes, 2 engine at its motoring torque and the brakes take the
         rest), ``feasible`` (with ``margin_Nm`` of safety on every torque limit), and
-        ``torque_short_Nm`` > 0 where only the engine's maximum torque fails.
+        ``torque_short_Nm`` > 0 where only the engine's maximum torque fails. ``fuel=False``:
+        leave the fuel rate out (NaN), for callers that evaluate the cells exactly anyway.
         """
         pt, e = self.pt, self.pt.engine
         at = (rows, columns)
@@ -635,11 +637,12 @@ class CandidateSet:
         rated = pt.transmission(layouts.layout(pt.layout).drive_mode).params.cvt.rated_torque_Nm
         cvt_ok = ~drive | (t_cvt <= rated + TORQUE_TOLERANCE_Nm - margin_Nm)
         feasible = admissible & (cat_a | cat_b) & torque_ok & cvt_ok
-        fuel = np.full(np.shape(t_e), np.nan)
-        fuel[feasible] = fuel_rate_kg_s(pt, w_e[feasible], t_e[feasible])
+        fuel_rate = np.full(np.shape(t_e), np.nan)
+        if fuel:
+            fuel_rate[feasible] = fuel_rate_kg_s(pt, w_e[feasible], t_e[feasible])
         category = np.where(feasible, np.where(cat_a, 1, 2), 0)
         short = np.where(admissible & (cat_a | cat_b) & ~torque_ok, t_e - self.max_torque_Nm[at], 0.0)
-        return {"engine_torque_Nm": t_e, "input_torque_Nm": t_clutch, "fuel_rate_kg_s": fuel,
+        return {"engine_torque_Nm": t_e, "input_torque_Nm": t_clutch, "fuel_rate_kg_s": fuel_rate,
                 "engine_inertia_power_W": p_j, "ratio_rate_per_s": rate, "category": category,
                 "feasible": feasible, "torque_short_Nm": short}
 
@@ -663,7 +666,7 @@ class CandidateGrid(CandidateSet):
                  rows=None, tolerance_Nm=_NEWTON_TOLERANCE_Nm, per_row=False, engine_speeds_rad_s=None,
                  launch_rules=True):
         layouts.check_mode(layouts.layout(pt.layout), mode)
-        self.pt = pt
+        self.pt, self.tolerance_Nm = pt, tolerance_Nm
         e = pt.engine
         rows = np.arange(len(demand.dt_s)) if rows is None else np.asarray(rows, dtype=int)
         self.rows = rows
@@ -787,7 +790,7 @@ def evaluate_candidates(pt: Powertrain, demand: WheelDemand, mode: str, ratios=N
     s_prev = grid.state if cvt_state_prev is None else np.broadcast_to(
         np.asarray(cvt_state_prev, dtype=float).reshape(n, -1), (n, m))
     dt = np.broadcast_to(demand.dt_s[:, None], (n, m))
-    side = grid.engine_side(w_prev, s_prev, dt)
+    side = grid.engine_side(w_prev, s_prev, dt, fuel=False)  # the fuel comes exactly from `_exact`
     i, j = np.nonzero(side["feasible"])
     values = _exact(grid, i, j, side["category"][i, j], side["input_torque_Nm"][i, j],
                     side["ratio_rate_per_s"][i, j], w_prev[i, j], dt[i, j])
@@ -814,7 +817,8 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
     r = grid.ratio[i, j]
     b = category == 2
     a = ~b
-    if a.any():  # re-solve at the tight tolerance (the grid may have screened with a looser one)
+    screened = grid.tolerance_Nm > _NEWTON_TOLERANCE_Nm or np.any(rate[a] != 0.0)
+    if a.any() and screened:  # re-solve at the tight tolerance (the grid may have screened with a looser one)
         t_cvt[a] = solver.backward(w_in[a], t_out[a], r[a], rate[a], guess=t_cvt[a])[1]
     if b.any():
         t0 = grid.input_torque_zero_Nm[i, j][b]
