@@ -612,11 +612,13 @@ class CandidateSet:
         w_prev = np.asarray(engine_speed_prev_rad_s, dtype=float)
         dt = np.asarray(dt_s, dtype=float)
         rate = np.where(drive, (self.state[at] - np.asarray(cvt_state_prev, dtype=float)) / dt, 0.0) + 0.0 * w_e
+        # the rate's pump work and the pump at the engine's speed (zero when steady and engaged)
+        w_in = np.broadcast_to(self.input_speed_rad_s[at], w_e.shape)
         d_pump = np.zeros_like(w_e)
-        for m in set(mode) - {"neutral"}:  # the rate's pump work, the pump at the engine's speed
-            on = mode == m
-            if on.any():
-                d_pump = np.where(on, pump_torque_change_Nm(pt, m, self.input_speed_rad_s[at], rate, w_e), d_pump)
+        for m in sorted(set(mode) - {"neutral"}):
+            cells = np.broadcast_to(mode == m, w_e.shape) & ((rate != 0.0) | (w_e != w_in))
+            if cells.any():
+                d_pump[cells] = pump_torque_change_Nm(pt, m, w_in[cells], rate[cells], w_e[cells])
         p_j = inertia_power_W(w_prev, w_e, dt, e)
         t_j = p_j / w_e
         t_lim = self.motoring_torque_Nm[at] - t_j
