@@ -358,7 +358,9 @@ def _evaluate(f: ca.Function, *arrays) -> list:
     n = ins[0].size
     if any(a.size != n for a in ins) or len(ins) != f.n_in():
         raise ValueError(f"{f.name()}: {len(ins)} inputs of sizes {[a.size for a in ins]}")
-    outs = [np.empty(n) for _ in range(f.n_out())]
+    # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
+    # that vanishes identically), which must then read as 0, not as whatever the memory held
+    outs = [np.zeros(n) for _ in range(f.n_out())]
     for start in range(0, n, _CHUNK):
         stop = min(n, start + _CHUNK)
         buf, trigger = _mapped(f, stop - start).buffer()

@@ -269,3 +269,19 @@ def test_schedule_with_given_engine_speeds_slips_the_clutch_anywhere_in_traction
     e = pt.engine
     assert energy == pytest.approx(0.5 * e.inertia_kg_m2 * (frame.engine_speed_rad_s.iloc[-1] ** 2
                                                            - e.idle_speed_rad_s ** 2), abs=1e-6)
+
+
+def test_elementwise_evaluation_reads_structural_zeros_as_zero():
+    """A structurally zero output (a derivative that vanishes identically, e.g. the shaft CVT's
+    dT_in/dT_out at a fixed CVT torque) is never written by CasADi: it must read as 0."""
+    from models.powertrain import _evaluate
+
+    x = ca.SX.sym("x")
+    f = ca.Function("f", [x], [2.0 * x, ca.jacobian(2.0 * x, ca.SX.sym("unrelated"))])
+    assert f.sparsity_out(1).nnz() == 0
+    for _ in range(3):  # leave freed memory full of non-zeros for the next allocation
+        junk = np.full(50_000, 7.0)
+        del junk
+        doubled, zero = _evaluate(f, np.arange(50_000, dtype=float))
+        assert np.array_equal(doubled, 2.0 * np.arange(50_000)) and not zero.any()
+    assert _solver("shaft_cvt", "drive", "default")._forward.sparsity_out(2).nnz() == 0  # the case in the model
