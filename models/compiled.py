@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shlex
+import shutil
 import subprocess
 import tempfile
 import warnings
@@ -47,48 +48,123 @@ def cache_dir() -> Path:
     return Path(base) / "cvpst"
 
 
-def compiled(f: ca.Function, derivatives: bool = False) -> ca.Function:
+def compiled(f: ca.Function, derivatives: bool = False, background: bool = False):
     """``f`` compiled to C (a `casadi.external` on a cached shared library), or ``f``.
 
     ``derivatives``: also compile its first-order forward and reverse derivatives, so that
     CasADi can differentiate expressions that call it once (a compiled Function has no
-    symbolic derivatives of its own). Falls back to ``f`` with one warning per process when the compiler fails; silently
-    when compiling is off or ``f`` is too small to gain.
+    symbolic derivatives of its own). ``background``: if the library is not cached yet,
+    start the compiler and return a `Lazy` stand-in that serves ``f`` (CasADi's VM) until
+    the library is ready, then the library: a function used only briefly (one design of a
+    sweep) never waits for the compiler. Falls back to ``f`` with one warning per process
+    when the compiler fails; silently when compiling is off or ``f`` is too small to gain.
     """
     if not enabled() or not f.is_a("SXFunction") or f.n_instructions() < MIN_INSTRUCTIONS:
         return f
     try:
-        return _load(f, derivatives)
+        source, target = _source(f, derivatives)
+        if target.exists():
+            return ca.external(f.name(), str(target))
+        build = _Build(f.name(), source, target)
+        if background:
+            return Lazy(f, build)
+        build.wait()
+        return ca.external(f.name(), str(target))
     except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
-        global _warned
-        if not _warned:
-            warnings.warn(f"cvpst: compiling CasADi functions failed ({exc}); using CasADi's interpreter "
-                          "(slower, same numbers). Set CVPST_COMPILE=0 to silence this.", RuntimeWarning,
-                          stacklevel=2)
-            _warned = True
+        _warn(exc)
         return f
 
 
-def _load(f: ca.Function, derivatives: bool) -> ca.Function:
-    compiler = shlex.split(os.environ.get("CC", "cc"))
+def resolve(f):
+    """The Function to evaluate now: a `Lazy` stand-in's current one, else ``f`` itself."""
+    return f.current() if isinstance(f, Lazy) else f
+
+
+class Lazy:
+    """``f`` until its compiled library is built (in the background), then the library.
+
+    Behaves as the Function it currently stands for (attribute access is forwarded); pass
+    it through :func:`resolve` where a `casadi.Function` object itself is needed.
+    """
+
+    def __init__(self, f: ca.Function, build: "_Build"):
+        self._f, self._build = f, build
+
+    def current(self) -> ca.Function:
+        if self._build is not None:
+            try:
+                if self._build.done():
+                    self._f, self._build = ca.external(self._f.name(), str(self._build.target)), None
+            except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
+                _warn(exc)
+                self._build = None  # stay with the interpreter
+        return self._f
+
+    def __getattr__(self, name):
+        return getattr(self.current(), name)
+
+
+def _warn(exc) -> None:
+    global _warned
+    if not _warned:
+        warnings.warn(f"cvpst: compiling CasADi functions failed ({exc}); using CasADi's interpreter "
+                      "(slower, same numbers). Set CVPST_COMPILE=0 to silence this.", RuntimeWarning, stacklevel=3)
+        _warned = True
+
+
+def _source(f: ca.Function, derivatives: bool) -> tuple[bytes, Path]:
+    """The generated C code of ``f`` (and its first derivatives) and its library's cache path."""
     with tempfile.TemporaryDirectory(prefix="cvpst-cg-") as tmp:
         gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
         for part in [f] + ([f.forward(1), f.reverse(1)] if derivatives else []):
             gen.add(part)
         gen.generate(tmp + os.sep)
         source = Path(tmp, f"{f.name()}.c").read_bytes()
-        key = hashlib.sha256(b"\0".join([source, " ".join(compiler + list(FLAGS)).encode(),
-                                         ca.__version__.encode()])).hexdigest()[:32]
-        target = cache_dir() / f"{f.name()}-{key}.so"
-        if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            fd, partial = tempfile.mkstemp(suffix=".so", dir=target.parent)
-            os.close(fd)
-            try:
-                subprocess.run([*compiler, *FLAGS, "-o", partial, str(Path(tmp, f"{f.name()}.c")), "-lm"],
-                               check=True, capture_output=True)
-                os.replace(partial, target)  # atomic: a reader sees the whole library or none
-            finally:
-                if os.path.exists(partial):
-                    os.unlink(partial)
-    return ca.external(f.name(), str(target))
+    key = hashlib.sha256(b"\0".join([source, " ".join(_compiler() + list(FLAGS)).encode(),
+                                     ca.__version__.encode()])).hexdigest()[:32]
+    return source, cache_dir() / f"{f.name()}-{key}.so"
+
+
+def _compiler() -> list[str]:
+    return shlex.split(os.environ.get("CC", "cc"))
+
+
+class _Build:
+    """One compiler run into a temporary file, moved atomically into the cache when done
+    (a reader sees the whole library or none; parallel builds of the same code are harmless)."""
+
+    def __init__(self, name: str, source: bytes, target: Path):
+        self.target = target
+        target.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = tempfile.TemporaryDirectory(prefix="cvpst-cc-")
+        c_file = Path(self._tmp.name, f"{name}.c")
+        c_file.write_bytes(source)
+        self._partial = str(Path(self._tmp.name, f"{name}.so"))
+        self._proc = subprocess.Popen([*_compiler(), *FLAGS, "-o", self._partial, str(c_file), "-lm"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+    def done(self) -> bool:
+        """True once the library is in the cache; raises if the compiler failed."""
+        if self._proc.poll() is None:
+            return False
+        self._finish()
+        return True
+
+    def wait(self) -> None:
+        self._proc.wait()
+        self._finish()
+
+    def _finish(self) -> None:
+        try:
+            if self._proc.returncode != 0:
+                raise subprocess.CalledProcessError(self._proc.returncode, self._proc.args,
+                                                    stderr=self._proc.stderr.read() if self._proc.stderr else None)
+            if not self.target.exists():
+                staged = tempfile.mkstemp(suffix=".so", dir=self.target.parent)
+                os.close(staged[0])
+                shutil.move(self._partial, staged[1])  # into the cache's file system first,
+                os.replace(staged[1], self.target)     # then atomically under its name
+        finally:
+            if self._proc.stderr:
+                self._proc.stderr.close()
+            self._tmp.cleanup()

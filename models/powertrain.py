@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
-from models.compiled import compiled
+from models.compiled import compiled, resolve
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
@@ -295,6 +295,12 @@ def _cvt_idle_or_stopped(tm: TransmissionModel) -> bool:
     return tm.mode not in DRIVE_MODES
 
 
+def _fast(f: ca.Function):
+    """``f`` for numbers: its compiled library when cached, else CasADi's VM while the library
+    builds in the background (`models.compiled`; the same numbers either way)."""
+    return compiled(f, background=True)
+
+
 #: the numeric columns of a point, in `point_function`'s output order
 POINT_FIELDS = ("wheel_power_W", "brake_torque_Nm", "brake_power_W", "output_speed_rad_s", "output_torque_Nm",
                 "input_speed_rad_s", "input_torque_Nm", "ratio", "cvt_ratio", "cvt_torque_in_Nm", "cvt_residual_Nm",
@@ -314,7 +320,7 @@ def point_function(pt: Powertrain, mode: str) -> ca.Function:
     syms = [ca.SX.sym(n) for n in POINT_INPUTS]
     p = point(pt, mode, *syms)
     outs = [getattr(p, f) if not f.startswith("loss_") else p.losses_W[f[5:-2]] for f in POINT_FIELDS]
-    return compiled(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
+    return _fast(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
                                 [ca.SX(o) if not isinstance(o, ca.SX) else o for o in outs]))
 
 
@@ -354,6 +360,7 @@ def _evaluate(f: ca.Function, *arrays) -> list:
     ``f.map(n)`` through a `casadi.FunctionBuffer` on the NumPy memory: no conversion to
     and from ``DM`` (which costs more than the evaluation itself).
     """
+    f = resolve(f)  # compiled once its library is ready (`models.compiled`)
     ins = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
     n = ins[0].size
     if any(a.size != n for a in ins) or len(ins) != f.n_in():
@@ -403,10 +410,10 @@ class _TransmissionSolver:
         #: False where no CVT carries torque in this mode: the residual is the CVT torque itself
         self.turns = not ca.is_equal(res, t)
         args = [w, t_out, r, rate, t]
-        self._newton = compiled(ca.Function("tm_newton", args, [t_in, res, ca.jacobian(res, t)]))
-        self._plain = compiled(ca.Function("tm_plain", args, [t_in, res]))
-        self._start = compiled(ca.Function("tm_start", args, [bp.cvt_output_torque_Nm, bp.cvt_ratio]))
-        self._forward = compiled(ca.Function("tm_forward", args, [t_in, res, ca.jacobian(t_in, t_out),
+        self._newton = _fast(ca.Function("tm_newton", args, [t_in, res, ca.jacobian(res, t)]))
+        self._plain = _fast(ca.Function("tm_plain", args, [t_in, res]))
+        self._start = _fast(ca.Function("tm_start", args, [bp.cvt_output_torque_Nm, bp.cvt_ratio]))
+        self._forward = _fast(ca.Function("tm_forward", args, [t_in, res, ca.jacobian(t_in, t_out),
                                                                   ca.jacobian(t_in, t), ca.jacobian(res, t_out),
                                                                   ca.jacobian(res, t)]))
 
@@ -509,8 +516,8 @@ def _solver(layout: str, mode: str, model_variant: str) -> _TransmissionSolver:
 def _engine_functions(p: EngineParameters):
     """(fuel(w, T), limits(w) -> (T_max, T_mot)) as casadi Functions of `models.engine`."""
     w, t = ca.SX.sym("w"), ca.SX.sym("t")
-    fuel = compiled(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
-    limits = compiled(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
+    fuel = _fast(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
+    limits = _fast(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
                                                   engine_model.motoring_torque_Nm(w, p)]))
     return fuel, limits
 
@@ -552,7 +559,7 @@ def _pump_function(layout, mode, model_variant, duty):
     params = transmission_model(layout, mode, model_variant).params
     w_in, w_e, rate = ca.SX.sym("w_in"), ca.SX.sym("w_e"), ca.SX.sym("rate")
     change = pump.torque_Nm(w_e, duty, params.pump, rate) - pump.torque_Nm(w_in, duty, params.pump, 0.0)
-    return compiled(ca.Function("pump_change", [w_in, w_e, rate], [change]))
+    return _fast(ca.Function("pump_change", [w_in, w_e, rate], [change]))
 
 
 # --- candidates over all intervals -----------------------------------------------------

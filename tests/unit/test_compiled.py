@@ -47,3 +47,20 @@ def test_switched_off_or_failing_compiler_falls_back_to_the_function(tmp_path, m
     with pytest.warns(RuntimeWarning, match="compiling CasADi functions failed"):
         assert C.compiled(f) is f
     assert not list(tmp_path.glob("*.so"))
+
+
+def test_background_build_serves_the_interpreter_until_the_library_is_ready(tmp_path, monkeypatch):
+    import time
+
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    f = _function(2.0)
+    lazy = C.compiled(f, background=True)
+    assert isinstance(lazy, C.Lazy) and C.resolve(lazy) is f  # the compiler has only just started
+    assert lazy.n_out() == 2 and lazy.name_in() == f.name_in()  # it behaves as the Function
+    for _ in range(600):  # up to a minute
+        if C.resolve(lazy).is_a("External"):
+            break
+        time.sleep(0.1)
+    assert C.resolve(lazy).is_a("External")
+    assert float(C.resolve(lazy)(0.3, 0.7)[0]) == float(f(0.3, 0.7)[0])
+    assert C.compiled(f, background=True).is_a("External")  # cached now: the library at once
