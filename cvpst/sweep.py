@@ -23,6 +23,7 @@ A case whose file exists is not computed again; a failed case is stored with its
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -51,6 +52,7 @@ from cvpst.study_io import (
     write_json_atomic,
 )
 from drive_cycles import DriveCycle
+from models.compiled import interpreted
 from models.errors import ModelInputError
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
@@ -262,7 +264,10 @@ def run_case(task: CaseTask) -> dict:
         record["code_sha256"] = code_sha256()
         design = D.design(task.layout, task.parameters, model=task.model, vehicle=task.vehicle,
                           settings=task.settings)
-        summary = _solve(task, design).summary
+        # a powertrain parameter makes every case's model functions its own: not worth compiling
+        one_off = any(D.parameter(name).kind == "powertrain" for name in task.parameters)
+        with interpreted() if one_off else contextlib.nullcontext():
+            summary = _solve(task, design).summary
         record.update(success=bool(summary.get("success", True)), error=None, error_type=None, traceback=None,
                       **_numbers(summary))
     except Exception as exc:  # noqa: BLE001 - a failed case is a result, not a crash

@@ -16,6 +16,7 @@ the compiler (default ``cc``).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shlex
@@ -38,6 +39,22 @@ _warned = False
 def enabled() -> bool:
     """Whether :func:`compiled` compiles (``CVPST_COMPILE`` is not ``0``/``false``/``no``)."""
     return os.environ.get("CVPST_COMPILE", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+@contextlib.contextmanager
+def interpreted():
+    """Within: no compiling (CasADi's interpreter), as with ``CVPST_COMPILE=0``; for Functions
+    used once (the designs of a sweep, each with its own constants), where the compiler's
+    CPU would be spent for nothing. Functions made before keep what they are."""
+    before = os.environ.get("CVPST_COMPILE")
+    os.environ["CVPST_COMPILE"] = "0"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("CVPST_COMPILE", None)
+        else:
+            os.environ["CVPST_COMPILE"] = before
 
 
 def cache_dir() -> Path:

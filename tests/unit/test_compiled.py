@@ -64,3 +64,15 @@ def test_background_build_serves_the_interpreter_until_the_library_is_ready(tmp_
     assert C.resolve(lazy).is_a("External")
     assert float(C.resolve(lazy)(0.3, 0.7)[0]) == float(f(0.3, 0.7)[0])
     assert C.compiled(f, background=True).is_a("External")  # cached now: the library at once
+
+
+def test_interpreted_turns_compiling_off_within_and_restores(monkeypatch):
+    monkeypatch.delenv("CVPST_COMPILE", raising=False)
+    f = _function(3.0)
+    with C.interpreted():
+        assert C.compiled(f) is f and not C.enabled()
+    assert C.enabled()
+    monkeypatch.setenv("CVPST_COMPILE", "no")
+    with C.interpreted():
+        pass
+    assert not C.enabled()  # the user's setting is kept
