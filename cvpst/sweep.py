@@ -249,6 +249,15 @@ def _tune_malloc() -> None:
         pass  # not glibc
 
 
+def _own_model(task: CaseTask, design: D.Design) -> bool:
+    """True where the case's transmission, engine, final drive or clutch differ from the
+    reference design's: its model functions (their constants) are its own, used once, and
+    compiling them (`models.compiled`) would cost more CPU than it saves."""
+    ref = D.design(task.layout, {}, model=task.model, vehicle=task.vehicle, settings=task.settings)
+    return any(getattr(design, part) != getattr(ref, part)
+               for part in ("transmission", "engine", "final_drive_ratio", "clutch"))
+
+
 def run_case(task: CaseTask) -> dict:
     """Optimise one case and return its record (the content of cases/<case_id>.json).
     Never raises: an exception is the case's result (``success`` false, its type, message
@@ -264,9 +273,7 @@ def run_case(task: CaseTask) -> dict:
         record["code_sha256"] = code_sha256()
         design = D.design(task.layout, task.parameters, model=task.model, vehicle=task.vehicle,
                           settings=task.settings)
-        # a powertrain parameter makes every case's model functions its own: not worth compiling
-        one_off = any(D.parameter(name).kind == "powertrain" for name in task.parameters)
-        with interpreted() if one_off else contextlib.nullcontext():
+        with interpreted() if _own_model(task, design) else contextlib.nullcontext():
             summary = _solve(task, design).summary
         record.update(success=bool(summary.get("success", True)), error=None, error_type=None, traceback=None,
                       **_numbers(summary))
