@@ -312,3 +312,21 @@ def test_a_worker_with_only_the_trim_threshold_gets_the_mmap_threshold(monkeypat
         sw._tune_malloc()
         sw._tune_malloc()  # once per process
         assert calls == expected
+
+
+def test_cases_with_their_own_model_functions_run_interpreted():
+    """Powertrain parameters give every case its own model constants (compiling them would be
+    wasted); vehicle and settings parameters share the reference's compiled functions."""
+    from types import SimpleNamespace
+
+    from cvpst.sweep import _own_model
+    from ocp import OCPSettings
+    from ocp import design as D
+
+    task = SimpleNamespace(layout="modified_cvpst", model="default", vehicle="reference", settings=OCPSettings())
+    own = {name: _own_model(task, D.design(task.layout, {name: value}, model="default", vehicle="reference",
+                                           settings=task.settings))
+           for name, value in (("pump_power_W", 260.0), ("final_drive", 3.0), ("vehicle_mass_kg", 1200.0),
+                               ("ratio_rate_max_per_s", 0.5))}
+    assert own == {"pump_power_W": True, "final_drive": True, "vehicle_mass_kg": False,
+                   "ratio_rate_max_per_s": False}
