@@ -330,7 +330,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
             except Exception:  # noqa: BLE001 - the report draws them itself then
                 pass
         if report:
-            write_report(out, trace_cycle=None, thesis_maps=thesis_maps, executor=pool if usable else None)
+            write_report(out, thesis_maps=thesis_maps, executor=pool if usable else None)
     finally:
         if pool is not None:
             # on an interrupt (Ctrl-C) drop the queued pairs instead of solving them all first;

@@ -131,12 +131,10 @@ def _warn(exc) -> None:
 
 def _source(f: ca.Function, derivatives: bool) -> tuple[bytes, Path]:
     """The generated C code of ``f`` (and its first derivatives) and its library's cache path."""
-    with tempfile.TemporaryDirectory(prefix="cvpst-cg-") as tmp:
-        gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
-        for part in [f] + ([f.forward(1), f.reverse(1)] if derivatives else []):
-            gen.add(part)
-        gen.generate(tmp + os.sep)
-        source = Path(tmp, f"{f.name()}.c").read_bytes()
+    gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+    for part in [f] + ([f.forward(1), f.reverse(1)] if derivatives else []):
+        gen.add(part)
+    source = gen.dump().encode()
     key = hashlib.sha256(b"\0".join([source, " ".join(_compiler() + list(FLAGS)).encode(),
                                      ca.__version__.encode()])).hexdigest()[:32]
     return source, cache_dir() / f"{f.name()}-{key}.so"

@@ -956,11 +956,12 @@ def _deliver_max(grid: CandidateGrid, rows, w_prev, s_prev, dt):
     rate = (grid.state[rows, cols] - s_prev) / dt if mode in DRIVE_MODES else 0.0 * w_e
     t_j = inertia_power_W(w_prev, w_e, dt, e) / w_e
     target = grid.max_torque_Nm[rows, cols] - t_j
-    t_dem = grid.input_torque_Nm[rows, cols] + pump_torque_change_Nm(pt, mode, w_in, rate, w_e)
+    d_pump = pump_torque_change_Nm(pt, mode, w_in, rate, w_e)
+    t_dem = grid.input_torque_Nm[rows, cols] + d_pump
     scale = np.clip(target / np.where(t_dem > 0, t_dem, 1.0), 0.0, 1.0)
     solver = _solver(pt.layout, mode, pt.model_variant)
     # the transmission's input torque holds the pump at the input speed, the engine turns it at its own
-    slip_pump = pump_torque_change_Nm(pt, mode, w_in, rate, w_e) - pump_torque_change_Nm(pt, mode, w_in, rate)
+    slip_pump = d_pump - pump_torque_change_Nm(pt, mode, w_in, rate)
     t_out, t_cvt = solver.forward(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
                                   scale * grid.cvt_torque_in_Nm[rows, cols])
     t_wheel = driveline.wheel_torque_Nm(t_out, pt.driveline)

@@ -96,13 +96,16 @@ def dp_following(pt, cycle, demand: WheelDemand, settings, allow_trace_miss: boo
     car falls short (raising `TraceMissError` unless ``allow_trace_miss``) and the DP runs
     on the demand the car can follow.
     """
+    first = None
     try:
-        dp = solve_dp(pt, demand, settings)
-        if not dp["relaxed_intervals"]:
-            return dp, demand, np.zeros(len(demand.dt_s), dtype=bool)
+        first = solve_dp(pt, demand, settings)
+        if not first["relaxed_intervals"]:
+            return first, demand, np.zeros(len(demand.dt_s), dtype=bool)
     except NoAdmissibleState:
         pass
     followed, miss, _ = followable_demand(pt, cycle, demand, allow_trace_miss)
+    if first is not None and not miss.any():  # the demand unchanged: that DP stands
+        return first, demand, miss
     dp, followed = solve_dp_following(pt, followed, settings, miss, allow_trace_miss)
     return dp, followed, miss
 

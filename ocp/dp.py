@@ -22,9 +22,9 @@ no linearisation.
 """
 from __future__ import annotations
 
+import functools
 import time
 
-import numba
 import numpy as np
 
 from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
@@ -83,7 +83,6 @@ def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: n
     return out
 
 
-@numba.njit(cache=True)
 def _relax(value, speed_prev, state, cols, stage, lam, w, pump, reserve, reserve_low, dt, J, band, strict, braking,
            sources, mp, new, arg):  # pragma: no cover (compiled)
     """Best moves from the states of mode ``mp`` (``value``: state x dwell) into the feasible
@@ -94,7 +93,8 @@ def _relax(value, speed_prev, state, cols, stage, lam, w, pump, reserve, reserve
     engine speed) and pump work of the ratio step. Strict moves respect the ratio-rate
     ``band``, the engine's torque reserve for that energy (``reserve``, ``reserve_low``)
     and, while ``braking``, do not rev the engine up. ``sources``: rows (dwell counter
-    before, after, extra cost in g). Ties go to the lowest state index.
+    before, after, extra cost in g). Ties go to the lowest state index. Compiled by
+    :func:`_kernel` (numba); plain Python here.
     """
     g = value.shape[0]
     for s in range(sources.shape[0]):
@@ -130,6 +130,14 @@ def _relax(value, speed_prev, state, cols, stage, lam, w, pump, reserve, reserve
                 arg[j, d_next, 2] = d
 
 
+@functools.cache
+def _kernel():
+    """`_relax` compiled by numba (cached on disk), loaded on first use, not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_relax)
+
+
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
              ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0) -> dict:
     """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval."""
@@ -140,6 +148,7 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     e = pt.engine
     floors = np.arange(e.idle_speed_rad_s + launch_floor_step_rad_s, e.max_speed_rad_s, launch_floor_step_rad_s)
     cand = _candidates(pt, demand, grid, floors)
+    relax = _kernel()
     t_candidates = time.perf_counter() - t0
     state = np.r_[grid, np.full(floors.size, grid[-1])]
     n, g, nm = len(demand.dt_s), state.size, len(modes)
@@ -147,6 +156,11 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     J = pt.engine.inertia_kg_m2
     switch_g = settings.mode_switch_cost_g
     braking = demand.wheel_torque_Nm < 0.0
+    # (dwell counter before, after, extra cost g) of the moves: staying advances the counter
+    # (saturating); a switch resets it, only after the dwell time unless the held mode cannot go on
+    stay = np.array([(d, min(d + 1, dwell - 1), 0.0) for d in range(dwell)])
+    switch_after_dwell = np.array([(dwell - 1, 0, switch_g)], dtype=float)
+    switch_any = np.array([(d, 0, switch_g) for d in range(dwell)], dtype=float)
     # value[m, i, d]: best cost (g) to reach mode m, ratio i, d intervals into the mode (capped)
     value = np.full((nm, g, dwell), np.inf)
     w_idle = pt.engine.idle_speed_rad_s
@@ -156,8 +170,9 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     back = np.empty((n, nm, g, dwell, 3), dtype=np.int32)
     relaxed = []  # intervals reachable only without the rate limit, torque reserve and dwell
     for k in range(n):
+        dt = demand.dt_s[k]
+        can_go_on = [cand[mode]["feasible"][k].any() for mode in modes]
         for strict in (True, False):  # strict: rate limit, torque reserve, dwell; else a trace miss
-            dt = demand.dt_s[k]
             new = np.full((nm, g, dwell), np.inf)
             arg = np.zeros((nm, g, dwell, 3), dtype=np.int32)
             for m, mode in enumerate(modes):
@@ -177,14 +192,10 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
                 braked = (mode != "neutral") & (c["brake_torque_Nm"][k][cols] > 0)
                 reserve_low = np.where(braked, np.inf, c["engine_torque_Nm"][k][cols] - c["motoring_torque_Nm"][k][cols])
                 for mp in range(nm):
-                    if mp == m:  # stay: dwell counter advances (saturating)
-                        sources = [(d, min(d + 1, dwell - 1), 0.0) for d in range(dwell)]
-                    else:  # switch: only after the dwell time, unless the held mode cannot go on
-                        held_can_go_on = cand[modes[mp]]["feasible"][k].any() and strict
-                        sources = [(d, 0, switch_g) for d in ([dwell - 1] if held_can_go_on else range(dwell))]
-                    _relax(value[mp], speed_prev[mp], state, cols, stage, lam, w, pump, reserve, reserve_low,
-                           float(dt), float(J), float(rate_max * dt + 1e-9), strict, bool(braking[k]),
-                           np.array(sources, dtype=np.float64), mp, new[m], arg[m])
+                    sources = stay if mp == m else switch_after_dwell if strict and can_go_on[mp] else switch_any
+                    relax(value[mp], speed_prev[mp], state, cols, stage, lam, w, pump, reserve, reserve_low,
+                          float(dt), float(J), float(rate_max * dt + 1e-9), strict, bool(braking[k]), sources, mp,
+                          new[m], arg[m])
             if np.isfinite(new).any():
                 break
             relaxed.append(k)
