@@ -5,7 +5,10 @@ the same Function, compiled with the system's C compiler, runs 2-4x faster on th
 transmission's Newton steps. :func:`compiled` returns that compiled twin (same inputs,
 outputs and numbers: no fast-math, no reordering of floating-point operations), or the
 Function itself where compiling is off or impossible. It never changes a model: the
-expressions still come from the one function that builds them.
+expressions still come from the one function that builds them. The library of a Function
+of scalars also holds a loop over arrays (:func:`elementwise`): CasADi's ``map`` of an
+external spends more on its bookkeeping per element than the transmission's Newton step
+itself costs.
 
 The cache key is the SHA-256 of the generated C source, the compiler command and the
 CasADi version, so a changed model or parameter (both are constants in the code) gets a
@@ -26,7 +29,10 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import ctypes
+
 import casadi as ca
+import numpy as np
 
 #: compiler flags: optimised, position independent, no fast-math (same numbers as CasADi's VM)
 FLAGS = ("-O2", "-fPIC", "-shared")
@@ -76,15 +82,17 @@ def compiled(f: ca.Function, derivatives: bool = False, background: bool = False
     sweep) never waits for the compiler. Falls back to ``f`` with one warning per process
     when the compiler fails; silently when compiling is off or ``f`` is too small to gain.
     """
-    if not enabled() or not f.is_a("SXFunction") or f.n_instructions() < MIN_INSTRUCTIONS:
+    # a small Function gains nothing called through CasADi, but much evaluated elementwise
+    small = f.is_a("SXFunction") and f.n_instructions() < MIN_INSTRUCTIONS and not background
+    if not enabled() or not f.is_a("SXFunction") or small:
         return f
     try:
         source, target = _source(f, derivatives)
         if target.exists():
-            return ca.external(f.name(), str(target))
+            return Lazy(f, None, target) if background else ca.external(f.name(), str(target))
         build = _Build(f.name(), source, target)
         if background:
-            return Lazy(f, build)
+            return Lazy(f, build, target)
         build.wait()
         return ca.external(f.name(), str(target))
     except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
@@ -97,21 +105,41 @@ def resolve(f):
     return f.current() if isinstance(f, Lazy) else f
 
 
+def elementwise(f):
+    """The compiled library's elementwise loop of ``f`` (a `Batch`), or None: only a `Lazy`
+    stand-in (``compiled(..., background=True)``) whose library is ready and whose inputs
+    and outputs are all scalars has one."""
+    if not isinstance(f, Lazy):
+        return None
+    f.current()
+    return f._batch
+
+
 class Lazy:
     """``f`` until its compiled library is built (in the background), then the library.
 
     Behaves as the Function it currently stands for (attribute access is forwarded); pass
-    it through :func:`resolve` where a `casadi.Function` object itself is needed.
+    it through :func:`resolve` where a `casadi.Function` object itself is needed, and
+    through :func:`elementwise` for its loop over arrays.
     """
 
-    def __init__(self, f: ca.Function, build: "_Build"):
-        self._f, self._build = f, build
+    def __init__(self, f: ca.Function, build: "_Build | None", target: Path):
+        self._f, self._build, self._target, self._batch = f, build, target, None
+        self._scalar = _scalar(f)
+        if build is None:
+            self._load()
+
+    def _load(self) -> None:
+        self._f = ca.external(self._f.name(), str(self._target))
+        if self._scalar:
+            self._batch = Batch(self._target, self._f.name(), self._f.n_in(), self._f.n_out())
 
     def current(self) -> ca.Function:
         if self._build is not None:
             try:
                 if self._build.done():
-                    self._f, self._build = ca.external(self._f.name(), str(self._build.target)), None
+                    self._build = None
+                    self._load()
             except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
                 _warn(exc)
                 self._build = None  # stay with the interpreter
@@ -129,12 +157,67 @@ def _warn(exc) -> None:
         _warned = True
 
 
+class Batch:
+    """``NAME_batch`` of a compiled library: ``NAME`` on every element of 1-D arrays, in C
+    (CasADi's ``map`` of an external costs ~0.35 us of bookkeeping per element; this ~0)."""
+
+    def __init__(self, library: Path, name: str, n_in: int, n_out: int):
+        self._fn = getattr(ctypes.CDLL(str(library)), f"{name}_batch")
+        self._fn.restype = ctypes.c_int
+        self._fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong]
+        self.name, self.n_in, self.n_out = name, n_in, n_out
+
+    def __call__(self, inputs, outputs) -> None:
+        """Fill ``outputs`` (C-contiguous float64 arrays, zeros where an output is
+        structurally zero) from ``inputs`` (the same, all of one size)."""
+        n = outputs[0].size
+        if len(inputs) != self.n_in or len(outputs) != self.n_out or any(
+                a.size != n or a.dtype != np.float64 or not a.flags.c_contiguous for a in (*inputs, *outputs)):
+            raise ValueError(f"{self.name}: {self.n_in} inputs and {self.n_out} outputs, contiguous float64 "
+                             "arrays of one size, expected")
+        ins = (ctypes.c_void_p * self.n_in)(*(a.ctypes.data for a in inputs))
+        outs = (ctypes.c_void_p * self.n_out)(*(a.ctypes.data for a in outputs))
+        if self._fn(ins, outs, n) != 0:
+            raise RuntimeError(f"{self.name}: the compiled evaluation failed")
+
+
+def _scalar(f: ca.Function) -> bool:
+    return all(f.size_in(i) == (1, 1) for i in range(f.n_in())) and all(
+        f.size_out(i) == (1, 1) for i in range(f.n_out()))
+
+
+#: the elementwise loop added to the library of a Function of scalars (work arrays on the stack)
+_BATCH = """
+int {name}_batch(const casadi_real** a, casadi_real** r, long long n) {{
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, i;
+  long long k;
+  {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  {{
+    const casadi_real* arg[sz_arg + 1];
+    casadi_real* res[sz_res + 1];
+    casadi_int iw[sz_iw + 1];
+    casadi_real w[sz_w + 1];
+    for (k = 0; k < n; ++k) {{
+      for (i = 0; i < {n_in}; ++i) arg[i] = a[i] + k;
+      for (i = 0; i < {n_out}; ++i) res[i] = r[i] + k;
+      if ({name}(arg, res, iw, w, 0)) return 1;
+    }}
+  }}
+  return 0;
+}}
+"""
+
+
 def _source(f: ca.Function, derivatives: bool) -> tuple[bytes, Path]:
-    """The generated C code of ``f`` (and its first derivatives) and its library's cache path."""
+    """The generated C code of ``f`` (and its first derivatives, and for a Function of
+    scalars its elementwise loop) and its library's cache path."""
     gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
     for part in [f] + ([f.forward(1), f.reverse(1)] if derivatives else []):
         gen.add(part)
-    source = gen.dump().encode()
+    source = gen.dump()
+    if _scalar(f):
+        source += _BATCH.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out())
+    source = source.encode()
     key = hashlib.sha256(b"\0".join([source, " ".join(_compiler() + list(FLAGS)).encode(),
                                      ca.__version__.encode()])).hexdigest()[:32]
     return source, cache_dir() / f"{f.name()}-{key}.so"

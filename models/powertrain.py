@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
-from models.compiled import compiled, resolve
+from models.compiled import compiled, elementwise, resolve
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
@@ -360,7 +360,8 @@ def _evaluate(f: ca.Function, *arrays) -> list:
     ``f.map(n)`` through a `casadi.FunctionBuffer` on the NumPy memory: no conversion to
     and from ``DM`` (which costs more than the evaluation itself).
     """
-    f = resolve(f)  # compiled once its library is ready (`models.compiled`)
+    batch = elementwise(f)  # the compiled library's own loop, once it is ready (`models.compiled`)
+    f = resolve(f)
     ins = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
     n = ins[0].size
     if any(a.size != n for a in ins) or len(ins) != f.n_in():
@@ -368,6 +369,9 @@ def _evaluate(f: ca.Function, *arrays) -> list:
     # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
     # that vanishes identically), which must then read as 0, not as whatever the memory held
     outs = [np.zeros(n) for _ in range(f.n_out())]
+    if batch is not None:
+        batch(ins, outs)
+        return outs
     for start in range(0, n, _CHUNK):
         stop = min(n, start + _CHUNK)
         buf, trigger = _mapped(f, stop - start).buffer()

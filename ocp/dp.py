@@ -83,59 +83,114 @@ def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: n
     return out
 
 
-def _relax(value, speed_prev, state, cols, stage, lam, w, pump, reserve, reserve_low, dt, J, band, strict, braking,
-           sources, mp, new, arg):  # pragma: no cover (compiled)
-    """Best moves from the states of mode ``mp`` (``value``: state x dwell) into the feasible
-    candidates ``cols`` of one mode (``new``, ``arg``: state x dwell, updated in place).
+def _sweep(stage, lam, w, pump, reserve, reserve_low, speed_next, state, dt, braking, can_go_on, J, rate_max,
+           dwell, switch_g, start, w_idle, n_grid, back):  # pragma: no cover (compiled)
+    """The DP's forward sweep over all intervals; fills ``back`` (interval, mode, state,
+    dwell -> previous mode, state, dwell) and returns (final values: mode x state x dwell,
+    relaxed: interval flags, the first interval with no admissible state or -1).
 
-    A move from ratio state i to candidate j costs the candidate's stage fuel plus its
-    marginal fuel ``lam`` times the coupling energy: engine inertia (from the previous
-    engine speed) and pump work of the ratio step. Strict moves respect the ratio-rate
-    ``band``, the engine's torque reserve for that energy (``reserve``, ``reserve_low``)
-    and, while ``braking``, do not rev the engine up. ``sources``: rows (dwell counter
-    before, after, extra cost in g). Ties go to the lowest state index. Compiled by
-    :func:`_kernel` (numba); plain Python here.
+    Per mode, interval and state (arrays mode x interval x state): ``stage`` fuel in g (inf
+    where infeasible), ``lam`` marginal fuel in g per W, engine speed ``w``, the pump's
+    ratio-rate coefficient ``pump``, the engine's torque reserve above (``reserve``) and
+    below (``reserve_low``) its torque, and ``speed_next``: the engine speed the next
+    interval starts from. A move from state i to candidate j costs the candidate's stage
+    fuel plus its marginal fuel times the coupling energy: engine inertia (from the previous
+    engine speed) and pump work of the ratio step. Strict moves respect the ratio-rate band,
+    the engine's torque reserve for that energy and, while braking, do not rev the engine
+    up; a switch costs ``switch_g`` and comes only after the dwell time, unless the held
+    mode cannot go on. Where no strict move reaches any state, the interval is reached
+    without those limits and flagged in ``relaxed``. Ties go to the lowest state index.
+    Compiled by :func:`_kernel` (numba); plain Python here.
     """
-    g = value.shape[0]
-    for s in range(sources.shape[0]):
-        d, d_next, extra = int(sources[s, 0]), int(sources[s, 1]), sources[s, 2]
-        for c in range(cols.size):
-            j = cols[c]
-            wj = w[c]
-            inertia_next = J * wj * wj / (2 * dt)
-            pump_power = pump[c] * wj / dt
-            pump_torque = pump[c] / dt
-            best, best_i = np.inf, -1
-            for i in range(g):
-                v = value[i, d]
-                if not v < np.inf:
+    nm, n, g = stage.shape
+    value = np.full((nm, g, dwell), np.inf)
+    value[start, :n_grid, dwell - 1] = 0.0  # the engine idles in neutral before the cycle; ratio free
+    prev = np.full((nm, g), w_idle)
+    relaxed = np.zeros(n, dtype=np.bool_)
+    new = np.empty((nm, g, dwell))
+    src = np.empty(g, dtype=np.int64)
+    cols = np.empty(g, dtype=np.int64)
+    for k in range(n):
+        step_dt = dt[k]
+        band = rate_max * step_dt + 1e-9
+        for strict in (True, False):
+            new[:] = np.inf
+            back[k] = 0
+            for m in range(nm):
+                nc = 0
+                for j in range(g):
+                    if stage[m, k, j] < np.inf:
+                        cols[nc] = j
+                        nc += 1
+                if nc == 0:
                     continue
-                step = abs(state[i] - state[j])
-                inertia = inertia_next - J * speed_prev[i] ** 2 / (2 * dt)
-                if strict:
-                    if step > band:
-                        continue
-                    extra_torque = inertia / wj + pump_torque * step
-                    if extra_torque > reserve[c] or extra_torque < -reserve_low[c]:
-                        continue
-                    if braking and wj > speed_prev[i] + 1.0:
-                        continue
-                total = v + (stage[c] + lam[c] * (inertia + pump_power * step)) + extra
-                if total < best:
-                    best, best_i = total, i
-            if best_i >= 0 and best < new[j, d_next]:
-                new[j, d_next] = best
-                arg[j, d_next, 0] = mp
-                arg[j, d_next, 1] = best_i
-                arg[j, d_next, 2] = d
+                for mp in range(nm):
+                    # (dwell counter before, after, extra g): staying advances the counter (saturating);
+                    # a switch resets it, only after the dwell unless the held mode cannot go on
+                    if mp == m:
+                        d_lo, d_hi, extra = 0, dwell, 0.0
+                    elif strict and can_go_on[k, mp]:
+                        d_lo, d_hi, extra = dwell - 1, dwell, switch_g
+                    else:
+                        d_lo, d_hi, extra = 0, dwell, switch_g
+                    for d in range(d_lo, d_hi):
+                        d_next = min(d + 1, dwell - 1) if mp == m else 0
+                        ns = 0  # the reachable source states, in index order
+                        for i in range(g):
+                            if value[mp, i, d] < np.inf:
+                                src[ns] = i
+                                ns += 1
+                        for c in range(nc):
+                            j = cols[c]
+                            wj = w[m, k, j]
+                            inertia_next = J * wj * wj / (2 * step_dt)
+                            pump_power = pump[m, k, j] * wj / step_dt
+                            pump_torque = pump[m, k, j] / step_dt
+                            st, lm = stage[m, k, j], lam[m, k, j]
+                            hi, lo = reserve[m, k, j], -reserve_low[m, k, j]
+                            best, best_i = np.inf, -1
+                            for q in range(ns):
+                                i = src[q]
+                                step = abs(state[i] - state[j])
+                                inertia = inertia_next - J * prev[mp, i] ** 2 / (2 * step_dt)
+                                if strict:
+                                    if step > band:
+                                        continue
+                                    extra_torque = inertia / wj + pump_torque * step
+                                    if extra_torque > hi or extra_torque < lo:
+                                        continue
+                                    if braking[k] and wj > prev[mp, i] + 1.0:
+                                        continue
+                                total = value[mp, i, d] + (st + lm * (inertia + pump_power * step)) + extra
+                                if total < best:
+                                    best, best_i = total, i
+                            if best_i >= 0 and best < new[m, j, d_next]:
+                                new[m, j, d_next] = best
+                                back[k, m, j, d_next, 0] = mp
+                                back[k, m, j, d_next, 1] = best_i
+                                back[k, m, j, d_next, 2] = d
+            reached = False
+            for m in range(nm):
+                for j in range(g):
+                    for d in range(dwell):
+                        if new[m, j, d] < np.inf:
+                            reached = True
+            if reached:
+                break
+            relaxed[k] = True
+        if not reached:
+            return value, relaxed, k
+        value[:] = new
+        prev[:] = speed_next[:, k, :]
+    return value, relaxed, -1
 
 
 @functools.cache
 def _kernel():
-    """`_relax` compiled by numba (cached on disk), loaded on first use, not at import."""
+    """`_sweep` compiled by numba (cached on disk), loaded on first use, not at import."""
     import numba
 
-    return numba.njit(cache=True)(_relax)
+    return numba.njit(cache=True)(_sweep)
 
 
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
@@ -148,64 +203,38 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     e = pt.engine
     floors = np.arange(e.idle_speed_rad_s + launch_floor_step_rad_s, e.max_speed_rad_s, launch_floor_step_rad_s)
     cand = _candidates(pt, demand, grid, floors)
-    relax = _kernel()
     t_candidates = time.perf_counter() - t0
     state = np.r_[grid, np.full(floors.size, grid[-1])]
     n, g, nm = len(demand.dt_s), state.size, len(modes)
     dwell = max(1, int(np.ceil(settings.min_dwell_s / max(float(np.min(demand.dt_s)), 1e-9) - 1e-9)))
-    J = pt.engine.inertia_kg_m2
-    switch_g = settings.mode_switch_cost_g
-    braking = demand.wheel_torque_Nm < 0.0
-    # (dwell counter before, after, extra cost g) of the moves: staying advances the counter
-    # (saturating); a switch resets it, only after the dwell time unless the held mode cannot go on
-    stay = np.array([(d, min(d + 1, dwell - 1), 0.0) for d in range(dwell)])
-    switch_after_dwell = np.array([(dwell - 1, 0, switch_g)], dtype=float)
-    switch_any = np.array([(d, 0, switch_g) for d in range(dwell)], dtype=float)
-    # value[m, i, d]: best cost (g) to reach mode m, ratio i, d intervals into the mode (capped)
-    value = np.full((nm, g, dwell), np.inf)
     w_idle = pt.engine.idle_speed_rad_s
-    start = modes.index("neutral")
-    value[start, :grid.size, dwell - 1] = 0.0  # the engine idles in neutral before the cycle; ratio free
-    speed_prev = np.full((nm, g), w_idle)
+    dt = demand.dt_s[:, None]
+    arrays = {name: np.empty((nm, n, g)) for name in ("stage", "lam", "w", "pump", "reserve", "reserve_low",
+                                                       "speed_next")}
+    for m, mode in enumerate(modes):
+        c = cand[mode]
+        arrays["stage"][m] = 1e3 * c["fuel_rate_kg_s"] * dt  # g, inf where infeasible
+        arrays["lam"][m] = 1e3 * c["marginal"] * dt  # g per W
+        arrays["w"][m] = c["engine_speed_rad_s"]
+        arrays["pump"][m] = c["pump"]
+        # the engine must also supply its inertia torque within its full-load torque ...
+        arrays["reserve"][m] = c["max_torque_Nm"] - c["engine_torque_Nm"]
+        # ... and may release its inertia energy only down to its motoring torque, unless
+        # friction brakes are on (their share then drops instead)
+        braked = (mode != "neutral") & (c["brake_torque_Nm"] > 0)
+        arrays["reserve_low"][m] = np.where(braked, np.inf, c["engine_torque_Nm"] - c["motoring_torque_Nm"])
+        arrays["speed_next"][m] = np.where(c["feasible"], c["engine_speed_rad_s"], w_idle)
+    can_go_on = np.stack([cand[mode]["feasible"].any(axis=1) for mode in modes], axis=1)
     back = np.empty((n, nm, g, dwell, 3), dtype=np.int32)
-    relaxed = []  # intervals reachable only without the rate limit, torque reserve and dwell
-    for k in range(n):
-        dt = demand.dt_s[k]
-        can_go_on = [cand[mode]["feasible"][k].any() for mode in modes]
-        for strict in (True, False):  # strict: rate limit, torque reserve, dwell; else a trace miss
-            new = np.full((nm, g, dwell), np.inf)
-            arg = np.zeros((nm, g, dwell, 3), dtype=np.int32)
-            for m, mode in enumerate(modes):
-                c = cand[mode]
-                stage = 1e3 * c["fuel_rate_kg_s"][k] * dt  # g, inf where infeasible
-                if not np.isfinite(stage).any():
-                    continue
-                cols = np.flatnonzero(np.isfinite(stage))  # only the feasible candidates of this mode
-                stage = stage[cols]
-                lam = 1e3 * c["marginal"][k][cols] * dt  # g per W
-                w = c["engine_speed_rad_s"][k][cols]
-                pump = c["pump"][k][cols]
-                # the engine must also supply its inertia torque within its full-load torque
-                reserve = c["max_torque_Nm"][k][cols] - c["engine_torque_Nm"][k][cols]
-                # ... and may release its inertia energy only down to its motoring torque, unless
-                # friction brakes are on (their share then drops instead)
-                braked = (mode != "neutral") & (c["brake_torque_Nm"][k][cols] > 0)
-                reserve_low = np.where(braked, np.inf, c["engine_torque_Nm"][k][cols] - c["motoring_torque_Nm"][k][cols])
-                for mp in range(nm):
-                    sources = stay if mp == m else switch_after_dwell if strict and can_go_on[mp] else switch_any
-                    relax(value[mp], speed_prev[mp], state, cols, stage, lam, w, pump, reserve, reserve_low,
-                          float(dt), float(J), float(rate_max * dt + 1e-9), strict, bool(braking[k]), sources, mp,
-                          new[m], arg[m])
-            if np.isfinite(new).any():
-                break
-            relaxed.append(k)
-        value = new
-        back[k] = arg
-        speed_prev = np.stack([np.where(cand[mode]["feasible"][k], cand[mode]["engine_speed_rad_s"][k], w_idle)
-                               for mode in modes])
-        if not np.isfinite(value).any():
-            raise NoAdmissibleState(k, f"dynamic programming: no admissible state at interval {k} (t = "
-                                       f"{demand.t_start_s[k]:g} s)")
+    value, relaxed_flags, failed = _kernel()(
+        arrays["stage"], arrays["lam"], arrays["w"], arrays["pump"], arrays["reserve"], arrays["reserve_low"],
+        arrays["speed_next"], state, np.ascontiguousarray(demand.dt_s, dtype=float), demand.wheel_torque_Nm < 0.0,
+        can_go_on, float(pt.engine.inertia_kg_m2), float(rate_max), dwell, float(settings.mode_switch_cost_g),
+        modes.index("neutral"), float(w_idle), grid.size, back)
+    if failed >= 0:
+        raise NoAdmissibleState(int(failed), f"dynamic programming: no admissible state at interval {failed} (t = "
+                                             f"{demand.t_start_s[failed]:g} s)")
+    relaxed = [int(k) for k in np.flatnonzero(relaxed_flags)]  # reachable only without the rate limit, reserve, dwell
     m, i, d = np.unravel_index(int(np.argmin(value)), value.shape)
     best_cost = float(value[m, i, d])
     mode_idx, ratio_idx = np.empty(n, dtype=int), np.empty(n, dtype=int)

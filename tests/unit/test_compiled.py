@@ -1,4 +1,6 @@
 """models.compiled: the C-compiled twin of a casadi Function gives the same numbers."""
+import time
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -76,3 +78,25 @@ def test_interpreted_turns_compiling_off_within_and_restores(monkeypatch):
     with C.interpreted():
         pass
     assert not C.enabled()  # the user's setting is kept
+
+
+def test_elementwise_loop_of_a_function_of_scalars_matches_the_interpreter(tmp_path, monkeypatch):
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    e = _function(4.0)(x, y)[0]
+    # a structurally zero output: the loop must leave it alone (the caller's zeros)
+    f = ca.Function("loop", [x, y], [e, ca.SX(1, 1), x * y], ["x", "y"], ["e", "zero", "xy"])
+    lazy = C.compiled(f, background=True)
+    for _ in range(600):
+        if C.elementwise(lazy) is not None:
+            break
+        time.sleep(0.1)
+    batch = C.elementwise(lazy)
+    assert batch is not None and C.elementwise(f) is None  # only a compiled stand-in has a loop
+    xs, ys = np.random.default_rng(2).uniform(-2, 2, (2, 1001))
+    outs = [np.zeros(xs.size) for _ in range(3)]
+    batch([xs, ys], outs)
+    for a, b in zip(outs, f.map(xs.size)(xs[None], ys[None])):
+        assert np.array_equal(a, np.asarray(b).ravel())
+    with pytest.raises(ValueError, match="contiguous float64"):
+        batch([xs, ys[::2]], outs)
