@@ -52,8 +52,6 @@ def test_switched_off_or_failing_compiler_falls_back_to_the_function(tmp_path, m
 
 
 def test_background_build_serves_the_interpreter_until_the_library_is_ready(tmp_path, monkeypatch):
-    import time
-
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
     f = _function(2.0)
     lazy = C.compiled(f, background=True)
