@@ -20,6 +20,7 @@ the compiler (default ``cc``).
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import shlex
@@ -113,6 +114,47 @@ def elementwise(f):
         return None
     f.current()
     return f._batch
+
+
+def evaluate(f, *arrays) -> list:
+    """``f`` (a Function of scalar inputs and outputs, or its `Lazy` stand-in) on every
+    element of equally long 1-D arrays; one array per output.
+
+    The compiled library's own loop where there is one (:func:`elementwise`), else
+    ``f.map(n)`` through a `casadi.FunctionBuffer` on the NumPy memory: no conversion to
+    and from ``DM`` (which costs more than the evaluation itself).
+    """
+    batch = elementwise(f)
+    f = resolve(f)
+    ins = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
+    n = ins[0].size
+    if any(a.size != n for a in ins) or len(ins) != f.n_in():
+        raise ValueError(f"{f.name()}: {len(ins)} inputs of sizes {[a.size for a in ins]}")
+    # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
+    # that vanishes identically), which must then read as 0, not as whatever the memory held
+    outs = [np.zeros(n) for _ in range(f.n_out())]
+    if batch is not None:
+        batch(ins, outs)
+        return outs
+    for start in range(0, n, _CHUNK):
+        stop = min(n, start + _CHUNK)
+        buf, trigger = _mapped(f, stop - start).buffer()
+        views = [a[start:stop] for a in ins] + [o[start:stop] for o in outs]
+        for i, a in enumerate(views[:len(ins)]):
+            buf.set_arg(i, memoryview(a))
+        for i, o in enumerate(views[len(ins):]):
+            buf.set_res(i, memoryview(o))
+        trigger()
+    return outs
+
+
+#: evaluation chunk: `Function.map(n)` allocates work memory for all n at once
+_CHUNK = 4096
+
+
+@functools.lru_cache(maxsize=256)
+def _mapped(f: ca.Function, n: int) -> ca.Function:
+    return f.map(n)
 
 
 class Lazy:

@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
-from models.compiled import compiled, elementwise, resolve
+from models.compiled import compiled, evaluate
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
@@ -348,49 +348,8 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
     if inputs["engine_speed_prev_rad_s"] is None:
         inputs["engine_speed_prev_rad_s"] = inputs["engine_speed_rad_s"]
     arrays = np.broadcast_arrays(*(np.atleast_1d(np.asarray(inputs[n], dtype=float)).ravel() for n in POINT_INPUTS))
-    values = _evaluate(point_function(pt, mode), *arrays)
+    values = evaluate(point_function(pt, mode), *arrays)
     return pd.DataFrame(dict(zip(POINT_FIELDS, values)))
-
-
-# --- fast elementwise evaluation ---------------------------------------------------------
-
-def _evaluate(f: ca.Function, *arrays) -> list:
-    """Evaluate a casadi Function of scalar inputs and outputs elementwise on 1-D arrays.
-
-    ``f.map(n)`` through a `casadi.FunctionBuffer` on the NumPy memory: no conversion to
-    and from ``DM`` (which costs more than the evaluation itself).
-    """
-    batch = elementwise(f)  # the compiled library's own loop, once it is ready (`models.compiled`)
-    f = resolve(f)
-    ins = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
-    n = ins[0].size
-    if any(a.size != n for a in ins) or len(ins) != f.n_in():
-        raise ValueError(f"{f.name()}: {len(ins)} inputs of sizes {[a.size for a in ins]}")
-    # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
-    # that vanishes identically), which must then read as 0, not as whatever the memory held
-    outs = [np.zeros(n) for _ in range(f.n_out())]
-    if batch is not None:
-        batch(ins, outs)
-        return outs
-    for start in range(0, n, _CHUNK):
-        stop = min(n, start + _CHUNK)
-        buf, trigger = _mapped(f, stop - start).buffer()
-        views = [a[start:stop] for a in ins] + [o[start:stop] for o in outs]
-        for i, a in enumerate(views[:len(ins)]):
-            buf.set_arg(i, memoryview(a))
-        for i, o in enumerate(views[len(ins):]):
-            buf.set_res(i, memoryview(o))
-        trigger()
-    return outs
-
-
-#: evaluation chunk: `Function.map(n)` allocates work memory for all n at once
-_CHUNK = 4096
-
-
-@functools.lru_cache(maxsize=256)
-def _mapped(f: ca.Function, n: int) -> ca.Function:
-    return f.map(n)
 
 
 # --- numeric solves on the transmission's own residual ---------------------------------
@@ -425,7 +384,7 @@ class _TransmissionSolver:
         """Lossless CVT torque plus its loss at that torque (one fixed-point step)."""
         from models import cvt as cvt_model
 
-        cvt_out, cvt_ratio = _evaluate(self._start, w, t_out, r, rate, np.zeros(w.size))
+        cvt_out, cvt_ratio = evaluate(self._start, w, t_out, r, rate, np.zeros(w.size))
         lossless = cvt_out / cvt_ratio
         drag = np.asarray(cvt_model.no_load_torque_Nm(np.maximum(w, 0.0), self.cvt), dtype=float)
         guess = lossless + drag + 0.06 * np.abs(lossless)
@@ -436,7 +395,7 @@ class _TransmissionSolver:
         n = w.size
         if n == 0 or not self.turns:
             t_cvt = np.zeros(n)
-            return _evaluate(self._plain, w, t_out, r, rate, t_cvt)[0], t_cvt
+            return evaluate(self._plain, w, t_out, r, rate, t_cvt)[0], t_cvt
         t_cvt = np.full(n, np.nan) if guess is None else np.array(guess, dtype=float)
         missing = ~np.isfinite(t_cvt)
         if missing.any():
@@ -446,7 +405,7 @@ class _TransmissionSolver:
         t_in = np.full(n, np.nan)
         active = np.arange(n)
         for _ in range(_MAX_NEWTON):
-            value, res, slope = _evaluate(self._newton, w[active], t_out[active], r[active], rate[active],
+            value, res, slope = evaluate(self._newton, w[active], t_out[active], r[active], rate[active],
                                           t_cvt[active])
             done = np.abs(res) <= tolerance_Nm
             t_in[active[done]] = value[done]
@@ -478,7 +437,7 @@ class _TransmissionSolver:
         ok = np.zeros(n, dtype=bool)
         active = np.arange(n)
         for _ in range(_MAX_NEWTON):
-            t_in, res, a, b, c, d = _evaluate(self._forward, w[active], t_out[active], r[active], rate[active],
+            t_in, res, a, b, c, d = evaluate(self._forward, w[active], t_out[active], r[active], rate[active],
                                               t_cvt[active])
             e1 = t_in - t_in_target[active]
             e2 = res if self.turns else np.zeros_like(res)
@@ -530,7 +489,7 @@ def _call(f: ca.Function, *args):
     """Evaluate a scalar casadi Function elementwise on arrays (broadcast; shape kept)."""
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
     shape = arrays[0].shape
-    out = [v.reshape(shape) for v in _evaluate(f, *arrays)]
+    out = [v.reshape(shape) for v in evaluate(f, *arrays)]
     return out[0] if f.n_out() == 1 else out
 
 

@@ -32,6 +32,8 @@ import numbers
 import casadi as ca
 import numpy as np
 
+from models.compiled import compiled, evaluate
+
 __all__ = [
     "is_symbolic",
     "symbolic_or_numeric",
@@ -112,6 +114,17 @@ def symbolic_or_numeric(func):
         size = int(np.prod(shape)) if shape else 1
         if size == 0:
             return np.empty(shape)
+        try:
+            twin = _numeric_twin(func, tuple(_NUMBER if i in numeric_pos else a for i, a in enumerate(args)),
+                                 tuple((k, _NUMBER if k in numeric_key else kwargs[k]) for k in sorted(kwargs)),
+                                 tuple(numeric_key))
+        except TypeError:  # an unhashable argument: no cached twin
+            twin = None
+        if twin is not None:  # the same expression as a (compiled) Function of the numbers
+            f, as_tuple = twin
+            flat = [np.broadcast_to(a, shape).ravel() for a in arrays]
+            values = [v.reshape(shape) if shape else float(v[0]) for v in evaluate(f, *flat)]
+            return tuple(values) if as_tuple else values[0]
         rows = [ca.DM(np.broadcast_to(a, shape).reshape(1, size)) for a in arrays]
 
         new_args = list(args)
@@ -220,3 +233,24 @@ def softplus(x, eps):
     z_clipped = ca.fmin(z, _SOFTPLUS_LINEAR_ABOVE)
     return ca.if_else(z > _SOFTPLUS_LINEAR_ABOVE, x, eps * ca.log1p(ca.exp(z_clipped)))
 
+
+#: placeholder of a numeric argument in the key of :func:`_numeric_twin`
+_NUMBER = object()
+
+
+@functools.lru_cache(maxsize=512)
+def _numeric_twin(func, args, kwargs, numeric_key):
+    """``func`` as a `casadi.Function` of its numeric arguments (the others, held in the
+    key, are constants of the expression), compiled in the background (`models.compiled`),
+    and whether ``func`` returns a tuple; None where it cannot be built symbolically."""
+    positional = [ca.SX.sym(f"a{i}") if a is _NUMBER else a for i, a in enumerate(args)]
+    keywords = {k: ca.SX.sym(k) if v is _NUMBER else v for k, v in kwargs}
+    try:
+        result = func(*positional, **keywords)
+    except Exception:  # noqa: BLE001 - not expressible symbolically: the DM route serves
+        return None
+    outs = [o if isinstance(o, ca.SX) else ca.SX(o) for o in (result if isinstance(result, tuple) else [result])]
+    if any(o.shape != (1, 1) for o in outs):
+        return None
+    inputs = [p for p in positional if isinstance(p, ca.SX)] + [keywords[k] for k in numeric_key]
+    return compiled(ca.Function(func.__name__, inputs, outs), background=True), isinstance(result, tuple)

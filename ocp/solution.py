@@ -173,8 +173,8 @@ class Solution:
         out.mkdir(parents=True, exist_ok=True)
         paths = [out / "summary.json", out / "timeseries.csv", out / "schedule.csv"]
         paths[0].write_text(json.dumps(_jsonable(self.summary), indent=2, allow_nan=True) + "\n", encoding="utf-8")
-        self.to_dataframe().to_csv(paths[1], index=False, float_format="%.17g")
-        self.schedule().to_csv(paths[2], index=False, float_format="%.17g")
+        write_csv(self.to_dataframe(), paths[1])
+        write_csv(self.schedule(), paths[2])
         return paths
 
     def plot(self, out_dir) -> list[Path]:
@@ -238,3 +238,31 @@ def _jsonable(value):
     if isinstance(value, np.bool_):
         return bool(value)
     return value
+
+
+def write_csv(frame: pd.DataFrame, path) -> None:
+    """``frame`` as CSV without its index, every float exactly (the shortest digits that
+    read back to the same number), booleans as ``True``/``False``.
+
+    Arrow's C++ writer (7x pandas' with ``%.17g`` on a cycle's time series); pandas where
+    Arrow cannot write a value unquoted (a text with a comma, say).
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    table = frame.copy(deep=False)
+    for name in table.columns[table.dtypes == bool]:
+        table[name] = np.where(table[name].to_numpy(), "True", "False")
+    names = [str(c) for c in table.columns]
+    try:
+        if len(set(names)) != len(names) or any(ch in name for name in names for ch in ',"\n\r'):
+            raise ValueError("column names that need quoting")
+        body = pa.BufferOutputStream()
+        pa_csv.write_csv(pa.Table.from_pandas(table, preserve_index=False), body,
+                         pa_csv.WriteOptions(include_header=False, quoting_style="none"))
+    except (ValueError, TypeError, pa.ArrowException):
+        frame.to_csv(path, index=False, float_format="%.17g")
+        return
+    with open(path, "wb") as out:
+        out.write((",".join(names) + "\n").encode())
+        out.write(body.getvalue().to_pybytes())

@@ -274,7 +274,7 @@ def test_schedule_with_given_engine_speeds_slips_the_clutch_anywhere_in_traction
 def test_elementwise_evaluation_reads_structural_zeros_as_zero():
     """A structurally zero output (a derivative that vanishes identically, e.g. the shaft CVT's
     dT_in/dT_out at a fixed CVT torque) is never written by CasADi: it must read as 0."""
-    from models.powertrain import _evaluate
+    from models.compiled import evaluate as _evaluate
 
     x = ca.SX.sym("x")
     f = ca.Function("f", [x], [2.0 * x, ca.jacobian(2.0 * x, ca.SX.sym("unrelated"))])
