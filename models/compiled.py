@@ -35,8 +35,9 @@ import ctypes
 import casadi as ca
 import numpy as np
 
-#: compiler flags: optimised, position independent, no fast-math (same numbers as CasADi's VM)
-FLAGS = ("-O2", "-fPIC", "-shared")
+#: compiler flags: optimised, position independent, no fast-math and no fused multiply-adds
+#: (the operations as written: the same numbers as CasADi's VM)
+FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 #: Functions smaller than this many SX instructions are not worth a library
 MIN_INSTRUCTIONS = 30
 
@@ -260,9 +261,29 @@ def _source(f: ca.Function, derivatives: bool) -> tuple[bytes, Path]:
     if _scalar(f):
         source += _BATCH.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out())
     source = source.encode()
+    return source, _cached_path(f.name(), source)
+
+
+def _cached_path(name: str, source: bytes) -> Path:
     key = hashlib.sha256(b"\0".join([source, " ".join(_compiler() + list(FLAGS)).encode(),
                                      ca.__version__.encode()])).hexdigest()[:32]
-    return source, cache_dir() / f"{f.name()}-{key}.so"
+    return cache_dir() / f"{name}-{key}.so"
+
+
+def library(name: str, source: bytes) -> Path:
+    """The shared library of the C ``source`` (built once, cached as the Functions' are),
+    for code that has no CasADi twin (the DP's sweep); compiled whatever ``CVPST_COMPILE``
+    says. Raises `RuntimeError` naming the compiler if it cannot be built."""
+    target = _cached_path(name, source)
+    if not target.exists():
+        try:
+            _Build(name, source, target).wait()
+        except (OSError, subprocess.CalledProcessError) as exc:
+            detail = getattr(exc, "stderr", None)
+            raise RuntimeError(f"cannot compile {name} with {' '.join(_compiler())!r} ({exc}"
+                               f"{': ' + detail.decode(errors='replace')[:500] if detail else ''}); a C compiler "
+                               "is needed (set CC to name one)") from exc
+    return target
 
 
 def _compiler() -> list[str]:

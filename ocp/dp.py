@@ -22,11 +22,14 @@ no linearisation.
 """
 from __future__ import annotations
 
+import ctypes
 import functools
 import time
+from pathlib import Path
 
 import numpy as np
 
+from models.compiled import library
 from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
 from models.vehicle import WheelDemand
 from ocp.settings import OCPSettings
@@ -83,114 +86,31 @@ def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: n
     return out
 
 
-def _sweep(stage, lam, w, pump, reserve, reserve_low, speed_next, state, dt, braking, can_go_on, J, rate_max,
-           dwell, switch_g, start, w_idle, n_grid, back):  # pragma: no cover (compiled)
-    """The DP's forward sweep over all intervals; fills ``back`` (interval, mode, state,
-    dwell -> previous mode, state, dwell) and returns (final values: mode x state x dwell,
-    relaxed: interval flags, the first interval with no admissible state or -1).
-
-    Per mode, interval and state (arrays mode x interval x state): ``stage`` fuel in g (inf
-    where infeasible), ``lam`` marginal fuel in g per W, engine speed ``w``, the pump's
-    ratio-rate coefficient ``pump``, the engine's torque reserve above (``reserve``) and
-    below (``reserve_low``) its torque, and ``speed_next``: the engine speed the next
-    interval starts from. A move from state i to candidate j costs the candidate's stage
-    fuel plus its marginal fuel times the coupling energy: engine inertia (from the previous
-    engine speed) and pump work of the ratio step. Strict moves respect the ratio-rate band,
-    the engine's torque reserve for that energy and, while braking, do not rev the engine
-    up; a switch costs ``switch_g`` and comes only after the dwell time, unless the held
-    mode cannot go on. Where no strict move reaches any state, the interval is reached
-    without those limits and flagged in ``relaxed``. Ties go to the lowest state index.
-    Compiled by :func:`_kernel` (numba); plain Python here.
-    """
-    nm, n, g = stage.shape
-    value = np.full((nm, g, dwell), np.inf)
-    value[start, :n_grid, dwell - 1] = 0.0  # the engine idles in neutral before the cycle; ratio free
-    prev = np.full((nm, g), w_idle)
-    relaxed = np.zeros(n, dtype=np.bool_)
-    new = np.empty((nm, g, dwell))
-    src = np.empty(g, dtype=np.int64)
-    cols = np.empty(g, dtype=np.int64)
-    for k in range(n):
-        step_dt = dt[k]
-        band = rate_max * step_dt + 1e-9
-        for strict in (True, False):
-            new[:] = np.inf
-            back[k] = 0
-            for m in range(nm):
-                nc = 0
-                for j in range(g):
-                    if stage[m, k, j] < np.inf:
-                        cols[nc] = j
-                        nc += 1
-                if nc == 0:
-                    continue
-                for mp in range(nm):
-                    # (dwell counter before, after, extra g): staying advances the counter (saturating);
-                    # a switch resets it, only after the dwell unless the held mode cannot go on
-                    if mp == m:
-                        d_lo, d_hi, extra = 0, dwell, 0.0
-                    elif strict and can_go_on[k, mp]:
-                        d_lo, d_hi, extra = dwell - 1, dwell, switch_g
-                    else:
-                        d_lo, d_hi, extra = 0, dwell, switch_g
-                    for d in range(d_lo, d_hi):
-                        d_next = min(d + 1, dwell - 1) if mp == m else 0
-                        ns = 0  # the reachable source states, in index order
-                        for i in range(g):
-                            if value[mp, i, d] < np.inf:
-                                src[ns] = i
-                                ns += 1
-                        for c in range(nc):
-                            j = cols[c]
-                            wj = w[m, k, j]
-                            inertia_next = J * wj * wj / (2 * step_dt)
-                            pump_power = pump[m, k, j] * wj / step_dt
-                            pump_torque = pump[m, k, j] / step_dt
-                            st, lm = stage[m, k, j], lam[m, k, j]
-                            hi, lo = reserve[m, k, j], -reserve_low[m, k, j]
-                            best, best_i = np.inf, -1
-                            for q in range(ns):
-                                i = src[q]
-                                step = abs(state[i] - state[j])
-                                inertia = inertia_next - J * prev[mp, i] ** 2 / (2 * step_dt)
-                                if strict:
-                                    if step > band:
-                                        continue
-                                    extra_torque = inertia / wj + pump_torque * step
-                                    if extra_torque > hi or extra_torque < lo:
-                                        continue
-                                    if braking[k] and wj > prev[mp, i] + 1.0:
-                                        continue
-                                total = value[mp, i, d] + (st + lm * (inertia + pump_power * step)) + extra
-                                if total < best:
-                                    best, best_i = total, i
-                            if best_i >= 0 and best < new[m, j, d_next]:
-                                new[m, j, d_next] = best
-                                back[k, m, j, d_next, 0] = mp
-                                back[k, m, j, d_next, 1] = best_i
-                                back[k, m, j, d_next, 2] = d
-            reached = False
-            for m in range(nm):
-                for j in range(g):
-                    for d in range(dwell):
-                        if new[m, j, d] < np.inf:
-                            reached = True
-            if reached:
-                break
-            relaxed[k] = True
-        if not reached:
-            return value, relaxed, k
-        value[:] = new
-        prev[:] = speed_next[:, k, :]
-    return value, relaxed, -1
-
-
 @functools.cache
 def _kernel():
-    """`_sweep` compiled by numba (cached on disk), loaded on first use, not at import."""
-    import numba
+    """The forward sweep (``dp_sweep.c``, compiled once by `models.compiled.library`)."""
+    lib = ctypes.CDLL(str(library("dp_sweep", Path(__file__).with_name("dp_sweep.c").read_bytes())))
+    sweep = lib.dp_sweep
+    sweep.restype = ctypes.c_long
+    long, double, ptr = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
+    sweep.argtypes = [long] * 4 + [ptr] * 11 + [double] * 3 + [long, double, long] + [ptr] * 3
+    return sweep
 
-    return numba.njit(cache=True)(_sweep)
+
+def _sweep(arrays: dict, state, dt, braking, can_go_on, J, rate_max, dwell, switch_g, start, w_idle, n_grid):
+    """Run the C sweep; (final values: mode x state x dwell, relaxed flags, back pointers,
+    the first interval with no admissible state or -1)."""
+    nm, n, g = arrays["stage"].shape
+    c = lambda a, dtype=np.float64: np.ascontiguousarray(a, dtype=dtype)
+    inputs = [c(arrays[name]) for name in ("stage", "lam", "w", "pump", "reserve", "reserve_low", "speed_next")]
+    inputs += [c(state), c(dt), c(braking, np.uint8), c(can_go_on, np.uint8)]
+    value, relaxed = np.empty((nm, g, dwell)), np.zeros(n, dtype=np.uint8)
+    back = np.empty((n, nm, g, dwell, 3), dtype=np.int32)
+    failed = _kernel()(nm, n, g, dwell, *(a.ctypes.data for a in inputs), J, rate_max, switch_g, start, w_idle,
+                       n_grid, value.ctypes.data, relaxed.ctypes.data, back.ctypes.data)
+    if failed == -2:
+        raise MemoryError("dynamic programming: out of memory in the sweep")
+    return value, relaxed.astype(bool), back, int(failed)
 
 
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
@@ -225,12 +145,9 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
         arrays["reserve_low"][m] = np.where(braked, np.inf, c["engine_torque_Nm"] - c["motoring_torque_Nm"])
         arrays["speed_next"][m] = np.where(c["feasible"], c["engine_speed_rad_s"], w_idle)
     can_go_on = np.stack([cand[mode]["feasible"].any(axis=1) for mode in modes], axis=1)
-    back = np.empty((n, nm, g, dwell, 3), dtype=np.int32)
-    value, relaxed_flags, failed = _kernel()(
-        arrays["stage"], arrays["lam"], arrays["w"], arrays["pump"], arrays["reserve"], arrays["reserve_low"],
-        arrays["speed_next"], state, np.ascontiguousarray(demand.dt_s, dtype=float), demand.wheel_torque_Nm < 0.0,
-        can_go_on, float(pt.engine.inertia_kg_m2), float(rate_max), dwell, float(settings.mode_switch_cost_g),
-        modes.index("neutral"), float(w_idle), grid.size, back)
+    value, relaxed_flags, back, failed = _sweep(
+        arrays, state, demand.dt_s, demand.wheel_torque_Nm < 0.0, can_go_on, float(pt.engine.inertia_kg_m2),
+        float(rate_max), dwell, float(settings.mode_switch_cost_g), modes.index("neutral"), float(w_idle), grid.size)
     if failed >= 0:
         raise NoAdmissibleState(int(failed), f"dynamic programming: no admissible state at interval {failed} (t = "
                                              f"{demand.t_start_s[failed]:g} s)")

@@ -98,3 +98,18 @@ def test_elementwise_loop_of_a_function_of_scalars_matches_the_interpreter(tmp_p
         assert np.array_equal(a, np.asarray(b).ravel())
     with pytest.raises(ValueError, match="contiguous float64"):
         batch([xs, ys[::2]], outs)
+
+
+def test_c_library_is_built_once_and_a_missing_compiler_is_named(tmp_path, monkeypatch):
+    import ctypes
+
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CVPST_COMPILE", "0")  # code with no CasADi twin is compiled regardless
+    source = b"double twice(double x) { return 2.0 * x; }\n"
+    path = C.library("twice", source)
+    fn = ctypes.CDLL(str(path)).twice
+    fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert fn(1.25) == 2.5 and C.library("twice", source) == path
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    with pytest.raises(RuntimeError, match="no-such-compiler.*a C compiler is needed"):
+        C.library("thrice", b"double thrice(double x) { return 3.0 * x; }\n")
