@@ -127,26 +127,28 @@ def evaluate(f, *arrays) -> list:
     """
     batch = elementwise(f)
     f = resolve(f)
-    ins = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
-    n = ins[0].size
-    if any(a.size != n for a in ins) or len(ins) != f.n_in():
-        raise ValueError(f"{f.name()}: {len(ins)} inputs of sizes {[a.size for a in ins]}")
+    if len(arrays) != f.n_in():
+        raise ValueError(f"{f.name()}: {len(arrays)} inputs, {f.n_in()} expected")
+    sizes = {np.size(a) for a in arrays}
+    if len(sizes) > 1:
+        raise ValueError(f"{f.name()}: inputs of sizes {[np.size(a) for a in arrays]}")
+    ins = np.array([np.ravel(a) for a in arrays], dtype=float).reshape(len(arrays), -1)  # one row per input
+    n = ins.shape[1]
     # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
     # that vanishes identically), which must then read as 0, not as whatever the memory held
-    outs = [np.zeros(n) for _ in range(f.n_out())]
+    outs = np.zeros((f.n_out(), n))
     if batch is not None:
         batch(ins, outs)
-        return outs
+        return list(outs)
     for start in range(0, n, _CHUNK):
         stop = min(n, start + _CHUNK)
         buf, trigger = _mapped(f, stop - start).buffer()
-        views = [a[start:stop] for a in ins] + [o[start:stop] for o in outs]
-        for i, a in enumerate(views[:len(ins)]):
+        for i, a in enumerate(ins[:, start:stop]):  # rows of C-ordered arrays: contiguous views
             buf.set_arg(i, memoryview(a))
-        for i, o in enumerate(views[len(ins):]):
+        for i, o in enumerate(outs[:, start:stop]):
             buf.set_res(i, memoryview(o))
         trigger()
-    return outs
+    return list(outs)
 
 
 #: evaluation chunk: `Function.map(n)` allocates work memory for all n at once
@@ -201,7 +203,7 @@ def _warn(exc) -> None:
 
 
 class Batch:
-    """``NAME_batch`` of a compiled library: ``NAME`` on every element of 1-D arrays, in C
+    """``NAME_batch`` of a compiled library: ``NAME`` on every element of arrays, in C
     (CasADi's ``map`` of an external costs ~0.35 us of bookkeeping per element; this ~0)."""
 
     def __init__(self, library: Path, name: str, n_in: int, n_out: int):
@@ -210,17 +212,15 @@ class Batch:
         self._fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong]
         self.name, self.n_in, self.n_out = name, n_in, n_out
 
-    def __call__(self, inputs, outputs) -> None:
-        """Fill ``outputs`` (C-contiguous float64 arrays, zeros where an output is
-        structurally zero) from ``inputs`` (the same, all of one size)."""
-        n = outputs[0].size
-        if len(inputs) != self.n_in or len(outputs) != self.n_out or any(
-                a.size != n or a.dtype != np.float64 or not a.flags.c_contiguous for a in (*inputs, *outputs)):
-            raise ValueError(f"{self.name}: {self.n_in} inputs and {self.n_out} outputs, contiguous float64 "
-                             "arrays of one size, expected")
-        ins = (ctypes.c_void_p * self.n_in)(*(a.ctypes.data for a in inputs))
-        outs = (ctypes.c_void_p * self.n_out)(*(a.ctypes.data for a in outputs))
-        if self._fn(ins, outs, n) != 0:
+    def __call__(self, inputs: np.ndarray, outputs: np.ndarray) -> None:
+        """Fill ``outputs`` (n_out x n, C-contiguous float64, zeros where an output is
+        structurally zero) from ``inputs`` (n_in x n, the same)."""
+        n = outputs.shape[-1]
+        if (inputs.shape != (self.n_in, n) or outputs.shape != (self.n_out, n) or inputs.dtype != np.float64
+                or outputs.dtype != np.float64 or not (inputs.flags.c_contiguous and outputs.flags.c_contiguous)):
+            raise ValueError(f"{self.name}: {self.n_in} x n inputs and {self.n_out} x n outputs, C-contiguous "
+                             "float64, expected")
+        if self._fn(inputs.ctypes.data, outputs.ctypes.data, n) != 0:
             raise RuntimeError(f"{self.name}: the compiled evaluation failed")
 
 
@@ -229,9 +229,10 @@ def _scalar(f: ca.Function) -> bool:
         f.size_out(i) == (1, 1) for i in range(f.n_out()))
 
 
-#: the elementwise loop added to the library of a Function of scalars (work arrays on the stack)
+#: the elementwise loop added to the library of a Function of scalars (work arrays on the
+#: stack): input i of element k at a[i n + k], output j at r[j n + k]
 _BATCH = """
-int {name}_batch(const casadi_real** a, casadi_real** r, long long n) {{
+int {name}_batch(const casadi_real* a, casadi_real* r, long long n) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w, i;
   long long k;
   {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
@@ -241,8 +242,8 @@ int {name}_batch(const casadi_real** a, casadi_real** r, long long n) {{
     casadi_int iw[sz_iw + 1];
     casadi_real w[sz_w + 1];
     for (k = 0; k < n; ++k) {{
-      for (i = 0; i < {n_in}; ++i) arg[i] = a[i] + k;
-      for (i = 0; i < {n_out}; ++i) res[i] = r[i] + k;
+      for (i = 0; i < {n_in}; ++i) arg[i] = a + i * n + k;
+      for (i = 0; i < {n_out}; ++i) res[i] = r + i * n + k;
       if ({name}(arg, res, iw, w, 0)) return 1;
     }}
   }}

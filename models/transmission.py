@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from models import cvt, layouts
+from models.compiled import compiled, evaluate
 from models.parameters import TransmissionParameters, variant
 from models.units import rad_s_to_rpm
 
@@ -130,8 +131,7 @@ class TransmissionModel:
         params = np.vstack([w, t_out, r, rate])
         n = w.size
         # the CVT output torque does not depend on the CVT torque: one direct pass gives it
-        first = self._frame(self._map(self.direct_function, params, self._cvt_unknown(np.full(n, 10.0))[None, :]),
-                            check=False)
+        first = self._frame(self._direct(params, self._cvt_unknown(np.full(n, 10.0))), check=False)
         guess = self._cvt_guess(w, first["cvt_torque_out_Nm"].to_numpy(), first["cvt_ratio"].to_numpy())
         values = self._map(self.backward_function, params, self._cvt_unknown(guess)[None, :])
         failed = ~(np.abs(values[_OUTPUTS.index("cvt_residual_Nm")]) <= ROOT_TOLERANCE_Nm * 1e3)
@@ -146,7 +146,10 @@ class TransmissionModel:
         for _ in range(120):
             mid = 0.5 * (lo + hi)
             above = self.solve_backward(w, mid, r, rate)["torque_in_Nm"].to_numpy() >= t_in
-            lo, hi = np.where(above, lo, mid), np.where(above, mid, hi)
+            new_lo, new_hi = np.where(above, lo, mid), np.where(above, mid, hi)
+            if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
+                break  # a fixed point (neighbouring floats): every further step is the same
+            lo, hi = new_lo, new_hi
         return self.solve_backward(w, hi, r, rate)
 
     def _bisect(self, params):
@@ -163,9 +166,12 @@ class TransmissionModel:
         k = _OUTPUTS.index("cvt_residual_Nm")
         for _ in range(200):
             mid = 0.5 * (lo + hi)
-            r = self._map(self.direct_function, params, mid[None, :])[k]
-            lo, hi = np.where(r < 0, mid, lo), np.where(r < 0, hi, mid)
-        return self._map(self.direct_function, params, hi[None, :])
+            r = self._direct(params, mid)[k]
+            new_lo, new_hi = np.where(r < 0, mid, lo), np.where(r < 0, hi, mid)
+            if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
+                break  # a fixed point (neighbouring floats): every further step is the same
+            lo, hi = new_lo, new_hi
+        return self._direct(params, hi)
 
     def solve_forward(self, speed_in_rad_s, torque_in_Nm, ratio, ratio_rate_per_s=0.0) -> pd.DataFrame:
         """Output torque and component losses for given input torques (vectorised)."""
@@ -195,11 +201,16 @@ class TransmissionModel:
         return result
 
     @functools.cached_property
-    def direct_function(self) -> ca.Function:
-        """(speed_in, torque_out, ratio, ratio_rate, CVT unknown) -> outputs, no solve."""
+    def direct_function(self):
+        """(speed_in, torque_out, ratio, ratio_rate, CVT unknown) -> outputs, no solve; scalars,
+        compiled in the background (`models.compiled`)."""
         w, t_out, r, rate, x = (ca.SX.sym(n) for n in ("w", "t_out", "r", "rate", "x"))
         outs = self._outputs(w, t_out, r, self._cvt_torque(x), rate)
-        return ca.Function("direct", [ca.vertcat(w, t_out, r, rate), x], [ca.vertcat(*outs)])
+        return compiled(ca.Function("direct", [w, t_out, r, rate, x], [ca.SX(o) for o in outs]), background=True)
+
+    def _direct(self, params, unknowns) -> np.ndarray:
+        """`direct_function` on columns of ``params`` (4 x n) and ``unknowns`` (n): outputs x n."""
+        return np.array(evaluate(self.direct_function, *params, np.ravel(unknowns)))
 
     @staticmethod
     def _map(function, params, unknowns):

@@ -92,12 +92,15 @@ def test_elementwise_loop_of_a_function_of_scalars_matches_the_interpreter(tmp_p
     batch = C.elementwise(lazy)
     assert batch is not None and C.elementwise(f) is None  # only a compiled stand-in has a loop
     xs, ys = np.random.default_rng(2).uniform(-2, 2, (2, 1001))
-    outs = [np.zeros(xs.size) for _ in range(3)]
-    batch([xs, ys], outs)
+    outs = np.zeros((3, xs.size))
+    batch(np.array([xs, ys]), outs)
     for a, b in zip(outs, f.map(xs.size)(xs[None], ys[None])):
         assert np.array_equal(a, np.asarray(b).ravel())
-    with pytest.raises(ValueError, match="contiguous float64"):
-        batch([xs, ys[::2]], outs)
+    assert all(np.array_equal(a, b) for a, b in zip(C.evaluate(lazy, xs, ys), outs))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        batch(np.array([xs, ys])[:, ::2], outs)
+    with pytest.raises(ValueError, match="inputs of sizes"):
+        C.evaluate(lazy, xs, ys[::2])
 
 
 def test_c_library_is_built_once_and_a_missing_compiler_is_named(tmp_path, monkeypatch):
