@@ -36,9 +36,10 @@ long dp_sweep(long nm, long n, long g, long dwell,
 #define BACK(k, m, j, d) (((((k) * nm + (m)) * g + (j)) * dwell + (d)) * 3)
   long size = nm * g * dwell, k, m, mp, i, j, d, q, c, a;
   double *next = malloc(sizeof(double) * size), *prev = malloc(sizeof(double) * nm * g);
+  double *spin = malloc(sizeof(double) * g); /* the source states' inertia energy / dt */
   long *src = malloc(sizeof(long) * g), *cols = malloc(sizeof(long) * g);
   long failed = -1;
-  if (!next || !prev || !src || !cols) {
+  if (!next || !prev || !spin || !src || !cols) {
     failed = -2;
     goto done;
   }
@@ -68,7 +69,10 @@ long dp_sweep(long nm, long n, long g, long dwell,
             long d_next = mp == m ? (d + 1 < dwell - 1 ? d + 1 : dwell - 1) : 0, ns = 0;
             const double *from = prev + mp * g;
             for (i = 0; i < g; ++i) /* the reachable source states, in index order */
-              if (value[VAL(mp, i, d)] < INFINITY) src[ns++] = i;
+              if (value[VAL(mp, i, d)] < INFINITY) {
+                src[ns++] = i;
+                spin[i] = J * (from[i] * from[i]) / (2 * step_dt);
+              }
             for (c = 0; c < nc; ++c) {
               long cell, best_i = -1;
               double wj, inertia_next, pump_power, pump_torque, st, lm, hi, lo, best = INFINITY;
@@ -86,7 +90,7 @@ long dp_sweep(long nm, long n, long g, long dwell,
                 double step, inertia, total;
                 i = src[q];
                 step = fabs(state[i] - state[j]);
-                inertia = inertia_next - J * (from[i] * from[i]) / (2 * step_dt);
+                inertia = inertia_next - spin[i];
                 if (strict) {
                   double extra_torque;
                   if (step > band) continue;
@@ -125,6 +129,7 @@ long dp_sweep(long nm, long n, long g, long dwell,
 done:
   free(next);
   free(prev);
+  free(spin);
   free(src);
   free(cols);
   return failed;
