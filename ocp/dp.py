@@ -114,15 +114,27 @@ def _sweep(arrays: dict, state, dt, braking, can_go_on, J, rate_max, dwell, swit
 
 
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
-             ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0) -> dict:
-    """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval."""
+             ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0, modes=None) -> dict:
+    """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval.
+
+    ``modes`` (mode indices per interval, optional): the schedule of modes to keep, the DP
+    then choosing only the ratios and engine speeds (e.g. the start of a re-solve with
+    rounded modes); the switch costs are charged as ever."""
     t0 = time.perf_counter()
     grid = ratio_grid(pt, pt.modes[0], ratio_step)
+    held = None if modes is None else np.asarray(modes, dtype=int)
     modes = pt.modes
     rate_max = settings.ratio_rate_max_per_s or pt.transmission(modes[0]).params.pump.max_ratio_rate_per_s
     e = pt.engine
     floors = np.arange(e.idle_speed_rad_s + launch_floor_step_rad_s, e.max_speed_rad_s, launch_floor_step_rad_s)
     cand = _candidates(pt, demand, grid, floors)
+    if held is not None:
+        if held.shape != (len(demand.dt_s),):
+            raise ValueError(f"solve_dp: {held.size} modes for {len(demand.dt_s)} intervals")
+        for m, mode in enumerate(modes):
+            c = cand[mode]
+            c["feasible"] = c["feasible"] & (held == m)[:, None]
+            c["fuel_rate_kg_s"] = np.where(c["feasible"], c["fuel_rate_kg_s"], np.inf)
     t_candidates = time.perf_counter() - t0
     state = np.r_[grid, np.full(floors.size, grid[-1])]
     n, g, nm = len(demand.dt_s), state.size, len(modes)

@@ -10,6 +10,7 @@ import pandas as pd
 from models.powertrain import POINT_FIELDS, POINT_INPUTS, Powertrain, point_function
 from models.transmission import SolverError
 from models.vehicle import WheelDemand
+from ocp.dp import NoAdmissibleState, solve_dp
 from ocp.integer import dwell_violations, sum_up_rounding
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, SPEED_NOMINAL_RAD_S, problem
 from ocp.settings import OCPSettings
@@ -83,6 +84,19 @@ def _function_time(result) -> float:
     return float(sum(v for k, v in result["stats"].items() if k.startswith("t_wall_nlp_")))
 
 
+def _rounded_start(pt, demand, settings, fixed, x_relaxed, chosen):
+    """The re-solve's start with the rounded modes: the DP's best ratios and engine speeds
+    for those modes (a consistent schedule near the optimum: ~90 IPOPT iterations on WLTC
+    3b, where the relaxed optimum's values, which rounding makes inconsistent wherever a
+    weight was fractional, take ~280); the relaxed values where that DP finds no path."""
+    try:
+        dp = solve_dp(pt, demand, settings, modes=chosen)
+    except NoAdmissibleState:
+        return fixed.fixed_start(x_relaxed, chosen), "relaxed optimum"
+    return fixed.start_from(dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
+                            dp["cvt_torque_in_Nm"]), "DP over the rounded modes"
+
+
 def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
               x0: np.ndarray | None = None, fixed_modes: np.ndarray | None = None) -> NLPResult:
     """The NLP with modes fixed (``fixed_modes``: one solve) or free: relaxed weights, then
@@ -118,8 +132,8 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  fractional_share=float(np.mean((weights > 1e-3) & (weights < 1 - 1e-3))))
     available = prob.available_modes(demand)
     chosen, forced = sum_up_rounding(weights, demand.dt_s, available, settings.min_dwell_s)
-    x_fixed = fixed.fixed_start(relaxed["x"], chosen)
-    final = fixed.solve(demand, x_fixed, fixed_modes=chosen, warm=True)  # the relaxed optimum is near
+    x_fixed, stats["fixed_start"] = _rounded_start(pt, demand, settings, fixed, relaxed["x"], chosen)
+    final = fixed.solve(demand, x_fixed, fixed_modes=chosen, warm=True)
     stats.update(fixed_iterations=final["iterations"], fixed_time_s=final["solve_time_s"],
                  fixed_status=final["status"], dwell_forced=forced,
                  dwell_violations=dwell_violations(chosen, demand.dt_s, settings.min_dwell_s))

@@ -45,6 +45,24 @@ def test_sum_up_rounding_reports_the_relaxed_optimum_and_its_gap(solved):
     assert s["integer"] == "sur" and s["relaxed_fuel_g"] > 0
     assert s["rounding_gap_percent"] == pytest.approx(100 * (s["fuel_g"] / s["relaxed_fuel_g"] - 1))
     assert s["dwell_violations"] == 0
+    assert s["fixed_start"] == "DP over the rounded modes"
+
+
+def test_dp_over_held_modes_keeps_them_and_costs_no_less_than_the_free_dp(solved):
+    from models.vehicle import wheel_demand
+    from ocp.dp import solve_dp
+
+    pt, cycle = powertrain("modified_cvpst"), stop_and_go()
+    demand = wheel_demand(cycle, pt.vehicle)
+    free = solve_dp(pt, demand)
+    lock = free["modes"] == pt.modes.index("lock")
+    assert lock.any()  # the premise: the free optimum locks somewhere
+    held = np.where(lock, pt.modes.index("split"), free["modes"])  # the same schedule without lock
+    dp = solve_dp(pt, demand, modes=held)
+    assert np.array_equal(dp["modes"], held) and dp["cost_g"] >= free["cost_g"]
+    assert np.array_equal(solve_dp(pt, demand, modes=free["modes"])["modes"], free["modes"])
+    with pytest.raises(ValueError, match="modes for"):
+        solve_dp(pt, demand, modes=held[:-1])
 
 
 @pytest.mark.parametrize("layout", ["modified_cvpst", "shaft_cvt"])
