@@ -40,8 +40,8 @@ Symbolic use (the NLP): :func:`point` takes CasADi symbols (ratio, the mode's CV
 torque unknown, brake torque, engine speeds) and returns expressions and constraints.
 Numbers: :func:`point_function` is the ``casadi.Function`` of the same expression;
 :class:`CandidateGrid` evaluates many (mode, ratio) candidates over all intervals at once
-(vectorised Newton on the transmission's own CVT residual, with
-``TransmissionModel.solve_backward``/``solve_forward`` as fallback), and
+(`TransmissionModel.backward_torques`: vectorised Newton on the transmission's own CVT
+residual, bisection where it fails), and
 :func:`evaluate_schedule` gives the exact per-interval numbers of a chosen schedule.
 """
 from __future__ import annotations
@@ -84,7 +84,6 @@ TORQUE_TOLERANCE_Nm = 1e-7
 _NEWTON_TOLERANCE_Nm = 1e-9
 #: looser tolerance for screening candidates; the chosen ones are re-solved to the tight one
 SCREEN_TOLERANCE_Nm = 1e-6
-_MAX_NEWTON = 30
 
 
 @dataclass(frozen=True)
@@ -354,125 +353,8 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
 
 # --- numeric solves on the transmission's own residual ---------------------------------
 
-class _TransmissionSolver:
-    """Vectorised Newton on the CVT residual of `TransmissionModel.point` (one mode).
-
-    `backward`: CVT torque for given output torques; `forward`: output and CVT torque
-    for given input torques. Where Newton does not converge, the transmission's own
-    ``solve_backward``/``solve_forward`` (rootfinder with bisection fallback) takes over.
-    """
-
-    def __init__(self, tm: TransmissionModel):
-        self.tm = tm
-        self.positive = tm.positive_cvt_torque
-        self.rated = tm.params.cvt.rated_torque_Nm
-        self.cvt = tm.params.cvt
-        w, t_out, r, rate, t = (ca.SX.sym(n) for n in ("w", "t_out", "r", "rate", "t"))
-        bp = tm.point(w, t_out, r, t, rate)
-        res, t_in = bp.cvt_residual_Nm, bp.torque_in_Nm
-        #: False where no CVT carries torque in this mode: the residual is the CVT torque itself
-        self.turns = not ca.is_equal(res, t)
-        args = [w, t_out, r, rate, t]
-        self._newton = _fast(ca.Function("tm_newton", args, [t_in, res, ca.jacobian(res, t)]))
-        self._plain = _fast(ca.Function("tm_plain", args, [t_in, res]))
-        self._start = _fast(ca.Function("tm_start", args, [bp.cvt_output_torque_Nm, bp.cvt_ratio]))
-        self._forward = _fast(ca.Function("tm_forward", args, [t_in, res, ca.jacobian(t_in, t_out),
-                                                                  ca.jacobian(t_in, t), ca.jacobian(res, t_out),
-                                                                  ca.jacobian(res, t)]))
-
-    def _guess(self, w, t_out, r, rate):
-        """Lossless CVT torque plus its loss at that torque (one fixed-point step)."""
-        from models import cvt as cvt_model
-
-        cvt_out, cvt_ratio = evaluate(self._start, w, t_out, r, rate, np.zeros(w.size))
-        lossless = cvt_out / cvt_ratio
-        drag = np.asarray(cvt_model.no_load_torque_Nm(np.maximum(w, 0.0), self.cvt), dtype=float)
-        guess = lossless + drag + 0.06 * np.abs(lossless)
-        return np.maximum(guess, 1e-3 * self.rated) if self.positive else guess
-
-    def backward(self, w, t_out, r, rate, tolerance_Nm=_NEWTON_TOLERANCE_Nm, guess=None):
-        """(T_in, T_cvt) for output torques; arrays of equal length."""
-        n = w.size
-        if n == 0 or not self.turns:
-            t_cvt = np.zeros(n)
-            return evaluate(self._plain, w, t_out, r, rate, t_cvt)[0], t_cvt
-        t_cvt = np.full(n, np.nan) if guess is None else np.array(guess, dtype=float)
-        missing = ~np.isfinite(t_cvt)
-        if missing.any():
-            t_cvt[missing] = self._guess(w[missing], t_out[missing], r[missing], rate[missing])
-        if self.positive:
-            t_cvt = np.maximum(t_cvt, 1e-6)
-        t_in = np.full(n, np.nan)
-        active = np.arange(n)
-        for _ in range(_MAX_NEWTON):
-            value, res, slope = evaluate(self._newton, w[active], t_out[active], r[active], rate[active],
-                                          t_cvt[active])
-            done = np.abs(res) <= tolerance_Nm
-            t_in[active[done]] = value[done]
-            keep = ~done & np.isfinite(res) & (slope > 0)
-            idx = active[keep]
-            if self.positive:  # Newton in x = ln(T / T_rated), as the transmission does
-                t_cvt[idx] *= np.exp(-np.clip(res[keep] / (slope[keep] * t_cvt[idx]), -3.0, 3.0))
-            else:
-                t_cvt[idx] -= np.clip(res[keep] / slope[keep], -self.rated, self.rated)
-            active = idx
-            if active.size == 0:
-                break
-        bad = np.isnan(t_in)
-        if bad.any():
-            frame = self.tm.solve_backward(w[bad], t_out[bad], r[bad], rate[bad])
-            t_in[bad] = frame["torque_in_Nm"].to_numpy()
-            t_cvt[bad] = frame["cvt_torque_in_Nm"].to_numpy()
-        return t_in, t_cvt
-
-    def forward(self, w, t_in_target, r, rate, t_out_guess, t_cvt_guess):
-        """(T_out, T_cvt) that need ``t_in_target`` at the input; guesses of equal length."""
-        n = w.size
-        t_out = np.array(t_out_guess, dtype=float)
-        t_cvt = np.array(t_cvt_guess, dtype=float) if self.turns else np.zeros(n)
-        if n == 0:
-            return t_out, t_cvt
-        if self.positive and self.turns:
-            t_cvt = np.maximum(t_cvt, 1e-6)
-        ok = np.zeros(n, dtype=bool)
-        active = np.arange(n)
-        for _ in range(_MAX_NEWTON):
-            t_in, res, a, b, c, d = evaluate(self._forward, w[active], t_out[active], r[active], rate[active],
-                                              t_cvt[active])
-            e1 = t_in - t_in_target[active]
-            e2 = res if self.turns else np.zeros_like(res)
-            done = (np.abs(e1) <= _NEWTON_TOLERANCE_Nm) & (np.abs(e2) <= _NEWTON_TOLERANCE_Nm)
-            ok[active[done]] = True
-            keep = ~done & np.isfinite(e1) & np.isfinite(e2)
-            a, b, c, d, e1, e2 = a[keep], b[keep], c[keep], d[keep], e1[keep], e2[keep]
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                if self.turns:
-                    det = a * d - b * c
-                    d_out, d_cvt = (d * e1 - b * e2) / det, (a * e2 - c * e1) / det
-                else:
-                    d_out, d_cvt = e1 / a, 0.0 * a
-            step_ok = np.isfinite(d_out) & np.isfinite(d_cvt)  # others: the fallback below
-            keep[keep] = step_ok
-            d_out, d_cvt = np.clip(d_out[step_ok], -2e3, 2e3), np.clip(d_cvt[step_ok], -self.rated, self.rated)
-            idx = active[keep]
-            t_out[idx] -= d_out
-            t_cvt[idx] -= d_cvt
-            if self.positive and self.turns:
-                t_cvt[idx] = np.maximum(t_cvt[idx], 1e-6)
-            active = idx
-            if active.size == 0:
-                break
-        if not ok.all():
-            bad = ~ok
-            frame = self.tm.solve_forward(w[bad], t_in_target[bad], r[bad], rate[bad])
-            t_out[bad] = frame["torque_out_Nm"].to_numpy()
-            t_cvt[bad] = frame["cvt_torque_in_Nm"].to_numpy()
-        return t_out, t_cvt
-
-
-@functools.lru_cache(maxsize=64)
-def _solver(layout: str, mode: str, model_variant: str) -> _TransmissionSolver:
-    return _TransmissionSolver(transmission_model(layout, mode, model_variant))
+def _solver(layout: str, mode: str, model_variant: str) -> TransmissionModel:
+    return transmission_model(layout, mode, model_variant)
 
 
 @functools.lru_cache(maxsize=16)
@@ -707,7 +589,7 @@ class CandidateGrid(CandidateSet):
         if mode == "neutral":  # the input speed is the only variable: solve each distinct one once
             speeds, inverse = np.unique(self.input_speed_rad_s, return_inverse=True)
             k = speeds.size
-            t_in, t_cvt = solver.backward(speeds, np.zeros(k), np.full(k, lo), np.zeros(k), tolerance_Nm)
+            t_in, t_cvt = solver.backward_torques(speeds, np.zeros(k), np.full(k, lo), np.zeros(k), tolerance_Nm)
             inverse = inverse.reshape(shape)
             self.input_torque_Nm, self.cvt_torque_in_Nm = t_in[inverse], t_cvt[inverse]
             self.input_torque_zero_Nm, self.cvt_torque_zero_Nm = t_in[inverse], t_cvt[inverse]
@@ -726,7 +608,7 @@ class CandidateGrid(CandidateSet):
         t_in_all, t_cvt_all = getattr(self, torque_name), getattr(self, cvt_name)
         m = cells.shape[1]
         coarse = np.zeros(m, dtype=bool)
-        if solver.turns and m > 2 * self._COARSE:
+        if solver.carries_cvt_torque and m > 2 * self._COARSE:
             coarse[::self._COARSE] = True
             coarse[-1] = True
         passes = [cells & coarse[None, :], cells & ~coarse[None, :]] if coarse.any() else [cells]
@@ -741,7 +623,7 @@ class CandidateGrid(CandidateSet):
                 rl, rr_, rj = self.ratio[i, left], self.ratio[i, right], self.ratio[i, j]
                 u = np.where(rr_ != rl, (rj - rl) / np.where(rr_ != rl, rr_ - rl, 1.0), 0.0)
                 guess = np.where(np.isfinite(tl) & np.isfinite(tr), tl + u * (tr - tl), np.where(np.isfinite(tl), tl, tr))
-            t_in, t_cvt = solver.backward(self.input_speed_rad_s[i, j], t_out[i, j], self.ratio[i, j],
+            t_in, t_cvt = solver.backward_torques(self.input_speed_rad_s[i, j], t_out[i, j], self.ratio[i, j],
                                           np.zeros(i.size), tolerance_Nm, guess)
             t_in_all[i, j], t_cvt_all[i, j] = t_in, t_cvt
 
@@ -793,7 +675,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
     a = ~b
     screened = grid.tolerance_Nm > _NEWTON_TOLERANCE_Nm or np.any(rate[a] != 0.0)
     if a.any() and screened:  # re-solve at the tight tolerance (the grid may have screened with a looser one)
-        t_cvt[a] = solver.backward(w_in[a], t_out[a], r[a], rate[a], guess=t_cvt[a])[1]
+        t_cvt[a] = solver.backward_torques(w_in[a], t_out[a], r[a], rate[a], _NEWTON_TOLERANCE_Nm, t_cvt[a])[1]
     if b.any():
         t0 = grid.input_torque_zero_Nm[i, j][b]
         t1 = grid.input_torque_Nm[i, j][b]
@@ -801,7 +683,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
         d_pump = pump_torque_change_Nm(pt, mode, w_in[b], rate[b])
         frac = np.clip((target - d_pump - t0) / np.where(t1 != t0, t1 - t0, 1.0), 0.0, 1.0)
         c0 = grid.cvt_torque_zero_Nm[i, j][b]
-        t_out[b], t_cvt[b] = solver.forward(w_in[b], target, r[b], rate[b], frac * t_out[b],
+        t_out[b], t_cvt[b] = solver.forward_torques(w_in[b], target, r[b], rate[b], frac * t_out[b],
                                             c0 + frac * (t_cvt[b] - c0))
     if mode == "neutral":
         brake = np.zeros(i.size)
@@ -925,7 +807,7 @@ def _deliver_max(grid: CandidateGrid, rows, w_prev, s_prev, dt):
     solver = _solver(pt.layout, mode, pt.model_variant)
     # the transmission's input torque holds the pump at the input speed, the engine turns it at its own
     slip_pump = d_pump - pump_torque_change_Nm(pt, mode, w_in, rate)
-    t_out, t_cvt = solver.forward(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
+    t_out, t_cvt = solver.forward_torques(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
                                   scale * grid.cvt_torque_in_Nm[rows, cols])
     t_wheel = driveline.wheel_torque_Nm(t_out, pt.driveline)
     frame = evaluate_points(pt, mode, wheel_speed_rad_s=w_w, wheel_torque_Nm=t_wheel, ratio=r, cvt_torque_in_Nm=t_cvt,

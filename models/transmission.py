@@ -1,12 +1,13 @@
-"""Numbers from the layout expressions: CasADi Functions, rootfinders, vectorised maps.
+"""Numbers from the layout expressions: CasADi Functions and vectorised solves.
 
 One source of truth: `models.layouts.backward` builds the expressions; this module
-wraps them, unchanged, in `casadi.Function`s. The implicit CVT torque is found by
-CasADi's Newton rootfinder (with line search) on the residual the NLP also carries:
+wraps them, unchanged, in `casadi.Function`s (compiled, `models.compiled`) and solves for
+the implicit CVT torque on the residual the NLP also carries, by vectorised Newton with a
+bisection fallback on the monotone residual:
 
 * backward: (input speed, output torque, ratio) -> input torque and losses;
-* forward:  (input speed, input torque, ratio) -> output torque and losses, a 2-unknown
-  rootfinder on (output torque, CVT torque).
+* forward:  (input speed, input torque, ratio) -> output torque and losses, Newton on
+  (output torque, CVT torque), bisection on the monotone input torque where it fails.
 
 In the thesis variant the CVT torque is solved as T_rated * exp(x): its loss fit
 (Eq. 3-31) is singular at zero torque and has a spurious root at tiny negative torque,
@@ -26,8 +27,12 @@ from models.compiled import compiled, evaluate
 from models.parameters import TransmissionParameters, variant
 from models.units import rad_s_to_rpm
 
-#: residual tolerance of the rootfinders, N m
+#: residual tolerance of the backward Newton solve, N m (results are accepted up to 1e3 x this)
 ROOT_TOLERANCE_Nm = 1e-10
+#: tolerance of the forward Newton solve on input torque and CVT residual, N m
+FORWARD_TOLERANCE_Nm = 1e-9
+#: Newton steps before the bisection takes over
+MAX_NEWTON_STEPS = 30
 _OUTPUTS = ("torque_in_Nm", "torque_out_Nm", "speed_out_rad_s", "cvt_ratio", "cvt_torque_in_Nm",
             "cvt_torque_out_Nm", "cvt_residual_Nm")
 
@@ -51,6 +56,11 @@ def efficiency(power_in_W, power_out_W):
     return traction + overrun
 
 
+def _arrays(*values):
+    """1-D float arrays of the broadcast values."""
+    return np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)).ravel() for v in values))
+
+
 @dataclass(frozen=True)
 class TransmissionModel:
     """One layout in one mode with one parameter variant: expressions and numbers."""
@@ -72,149 +82,182 @@ class TransmissionModel:
         return layouts.backward(self.layout, self.mode, self.params, speed_in_rad_s, torque_out_Nm,
                                 ratio, cvt_torque_in_Nm, ratio_rate_per_s)
 
-    def _cvt_torque(self, x):
-        return self.params.cvt.rated_torque_Nm * ca.exp(x) if self.positive_cvt_torque else x
-
-    def _cvt_unknown(self, torque_Nm):
-        if self.positive_cvt_torque:
-            return np.log(np.maximum(torque_Nm, 1e-6) / self.params.cvt.rated_torque_Nm)
-        return torque_Nm
-
     def _outputs(self, w, t_out, r, t_cvt, rate):
         bp = self.point(w, t_out, r, t_cvt, rate)
         values = [bp.torque_in_Nm, t_out, bp.speed_out_rad_s, bp.cvt_ratio, t_cvt, bp.cvt_output_torque_Nm,
                   bp.cvt_residual_Nm]
         return values + [bp.losses_W[c] for c in layouts.LOSS_COMPONENTS]
 
+    # --- numbers: Newton on the CVT residual, bisection where it fails -------------------
     @functools.cached_property
-    def backward_function(self) -> ca.Function:
-        """(speed_in, torque_out, ratio, ratio_rate, guess) -> outputs, CVT torque by rootfinder."""
-        w, t_out, r, rate, x = (ca.SX.sym(n) for n in ("w", "t_out", "r", "rate", "x"))
-        bp = self.point(w, t_out, r, self._cvt_torque(x), rate)
-        residual = ca.Function("cvt_residual", [x, ca.vertcat(w, t_out, r, rate)], [bp.cvt_residual_Nm])
-        root = ca.rootfinder("cvt_root", "newton", residual,
-                             {"abstol": ROOT_TOLERANCE_Nm, "max_iter": 100, "error_on_fail": False})
-        guess = ca.MX.sym("guess")
-        p = ca.MX.sym("p", 4)
-        x_sol = root(guess, p)
-        outs = ca.Function("outs", [w, t_out, r, rate, x], self._outputs(w, t_out, r, self._cvt_torque(x), rate))
-        return ca.Function("backward", [p, guess], [ca.vertcat(*outs(p[0], p[1], p[2], p[3], x_sol))])
+    def _numeric(self) -> dict:
+        """Functions of scalars (speed_in, torque_out, ratio, ratio_rate, CVT torque), compiled
+        in the background (`models.compiled`): the Newton step's parts, the forward Newton's
+        Jacobian, the lossless start, and every output."""
+        w, t_out, r, rate, t = (ca.SX.sym(n) for n in ("w", "t_out", "r", "rate", "t"))
+        bp = self.point(w, t_out, r, t, rate)
+        res, t_in = bp.cvt_residual_Nm, bp.torque_in_Nm
+        args = [w, t_out, r, rate, t]
+        fn = lambda name, outs: compiled(ca.Function(name, args, [ca.SX(o) for o in outs]), background=True)
+        return {
+            #: False where no CVT carries torque in this mode: the residual is the CVT torque itself
+            "turns": not ca.is_equal(res, t),
+            "newton": fn("tm_newton", [t_in, res, ca.jacobian(res, t)]),
+            "forward": fn("tm_forward", [t_in, res, ca.jacobian(t_in, t_out), ca.jacobian(t_in, t),
+                                         ca.jacobian(res, t_out), ca.jacobian(res, t)]),
+            "start": fn("tm_start", [bp.cvt_output_torque_Nm, bp.cvt_ratio]),
+            "outputs": fn("tm_outputs", self._outputs(w, t_out, r, t, rate)),
+        }
 
-    @functools.cached_property
-    def forward_function(self) -> ca.Function:
-        """(speed_in, torque_in, ratio, ratio_rate, guess[2]) -> outputs, by a 2-unknown rootfinder."""
-        w, t_in, r, rate = (ca.SX.sym(n) for n in ("w", "t_in", "r", "rate"))
-        x = ca.SX.sym("x", 2)  # output torque, CVT unknown
-        bp = self.point(w, x[0], r, self._cvt_torque(x[1]), rate)
-        g = ca.Function("g", [x, ca.vertcat(w, t_in, r, rate)], [ca.vertcat(bp.torque_in_Nm - t_in, bp.cvt_residual_Nm)])
-        root = ca.rootfinder("forward_root", "newton", g,
-                             {"abstol": ROOT_TOLERANCE_Nm, "max_iter": 100, "error_on_fail": False})
-        guess = ca.MX.sym("guess", 2)
-        p = ca.MX.sym("p", 4)
-        x_sol = root(guess, p)
-        xs = ca.SX.sym("xs", 2)
-        outs = ca.Function("outs", [w, r, rate, xs], self._outputs(w, xs[0], r, self._cvt_torque(xs[1]), rate))
-        return ca.Function("forward", [p, guess], [ca.vertcat(*outs(p[0], p[2], p[3], x_sol))])
+    @property
+    def carries_cvt_torque(self) -> bool:
+        """Whether a CVT carries torque in this mode (else the CVT torque is 0, no solve)."""
+        return self._numeric["turns"]
 
-    def _cvt_guess(self, w, t_cvt_out, cvt_ratio):
-        """Starting CVT torque: lossless-plus-10 % torque plus the no-load drag (or the thesis's idle drag)."""
-        p = self.params.cvt
-        drag = np.asarray(cvt.no_load_torque_Nm(w, p), dtype=float)
+    def _guess(self, w, t_out, r, rate):
+        """Lossless CVT torque plus its loss at that torque (one fixed-point step)."""
+        cvt_out, cvt_ratio = evaluate(self._numeric["start"], w, t_out, r, rate, np.zeros(w.size))
+        lossless = cvt_out / cvt_ratio
+        drag = np.asarray(cvt.no_load_torque_Nm(np.maximum(w, 0.0), self.params.cvt), dtype=float)
+        guess = lossless + drag + 0.06 * np.abs(lossless)
+        return np.maximum(guess, 1e-3 * self.params.cvt.rated_torque_Nm) if self.positive_cvt_torque else guess
+
+    def backward_torques(self, w, t_out, r, rate, tolerance_Nm=ROOT_TOLERANCE_Nm, guess=None):
+        """(T_in, T_cvt) for output torques (1-D arrays of one length): vectorised Newton on
+        the CVT residual (in x = ln(T / T_rated) for the thesis's fit, which needs T > 0),
+        bisection on the monotone residual where Newton does not converge."""
+        n, rated = w.size, self.params.cvt.rated_torque_Nm
+        newton = self._numeric["newton"]
+        if n == 0 or not self.carries_cvt_torque:
+            t_cvt = np.zeros(n)
+            return evaluate(newton, w, t_out, r, rate, t_cvt)[0], t_cvt
+        t_cvt = np.full(n, np.nan) if guess is None else np.array(guess, dtype=float)
+        missing = ~np.isfinite(t_cvt)
+        if missing.any():
+            t_cvt[missing] = self._guess(w[missing], t_out[missing], r[missing], rate[missing])
         if self.positive_cvt_torque:
-            drag = 5.0 * np.sqrt(np.maximum(w, 1.0) / (p.rated_speed_rad_s / 4.0))
-        return t_cvt_out / cvt_ratio / 0.9 + drag
+            t_cvt = np.maximum(t_cvt, 1e-6)
+        t_in = np.full(n, np.nan)
+        active = np.arange(n)
+        for _ in range(MAX_NEWTON_STEPS):
+            value, res, slope = evaluate(newton, w[active], t_out[active], r[active], rate[active], t_cvt[active])
+            done = np.abs(res) <= tolerance_Nm
+            t_in[active[done]] = value[done]
+            keep = ~done & np.isfinite(res) & (slope > 0)
+            idx = active[keep]
+            if self.positive_cvt_torque:
+                t_cvt[idx] *= np.exp(-np.clip(res[keep] / (slope[keep] * t_cvt[idx]), -3.0, 3.0))
+            else:
+                t_cvt[idx] -= np.clip(res[keep] / slope[keep], -rated, rated)
+            active = idx
+            if active.size == 0:
+                break
+        bad = np.isnan(t_in)
+        if bad.any():
+            t_cvt[bad] = self._bisect(w[bad], t_out[bad], r[bad], rate[bad])
+            t_in[bad] = evaluate(newton, w[bad], t_out[bad], r[bad], rate[bad], t_cvt[bad])[0]
+        return t_in, t_cvt
 
-    def solve_backward(self, speed_in_rad_s, torque_out_Nm, ratio, ratio_rate_per_s=0.0) -> pd.DataFrame:
-        """Input torque and component losses for given output torques (vectorised)."""
-        w, t_out, r, rate = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, dtype=float)) for a in
-                                                 (speed_in_rad_s, torque_out_Nm, ratio, ratio_rate_per_s)))
-        params = np.vstack([w, t_out, r, rate])
-        n = w.size
-        # the CVT output torque does not depend on the CVT torque: one direct pass gives it
-        first = self._frame(self._direct(params, self._cvt_unknown(np.full(n, 10.0))), check=False)
-        guess = self._cvt_guess(w, first["cvt_torque_out_Nm"].to_numpy(), first["cvt_ratio"].to_numpy())
-        values = self._map(self.backward_function, params, self._cvt_unknown(guess)[None, :])
-        failed = ~(np.abs(values[_OUTPUTS.index("cvt_residual_Nm")]) <= ROOT_TOLERANCE_Nm * 1e3)
-        if failed.any():
-            values[:, failed] = self._bisect(params[:, failed])
-        return self._frame(values)
+    def _bisect(self, w, t_out, r, rate):
+        """The CVT torque by bisection on the monotone CVT residual (in x = ln(T / T_rated)
+        for the thesis's fit): the smallest torque whose output meets the demand, which is
+        also what the thesis's 0.001 N m search finds where its fit jumps (Eqs. 3-25/3-27 at
+        t = 0.3 and 0.5) and no exact root exists."""
+        rated = self.params.cvt.rated_torque_Nm
+        torque = (lambda x: rated * np.exp(x)) if self.positive_cvt_torque else (lambda x: x)
+        lo = np.full(w.size, np.log(1e-6 / rated) if self.positive_cvt_torque else -10.0 * rated)
+        hi = np.full(w.size, np.log(10.0) if self.positive_cvt_torque else 10.0 * rated)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            res = evaluate(self._numeric["newton"], w, t_out, r, rate, torque(mid))[1]
+            new_lo, new_hi = np.where(res < 0, mid, lo), np.where(res < 0, hi, mid)
+            if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
+                break  # a fixed point (neighbouring floats): every further step is the same
+            lo, hi = new_lo, new_hi
+        return torque(hi)
 
-    def _bisect_forward(self, w, t_in, r, rate) -> pd.DataFrame:
-        """Output torque for an input torque by bisection on T_in(T_out), which rises monotonically."""
+    def forward_torques(self, w, t_in, r, rate, t_out_guess=None, t_cvt_guess=None):
+        """(T_out, T_cvt) that need ``t_in`` at the input (1-D arrays of one length): Newton on
+        (T_out, T_cvt); without guesses from a secant through three backward solves;
+        bisection on the monotone T_in(T_out) where Newton does not converge."""
+        n, rated = w.size, self.params.cvt.rated_torque_Nm
+        if n == 0:
+            return np.zeros(0), np.zeros(0)
+        if t_out_guess is None:
+            zero = self.backward_torques(w, 0.0 * t_in, r, rate)[0]
+            probe = self.backward_torques(w, 0.9 * t_in * r, r, rate)[0]
+            slope = (probe - zero) / np.where(t_in == 0, 1.0, 0.9 * t_in * r)
+            slope = np.where(np.abs(slope) > 1e-9, slope, 1.0 / r)
+            t_out_guess = (t_in - zero) / slope
+            t_cvt_guess = self.backward_torques(w, t_out_guess, r, rate)[1]
+        t_out = np.array(t_out_guess, dtype=float) + np.zeros(n)
+        turns = self.carries_cvt_torque
+        t_cvt = np.array(t_cvt_guess, dtype=float) + np.zeros(n) if turns else np.zeros(n)
+        if self.positive_cvt_torque and turns:
+            t_cvt = np.maximum(t_cvt, 1e-6)
+        ok = np.zeros(n, dtype=bool)
+        active = np.arange(n)
+        for _ in range(MAX_NEWTON_STEPS):
+            value, res, a, b, c, d = evaluate(self._numeric["forward"], w[active], t_out[active], r[active],
+                                              rate[active], t_cvt[active])
+            e1 = value - t_in[active]
+            e2 = res if turns else np.zeros_like(res)
+            done = (np.abs(e1) <= FORWARD_TOLERANCE_Nm) & (np.abs(e2) <= FORWARD_TOLERANCE_Nm)
+            ok[active[done]] = True
+            keep = ~done & np.isfinite(e1) & np.isfinite(e2)
+            a, b, c, d, e1, e2 = a[keep], b[keep], c[keep], d[keep], e1[keep], e2[keep]
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                if turns:
+                    det = a * d - b * c
+                    d_out, d_cvt = (d * e1 - b * e2) / det, (a * e2 - c * e1) / det
+                else:
+                    d_out, d_cvt = e1 / a, 0.0 * a
+            step_ok = np.isfinite(d_out) & np.isfinite(d_cvt)  # the others: the bisection below
+            keep[keep] = step_ok
+            d_out, d_cvt = np.clip(d_out[step_ok], -2e3, 2e3), np.clip(d_cvt[step_ok], -rated, rated)
+            idx = active[keep]
+            t_out[idx] -= d_out
+            t_cvt[idx] -= d_cvt
+            if self.positive_cvt_torque and turns:
+                t_cvt[idx] = np.maximum(t_cvt[idx], 1e-6)
+            active = idx
+            if active.size == 0:
+                break
+        if not ok.all():  # Newton failed (the thesis's fit jumps): bisect on the monotone backward map
+            bad = ~ok
+            t_out[bad], t_cvt[bad] = self._bisect_forward(w[bad], t_in[bad], r[bad], rate[bad])
+        return t_out, t_cvt
+
+    def _bisect_forward(self, w, t_in, r, rate):
+        """(T_out, T_cvt) for an input torque by bisection on T_in(T_out), which rises monotonically."""
         big = 10.0 * self.params.cvt.rated_torque_Nm * r
         lo, hi = -big, big
         for _ in range(120):
             mid = 0.5 * (lo + hi)
-            above = self.solve_backward(w, mid, r, rate)["torque_in_Nm"].to_numpy() >= t_in
+            above = self.backward_torques(w, mid, r, rate)[0] >= t_in
             new_lo, new_hi = np.where(above, lo, mid), np.where(above, mid, hi)
             if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
                 break  # a fixed point (neighbouring floats): every further step is the same
             lo, hi = new_lo, new_hi
-        return self.solve_backward(w, hi, r, rate)
+        return hi, self.backward_torques(w, hi, r, rate)[1]
 
-    def _bisect(self, params):
-        """Fallback where Newton fails: bisection on the monotone CVT residual.
-
-        It returns the smallest CVT torque whose output meets the demand, which is also
-        what the thesis's 0.001 N m search finds where its fit jumps (Eqs. 3-25/3-27 at
-        t = 0.3 and 0.5) and no exact root exists.
-        """
-        n = params.shape[1]
-        rated = self.params.cvt.rated_torque_Nm
-        lo = np.full(n, self._cvt_unknown(1e-6) if self.positive_cvt_torque else -10.0 * rated)
-        hi = np.full(n, self._cvt_unknown(10.0 * rated))
-        k = _OUTPUTS.index("cvt_residual_Nm")
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            r = self._direct(params, mid)[k]
-            new_lo, new_hi = np.where(r < 0, mid, lo), np.where(r < 0, hi, mid)
-            if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
-                break  # a fixed point (neighbouring floats): every further step is the same
-            lo, hi = new_lo, new_hi
-        return self._direct(params, hi)
+    def solve_backward(self, speed_in_rad_s, torque_out_Nm, ratio, ratio_rate_per_s=0.0) -> pd.DataFrame:
+        """Input torque and component losses for given output torques (vectorised)."""
+        w, t_out, r, rate = _arrays(speed_in_rad_s, torque_out_Nm, ratio, ratio_rate_per_s)
+        t_cvt = self.backward_torques(w, t_out, r, rate)[1]
+        return self._frame(evaluate(self._numeric["outputs"], w, t_out, r, rate, t_cvt))
 
     def solve_forward(self, speed_in_rad_s, torque_in_Nm, ratio, ratio_rate_per_s=0.0) -> pd.DataFrame:
         """Output torque and component losses for given input torques (vectorised)."""
-        w, t_in, r, rate = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, dtype=float)) for a in
-                                                (speed_in_rad_s, torque_in_Nm, ratio, ratio_rate_per_s)))
-        # guess: a backward solve at a lossless-ish output torque, then a secant step
-        probe = self.solve_backward(w, 0.9 * t_in * r, r, rate)
-        zero = self.solve_backward(w, 0.0 * t_in, r, rate)
-        slope = (probe["torque_in_Nm"].to_numpy() - zero["torque_in_Nm"].to_numpy()) / np.where(
-            t_in == 0, 1.0, 0.9 * t_in * r)
-        slope = np.where(np.abs(slope) > 1e-9, slope, 1.0 / r)
-        t_out0 = (t_in - zero["torque_in_Nm"].to_numpy()) / slope
-        mid = self.solve_backward(w, t_out0, r, rate)
-        guess = np.vstack([t_out0, self._cvt_unknown(mid["cvt_torque_in_Nm"].to_numpy())])
-        params = np.vstack([w, t_in, r, rate])
-        result = self._frame(self._map(self.forward_function, params, guess), check=False)
-        bad = ~(np.abs(result["torque_in_Nm"].to_numpy() - t_in) <= 1e-8 * np.maximum(1.0, np.abs(t_in)))
-        bad |= ~(np.abs(result["cvt_residual_Nm"].to_numpy()) <= 1e3 * ROOT_TOLERANCE_Nm)
-        if bad.any():  # Newton failed (the thesis's fit jumps): bisect on the monotone backward map
-            result.iloc[np.flatnonzero(bad)] = self._bisect_forward(w[bad], t_in[bad], r[bad], rate[bad]).to_numpy()
-        result = self._frame(result.to_numpy().T)
+        w, t_in, r, rate = _arrays(speed_in_rad_s, torque_in_Nm, ratio, ratio_rate_per_s)
+        t_out, t_cvt = self.forward_torques(w, t_in, r, rate)
+        result = self._frame(evaluate(self._numeric["outputs"], w, t_out, r, rate, t_cvt))
         bad = ~(np.abs(result["torque_in_Nm"].to_numpy() - t_in) <= 1e-6 * np.maximum(1.0, np.abs(t_in)))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise SolverError(f"{self.layout}/{self.mode}: forward solve did not converge at input speed "
                               f"{rad_s_to_rpm(w[i]):.6g} rpm, torque {t_in[i]:.6g} N m, ratio {r[i]:.6g}")
         return result
-
-    @functools.cached_property
-    def direct_function(self):
-        """(speed_in, torque_out, ratio, ratio_rate, CVT unknown) -> outputs, no solve; scalars,
-        compiled in the background (`models.compiled`)."""
-        w, t_out, r, rate, x = (ca.SX.sym(n) for n in ("w", "t_out", "r", "rate", "x"))
-        outs = self._outputs(w, t_out, r, self._cvt_torque(x), rate)
-        return compiled(ca.Function("direct", [w, t_out, r, rate, x], [ca.SX(o) for o in outs]), background=True)
-
-    def _direct(self, params, unknowns) -> np.ndarray:
-        """`direct_function` on columns of ``params`` (4 x n) and ``unknowns`` (n): outputs x n."""
-        return np.array(evaluate(self.direct_function, *params, np.ravel(unknowns)))
-
-    @staticmethod
-    def _map(function, params, unknowns):
-        return np.asarray(function.map(params.shape[1])(params, unknowns), dtype=float)
 
     def _frame(self, values, check=True) -> pd.DataFrame:
         names = _OUTPUTS + tuple(f"loss_{c}_W" for c in layouts.LOSS_COMPONENTS)

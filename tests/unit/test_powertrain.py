@@ -5,11 +5,12 @@ import pytest
 
 from cvpst.errors import USER_ERRORS
 from drive_cycles import DriveCycle
+from models import compiled as C
 from models import engine as engine_model
 from models.driveline import DrivelineParameters
 from models.layouts import LAYOUTS, drive_ratio_range
 from models.parameters import DEFAULT
-from models.powertrain import (LOSS_COMPONENTS, POINT_FIELDS, CandidateGrid, TraceMissError, _solver,
+from models.powertrain import (LOSS_COMPONENTS, POINT_FIELDS, CandidateGrid, TraceMissError,
                                evaluate_candidates, evaluate_points, evaluate_schedule, inertia_power_W, point,
                                point_function, powertrain, pump_torque_change_Nm)
 from models.transmission import model as transmission_model
@@ -72,20 +73,23 @@ def test_point_function_is_the_point_expression():
 
 
 @pytest.mark.parametrize("layout, mode", [m for m in MODES if m[1] != "neutral"] + [("cvpst", "neutral")])
-def test_vectorised_newton_agrees_with_the_transmission_solver(layout, mode):
+def test_vectorised_newton_agrees_with_bisection_and_forward_inverts_backward(layout, mode):
     rng = np.random.default_rng(2)
     n = 40
     w = rng.uniform(90.0, 400.0, n)
     t_out = np.zeros(n) if mode == "neutral" else rng.uniform(-60.0, 150.0, n)
     r = np.ones(n) if mode in ("lock", "neutral") else rng.uniform(*drive_ratio_range(layout, DEFAULT), n)
     rate = rng.uniform(-0.5, 0.5, n)
-    t_in, t_cvt = _solver(layout, mode, "default").backward(w, t_out, r, rate)
-    reference = transmission_model(layout, mode).solve_backward(w, t_out, r, rate)
-    np.testing.assert_allclose(t_in, reference.torque_in_Nm, rtol=1e-9, atol=1e-8)
-    np.testing.assert_allclose(t_cvt, reference.cvt_torque_in_Nm, rtol=1e-8, atol=1e-8)
+    tm = transmission_model(layout, mode)
+    t_in, t_cvt = tm.backward_torques(w, t_out, r, rate)
+    if tm.carries_cvt_torque:  # the independent method: bisection on the monotone residual
+        np.testing.assert_allclose(t_cvt, tm._bisect(w, t_out, r, rate), rtol=1e-9, atol=1e-9)
+    frame = tm.solve_backward(w, t_out, r, rate)
+    np.testing.assert_array_equal(frame.torque_in_Nm, t_in)
     if mode != "neutral":  # and forward: back to the output torque from the input torque
-        t_back, _ = _solver(layout, mode, "default").forward(w, t_in, r, rate, 0.9 * t_out, 0.9 * t_cvt)
+        t_back, _ = tm.forward_torques(w, t_in, r, rate, 0.9 * t_out, 0.9 * t_cvt)
         np.testing.assert_allclose(t_back, t_out, rtol=1e-8, atol=1e-7)
+        np.testing.assert_allclose(tm.solve_forward(w, t_in, r, rate).torque_out_Nm, t_out, rtol=1e-8, atol=1e-7)
 
 
 def test_pump_ratio_rate_term_is_additive():
@@ -284,4 +288,5 @@ def test_elementwise_evaluation_reads_structural_zeros_as_zero():
         del junk
         doubled, zero = _evaluate(f, np.arange(50_000, dtype=float))
         assert np.array_equal(doubled, 2.0 * np.arange(50_000)) and not zero.any()
-    assert _solver("shaft_cvt", "drive", "default")._forward.sparsity_out(2).nnz() == 0  # the case in the model
+    forward = C.resolve(transmission_model("shaft_cvt", "drive")._numeric["forward"])
+    assert forward.sparsity_out(2).nnz() == 0  # the case in the model

@@ -70,11 +70,17 @@ def test_split_is_continuous_and_smooth_at_the_1_to_1_point(name, torque):
     import casadi as ca
 
     m = model(name, "split")
-    p = ca.MX.sym("p", 4)
-    t_in = m.backward_function(p, 10.0)[0]
-    slope = ca.Function("slope", [p], [t_in, ca.jacobian(t_in, p)[2]])
+    w, t_out, r, t = (ca.SX.sym(n) for n in ("w", "t_out", "r", "t"))
+    bp = m.point(w, t_out, r, t)
+    # d T_in / d r along the solution T_cvt(r) of the residual (implicit function theorem)
+    d_r = ca.jacobian(bp.torque_in_Nm, r) - ca.jacobian(bp.torque_in_Nm, t) * ca.jacobian(
+        bp.cvt_residual_Nm, r) / ca.jacobian(bp.cvt_residual_Nm, t)
+    slope = ca.Function("slope", [w, t_out, r, t], [bp.torque_in_Nm, d_r])
     speed = rpm_to_rad_s(2000.0)
-    values = [[float(v) for v in slope(ca.vertcat(speed, torque, r, 0.0))] for r in (1 - 1e-9, 1.0, 1 + 1e-9)]
+    values = []
+    for ratio in (1 - 1e-9, 1.0, 1 + 1e-9):
+        t_cvt = m.backward_torques(np.array([speed]), np.array([torque]), np.array([ratio]), np.zeros(1))[1]
+        values.append([float(v) for v in slope(speed, torque, ratio, t_cvt[0])])
     (t_below, s_below), (t_at, s_at), (t_above, s_above) = values
     assert abs(t_above - t_below) < 1e-6  # continuity
     assert s_below == pytest.approx(s_above, rel=1e-4, abs=1e-6)  # no kink: d T_in / d ratio is continuous
