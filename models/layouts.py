@@ -8,8 +8,8 @@ the CVT input torque is an unknown here, returned with its residual
 
     r(T_cvt) = (T_cvt - T_loss(T_cvt)) * cvt_ratio - T_cvt_out_required = 0,
 
-which the NLP carries as an equality constraint and `models.transmission` solves with a
-CasADi rootfinder. Where no CVT carries torque the residual is T_cvt itself.
+which the NLP carries as an equality constraint and `models.transmission` solves by
+vectorised Newton (bisection where it fails). Where no CVT carries torque the residual is T_cvt itself.
 
 Layouts (Fox 2003, Ch. 4 and Fig. 3-9): input = sun, output = carrier, ring driven from
 the input through the CVT (input coupled) and the gear 1-2-3 train (gamma_1 = 0.5).

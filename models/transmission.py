@@ -38,7 +38,7 @@ _OUTPUTS = ("torque_in_Nm", "torque_out_Nm", "speed_out_rad_s", "cvt_ratio", "cv
 
 
 class SolverError(RuntimeError):
-    """A rootfinder or optimiser that did not converge; the message says where."""
+    """A solve or optimiser that did not converge; the message says where."""
 
 
 def efficiency(power_in_W, power_out_W):
