@@ -4,7 +4,7 @@ Each sub-command lives in its own module under `cvpst/commands/` and exposes
 `HELP`, `add_arguments(parser)` and `run(args) -> int`. Errors of user input
 (anything derived from `ValueError` that the API raises on purpose, see
 `cvpst.errors.USER_ERRORS`) end with exit status 2 and the message, never a
-traceback.
+traceback. A missing C compiler (the DP's sweep is C) ends with status 1 and the message.
 """
 from __future__ import annotations
 
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from cvpst.errors import USER_ERRORS
+    from models.compiled import CompilerError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -53,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"cvpst {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except CompilerError as exc:
+        print(f"cvpst {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # e.g. `cvpst map ... | head`
         return 0
 

@@ -271,17 +271,21 @@ def _cached_path(name: str, source: bytes) -> Path:
     return cache_dir() / f"{name}-{key}.so"
 
 
+class CompilerError(RuntimeError):
+    """C code without an interpreted twin could not be compiled; the message names the compiler."""
+
+
 def library(name: str, source: bytes) -> Path:
     """The shared library of the C ``source`` (built once, cached as the Functions' are),
     for code that has no CasADi twin (the DP's sweep); compiled whatever ``CVPST_COMPILE``
-    says. Raises `RuntimeError` naming the compiler if it cannot be built."""
+    says. Raises `CompilerError` naming the compiler if it cannot be built."""
     target = _cached_path(name, source)
     if not target.exists():
         try:
             _Build(name, source, target).wait()
         except (OSError, subprocess.CalledProcessError) as exc:
             detail = getattr(exc, "stderr", None)
-            raise RuntimeError(f"cannot compile {name} with {' '.join(_compiler())!r} ({exc}"
+            raise CompilerError(f"cannot compile {name} with {' '.join(_compiler())!r} ({exc}"
                                f"{': ' + detail.decode(errors='replace')[:500] if detail else ''}); a C compiler "
                                "is needed (set CC to name one)") from exc
     return target

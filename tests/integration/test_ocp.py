@@ -153,3 +153,19 @@ def test_us06_joins_with_its_trace_miss_reported():
     s = optimise("us06", "cvpst", "dp", allow_trace_miss=True).summary
     assert s["success"] and s["trace_miss"]["count"] > 0
     assert abs(s["energy_balance_residual_J"]) <= 1e-3 * s["energy_J"]["engine_work_positive"]
+
+
+def test_a_missing_c_compiler_ends_the_dp_with_a_clear_message(tmp_path, monkeypatch):
+    from ocp import dp
+
+    path = tmp_path / "cycle.csv"
+    stop_and_go().to_dataframe()[["t_s", "v_kmh"]].to_csv(path, index=False)
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path / "cache"))  # nothing cached: the sweep must compile
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    dp._kernel.cache_clear()
+    try:
+        code, out, err = run(["optimise", "--cycle-file", str(path), "--layout", "modified_cvpst", "--solver", "dp",
+                              "--out", str(tmp_path / "out"), "--no-plots"])
+    finally:
+        dp._kernel.cache_clear()  # the next DP loads the cached library again
+    assert code == 1 and "no-such-cc" in err and "a C compiler is needed" in err and "Traceback" not in err

@@ -114,5 +114,5 @@ def test_c_library_is_built_once_and_a_missing_compiler_is_named(tmp_path, monke
     fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
     assert fn(1.25) == 2.5 and C.library("twice", source) == path
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    with pytest.raises(RuntimeError, match="no-such-compiler.*a C compiler is needed"):
+    with pytest.raises(C.CompilerError, match="no-such-compiler.*a C compiler is needed"):
         C.library("thrice", b"double thrice(double x) { return 3.0 * x; }\n")
