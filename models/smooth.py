@@ -2,8 +2,9 @@
 
 Every helper is written with CasADi operations only, so the *same* expression serves
 the optimiser (``SX``/``MX`` symbols) and the reports (floats, NumPy arrays). Numeric
-arguments are evaluated through CasADi ``DM`` and come back as ``float`` (scalar
-input) or ``numpy.ndarray`` (array input, broadcast shape); see
+arguments are evaluated by the same expression as a (compiled) ``casadi.Function`` and
+come back as ``float`` (scalar input) or ``numpy.ndarray`` (array input, broadcast
+shape); see
 :func:`symbolic_or_numeric`, which the physical models use for the same purpose.
 
 Error each helper introduces (``d = a - b``; the bounds are sharp):
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import numbers
+import re
 
 import casadi as ca
 import numpy as np
@@ -90,11 +92,13 @@ def symbolic_or_numeric(func):
     * Any ``SX``/``MX``/``DM`` argument: ``func`` is called unchanged (symbolic in,
       symbolic out).
     * Otherwise the numeric arguments (floats, ints, lists, ndarrays; other arguments
-      such as parameter dataclasses are passed through) are broadcast together,
-      flattened into ``1 x N`` ``DM`` rows, ``func`` is evaluated elementwise by CasADi
-      and the result is returned as ``float`` (all-scalar input) or an ndarray with the
-      broadcast shape. The numbers are therefore produced by the very expression the
-      optimiser differentiates.
+      such as parameter dataclasses are passed through) are broadcast together and
+      ``func`` is evaluated elementwise: as a `casadi.Function` of ``SX`` symbols in
+      place of the numbers, built once per function and non-numeric arguments (which
+      must then be hashable) and compiled in the background (`models.compiled`), else
+      on ``1 x N`` ``DM`` rows. The result is returned as ``float`` (all-scalar input) or
+      an ndarray with the broadcast shape. The numbers are therefore produced by the
+      very expression the optimiser differentiates.
 
     ``func`` must use only elementwise operations (``+ - * /``, ``ca.sqrt``,
     ``ca.if_else``, ...). It may return one value or a tuple of values.
@@ -253,4 +257,5 @@ def _numeric_twin(func, args, kwargs, numeric_key):
     if any(o.shape != (1, 1) for o in outs):
         return None
     inputs = [p for p in positional if isinstance(p, ca.SX)] + [keywords[k] for k in numeric_key]
-    return compiled(ca.Function(func.__name__, inputs, outs), background=True), isinstance(result, tuple)
+    name = re.sub(r"\W", "_", func.__name__)
+    return compiled(ca.Function(name, inputs, outs), background=True), isinstance(result, tuple)
