@@ -191,3 +191,24 @@ def test_softplus_derivative_is_logistic_and_continuous_at_switch():
 def test_derivatives_finite(x, eps):
     for helper in (smooth_abs, softplus, smooth_step):
         assert math.isfinite(float(derivative(helper, eps)(x)))
+
+
+def test_numbers_come_from_the_functions_twin_exactly_as_from_dm_arithmetic():
+    from models.smooth import _numeric_twin, symbolic_or_numeric, to_numeric
+
+    def raw(x, y, scale):
+        return smooth_abs(x * scale["k"] if isinstance(scale, dict) else x * scale, 0.1) + y, ca.sin(x)
+
+    pair = symbolic_or_numeric(raw)
+    x, y = np.linspace(-2.0, 2.0, 9), 0.5
+    dm = [to_numeric(v, x.shape) for v in raw(ca.DM(x[None, :]), ca.DM(np.full((1, 9), y)), 3.0)]
+    _numeric_twin.cache_clear()
+    got = pair(x, y, 3.0)
+    assert isinstance(got, tuple) and all(np.array_equal(a, b) for a, b in zip(got, dm))
+    assert _numeric_twin.cache_info().currsize == 1  # built once for these non-numeric arguments ...
+    pair(x[:3], y, 3.0)
+    assert _numeric_twin.cache_info().hits == 1  # ... and reused
+    scalar = pair(0.25, y, 3.0)
+    assert all(isinstance(v, float) for v in scalar)
+    unhashable = pair(x, y, {"k": 3.0})  # no twin: the DM route, same numbers
+    assert all(np.array_equal(a, b) for a, b in zip(unhashable, dm))
