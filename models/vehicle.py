@@ -174,6 +174,10 @@ class WheelDemand:
         torque = np.asarray(wheel_torque_Nm, dtype=float)
         return replace(self, wheel_torque_Nm=torque, wheel_power_W=torque * self.wheel_speed_rad_s)
 
+    def take(self, rows) -> "WheelDemand":
+        """The demand of some of the intervals (indices or a mask), in that order."""
+        return replace(self, **{f.name: np.asarray(getattr(self, f.name))[rows] for f in fields(self)})
+
     @property
     def traction_energy_J(self) -> float:
         """Sum of positive wheel power x dt."""

@@ -47,6 +47,16 @@ _DT_NM = 0.5
 
 
 def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: np.ndarray):
+    """`_distinct_candidates`, computed once for the intervals of one wheel speed, wheel
+    torque and length (a cycle's stops, cruises and repeated phases share theirs)."""
+    key = np.stack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s], axis=1)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = np.asarray(inverse).ravel()
+    out = _distinct_candidates(pt, demand.take(first), grid, floors)
+    return {mode: {name: v[inverse] for name, v in c.items()} for mode, c in out.items()}
+
+
+def _distinct_candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: np.ndarray):
     """Per mode: fuel rate, engine speed, marginal fuel, pump coefficient, one column per state.
 
     Drive/split states: the ratio grid with the engine at (at least) idle, then the launch
