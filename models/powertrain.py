@@ -351,11 +351,7 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
     return pd.DataFrame(dict(zip(POINT_FIELDS, values)))
 
 
-# --- numeric solves on the transmission's own residual ---------------------------------
-
-def _solver(layout: str, mode: str, model_variant: str) -> TransmissionModel:
-    return transmission_model(layout, mode, model_variant)
-
+# --- engine and pump numbers --------------------------------------------------------------
 
 @functools.lru_cache(maxsize=16)
 def _engine_functions(p: EngineParameters):
@@ -583,32 +579,32 @@ class CandidateGrid(CandidateSet):
         self.output_torque_demand_Nm = t_out_dem
         self.max_torque_Nm, self.motoring_torque_Nm = _call(_engine_functions(e)[1], self.engine_speed_rad_s)
 
-        solver = _solver(pt.layout, mode, pt.model_variant)
+        tm = pt.transmission(mode)
         for name in ("input_torque_Nm", "cvt_torque_in_Nm", "input_torque_zero_Nm", "cvt_torque_zero_Nm"):
             setattr(self, name, np.full(shape, np.nan))
         if mode == "neutral":  # the input speed is the only variable: solve each distinct one once
             speeds, inverse = np.unique(self.input_speed_rad_s, return_inverse=True)
             k = speeds.size
-            t_in, t_cvt = solver.backward_torques(speeds, np.zeros(k), np.full(k, lo), np.zeros(k), tolerance_Nm)
+            t_in, t_cvt = tm.backward_torques(speeds, np.zeros(k), np.full(k, lo), np.zeros(k), tolerance_Nm)
             inverse = inverse.reshape(shape)
             self.input_torque_Nm, self.cvt_torque_in_Nm = t_in[inverse], t_cvt[inverse]
             self.input_torque_zero_Nm, self.cvt_torque_zero_Nm = t_in[inverse], t_cvt[inverse]
             return
-        self._solve(solver, admissible, t_out_dem, "input_torque_Nm", "cvt_torque_in_Nm", tolerance_Nm)
+        self._solve(tm, admissible, t_out_dem, "input_torque_Nm", "cvt_torque_in_Nm", tolerance_Nm)
         self.input_torque_zero_Nm[:], self.cvt_torque_zero_Nm[:] = self.input_torque_Nm, self.cvt_torque_in_Nm
         braking = admissible & self.braking & (t_out_dem < 0)
         if braking.any():
-            self._solve(solver, braking, np.zeros(shape), "input_torque_zero_Nm", "cvt_torque_zero_Nm", tolerance_Nm)
+            self._solve(tm, braking, np.zeros(shape), "input_torque_zero_Nm", "cvt_torque_zero_Nm", tolerance_Nm)
 
     #: with many columns, solve every this many first; the others start from interpolation
     _COARSE = 8
 
-    def _solve(self, solver, cells, t_out, torque_name, cvt_name, tolerance_Nm):
+    def _solve(self, tm, cells, t_out, torque_name, cvt_name, tolerance_Nm):
         """Backward solves at ``cells``; CVT torques guessed along each row from a coarse pass."""
         t_in_all, t_cvt_all = getattr(self, torque_name), getattr(self, cvt_name)
         m = cells.shape[1]
         coarse = np.zeros(m, dtype=bool)
-        if solver.carries_cvt_torque and m > 2 * self._COARSE:
+        if tm.carries_cvt_torque and m > 2 * self._COARSE:
             coarse[::self._COARSE] = True
             coarse[-1] = True
         passes = [cells & coarse[None, :], cells & ~coarse[None, :]] if coarse.any() else [cells]
@@ -623,7 +619,7 @@ class CandidateGrid(CandidateSet):
                 rl, rr_, rj = self.ratio[i, left], self.ratio[i, right], self.ratio[i, j]
                 u = np.where(rr_ != rl, (rj - rl) / np.where(rr_ != rl, rr_ - rl, 1.0), 0.0)
                 guess = np.where(np.isfinite(tl) & np.isfinite(tr), tl + u * (tr - tl), np.where(np.isfinite(tl), tl, tr))
-            t_in, t_cvt = solver.backward_torques(self.input_speed_rad_s[i, j], t_out[i, j], self.ratio[i, j],
+            t_in, t_cvt = tm.backward_torques(self.input_speed_rad_s[i, j], t_out[i, j], self.ratio[i, j],
                                           np.zeros(i.size), tolerance_Nm, guess)
             t_in_all[i, j], t_cvt_all[i, j] = t_in, t_cvt
 
@@ -665,7 +661,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
     torque ``input_torque_Nm`` (the engine at its motoring limit) and the brakes taking the
     rest of the braking demand."""
     pt, mode = grid.pt, _single_mode(grid)
-    solver = _solver(pt.layout, mode, pt.model_variant)
+    tm = pt.transmission(mode)
     t_w = grid.wheel_torque_Nm[i, j]
     t_out = grid.output_torque_demand_Nm[i, j].copy()
     t_cvt = grid.cvt_torque_in_Nm[i, j].copy()
@@ -675,7 +671,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
     a = ~b
     screened = grid.tolerance_Nm > _NEWTON_TOLERANCE_Nm or np.any(rate[a] != 0.0)
     if a.any() and screened:  # re-solve at the tight tolerance (the grid may have screened with a looser one)
-        t_cvt[a] = solver.backward_torques(w_in[a], t_out[a], r[a], rate[a], _NEWTON_TOLERANCE_Nm, t_cvt[a])[1]
+        t_cvt[a] = tm.backward_torques(w_in[a], t_out[a], r[a], rate[a], _NEWTON_TOLERANCE_Nm, t_cvt[a])[1]
     if b.any():
         t0 = grid.input_torque_zero_Nm[i, j][b]
         t1 = grid.input_torque_Nm[i, j][b]
@@ -683,7 +679,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
         d_pump = pump_torque_change_Nm(pt, mode, w_in[b], rate[b])
         frac = np.clip((target - d_pump - t0) / np.where(t1 != t0, t1 - t0, 1.0), 0.0, 1.0)
         c0 = grid.cvt_torque_zero_Nm[i, j][b]
-        t_out[b], t_cvt[b] = solver.forward_torques(w_in[b], target, r[b], rate[b], frac * t_out[b],
+        t_out[b], t_cvt[b] = tm.forward_torques(w_in[b], target, r[b], rate[b], frac * t_out[b],
                                             c0 + frac * (t_cvt[b] - c0))
     if mode == "neutral":
         brake = np.zeros(i.size)
@@ -804,10 +800,10 @@ def _deliver_max(grid: CandidateGrid, rows, w_prev, s_prev, dt):
     d_pump = pump_torque_change_Nm(pt, mode, w_in, rate, w_e)
     t_dem = grid.input_torque_Nm[rows, cols] + d_pump
     scale = np.clip(target / np.where(t_dem > 0, t_dem, 1.0), 0.0, 1.0)
-    solver = _solver(pt.layout, mode, pt.model_variant)
+    tm = pt.transmission(mode)
     # the transmission's input torque holds the pump at the input speed, the engine turns it at its own
     slip_pump = d_pump - pump_torque_change_Nm(pt, mode, w_in, rate)
-    t_out, t_cvt = solver.forward_torques(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
+    t_out, t_cvt = tm.forward_torques(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
                                   scale * grid.cvt_torque_in_Nm[rows, cols])
     t_wheel = driveline.wheel_torque_Nm(t_out, pt.driveline)
     frame = evaluate_points(pt, mode, wheel_speed_rad_s=w_w, wheel_torque_Nm=t_wheel, ratio=r, cvt_torque_in_Nm=t_cvt,
