@@ -4,8 +4,8 @@ State: clutch mode m, CVT ratio on a grid (0.01 by default), and the time spent 
 mode (up to the minimum dwell time; a mode that cannot go on may be left earlier, as in
 the rounding). Where no state can be reached within the ratio-rate limit, the engine's
 torque reserve and the dwell time (a trace the car cannot follow), that interval is
-reached without them and listed in ``relaxed_intervals``. The ratio is the CVT's state in every mode, as in
-the NLP: `lock` admits only ratio 1, `neutral` carries the ratio without using it. Moves
+reached without them and listed in ``relaxed_intervals``. The ratio is the CVT's state in
+every mode, as in the NLP: `lock` admits only ratio 1, `neutral` carries the ratio without using it. Moves
 between intervals respect the ratio-rate limit; a mode switch costs `mode_switch_cost_g`
 and is allowed only after the dwell time.
 
@@ -14,8 +14,10 @@ evaluate_candidates` (the same model functions as the NLP, solved by Newton). Th
 terms that couple intervals, engine inertia and the pump's ratio-rate power, are charged
 at each candidate's marginal fuel per engine power (exact for an engine whose fuel is
 affine in power, close for a Willans engine), and the engine must supply them within its
-full-load torque and release them only down to its motoring torque. While braking the engine may not be revved up (at fuel cut-off the
-marginal fuel is zero and the linearisation would make that look free). The schedule
+full-load torque and release them only down to its motoring torque. While braking the
+engine may not be revved up (at fuel cut-off the marginal fuel is zero and the
+linearisation would make that look free). The sweep over intervals is C
+(``ocp/dp_sweep.c``). The schedule
 found is then evaluated exactly (`models.powertrain.evaluate_schedule`, which also
 settles the brake share with the actual engine-speed history), so the reported fuel has
 no linearisation.
@@ -33,6 +35,7 @@ from models.compiled import library
 from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
 from models.vehicle import WheelDemand
 from ocp.settings import OCPSettings
+
 
 class NoAdmissibleState(ValueError):
     """No mode and ratio can serve interval `interval` (the car cannot follow the trace there)."""
@@ -102,8 +105,8 @@ def _kernel():
     lib = ctypes.CDLL(str(library("dp_sweep", Path(__file__).with_name("dp_sweep.c").read_bytes())))
     sweep = lib.dp_sweep
     sweep.restype = ctypes.c_long
-    long, double, ptr = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
-    sweep.argtypes = [long] * 4 + [ptr] * 11 + [double] * 3 + [long, double, long] + [ptr] * 3
+    integer, real, pointer = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
+    sweep.argtypes = [integer] * 4 + [pointer] * 11 + [real] * 3 + [integer, real, integer] + [pointer] * 3
     return sweep
 
 
