@@ -58,22 +58,32 @@ N_DATA = 4
 @dataclass(frozen=True)
 class Layout:
     """Index bookkeeping of one interval's decision vector: (r, w_e, T_b, weights, CVT
-    torques) with free modes; (r, w_e, T_b, CVT torque) with fixed ones."""
+    torques of the modes whose CVT carries torque) with free modes; (r, w_e, T_b, CVT
+    torque) with fixed ones. ``loaded``: per mode, whether its CVT carries torque (in the
+    others the CVT torque is 0 and its residual vanishes: no unknown, no row)."""
 
     modes: tuple[str, ...]
     fixed: bool = False
+    loaded: tuple[bool, ...] | None = None
+
+    def __post_init__(self):
+        if self.loaded is None:
+            object.__setattr__(self, "loaded", (True,) * len(self.modes))
 
     @property
     def size(self) -> int:
-        return 4 if self.fixed else 3 + 2 * len(self.modes)
+        return 4 if self.fixed else 3 + len(self.modes) + sum(self.loaded)
 
     def weight(self, m: int) -> int:
         if self.fixed:
             raise ValueError("with fixed modes the weights are data, not decisions")
         return 3 + m
 
-    def cvt(self, m: int) -> int:
-        return 3 if self.fixed else 3 + len(self.modes) + m
+    def cvt(self, m: int) -> int | None:
+        """Index of mode m's CVT torque; None (free modes) where its CVT carries none."""
+        if self.fixed:
+            return 3
+        return 3 + len(self.modes) + sum(self.loaded[:m]) if self.loaded[m] else None
 
     @property
     def n_parameters(self) -> int:
@@ -90,7 +100,8 @@ class CycleProblem:
         self.pt, self.n, self.settings = pt, n_intervals, settings
         self.lay = layouts.layout(pt.layout)
         self.ratio_min, self.ratio_max = pt.ratio_range(self.lay.drive_mode)
-        self.idx = Layout(self.lay.modes, fixed_modes)
+        self.idx = Layout(self.lay.modes, fixed_modes, tuple(pt.transmission(m).carries_cvt_torque
+                                                            for m in self.lay.modes))
         self.rated_cvt_torque_Nm = pt.transmission(self.lay.drive_mode).params.cvt.rated_torque_Nm
         params = pt.transmission(self.lay.drive_mode).params
         self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
@@ -128,12 +139,14 @@ class CycleProblem:
         fuel = torque_excess = torque_reserve = clutch = cvt_hi = cvt_lo = residual = 0.0
         residuals = []
         for m, mode in enumerate(modes):
-            t_cvt = x[idx.cvt(m)] * CVT_TORQUE_NOMINAL_NM
+            j = idx.cvt(m)
+            t_cvt = x[j] * CVT_TORQUE_NOMINAL_NM if j is not None else ca.SX(0.0)
             if idx.fixed:  # the other modes (weight 0) at a harmless torque: finite, derivative-free
                 t_cvt = weights[m] * t_cvt + (1.0 - weights[m]) * IDLE_CVT_TORQUE_NM
             q = point(pt, mode, wheel_speed, wheel_torque, r, t_cvt, t_b, w_prev, dt, rate, w_e)
             a = weights[m]
-            residuals.append(q.cvt_residual_Nm / TORQUE_SCALE_NM)
+            if j is not None:  # (an unloaded CVT's residual is its torque, 0 here)
+                residuals.append(q.cvt_residual_Nm / TORQUE_SCALE_NM)
             residual += a * q.cvt_residual_Nm / TORQUE_SCALE_NM
             fuel += a * q.fuel_rate_kg_s
             torque_excess += a * (q.engine_torque_Nm - q.max_torque_Nm)
@@ -310,9 +323,11 @@ class CycleProblem:
         allowed = self.available_modes(demand)
         for m, mode in enumerate(modes):
             hi[idx.weight(m)] = allowed[m]
-            lo[idx.cvt(m)], hi[idx.cvt(m)] = -np.inf, np.inf
-            if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
-                lo[idx.cvt(m)] = floor
+            j = idx.cvt(m)
+            if j is not None:
+                lo[j], hi[j] = -np.inf, np.inf
+                if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
+                    lo[j] = floor
             if fixed_modes is not None:
                 on = (fixed_modes == m).astype(float)
                 lo[idx.weight(m)] = hi[idx.weight(m)] = on
@@ -372,7 +387,8 @@ class CycleProblem:
             x[[idx.weight(m) for m in range(len(idx.modes))]] = weights / weights.sum(axis=0)
         t_out = np.abs(demand.wheel_torque_Nm) / pt.driveline.final_drive_ratio
         for m in range(len(idx.modes)):
-            x[idx.cvt(m)] = (t_out / r + 2.0) / CVT_TORQUE_NOMINAL_NM
+            if idx.cvt(m) is not None:
+                x[idx.cvt(m)] = (t_out / r + 2.0) / CVT_TORQUE_NOMINAL_NM
         return x
 
     def start_from(self, modes, ratio, engine_speed_rad_s, brake_torque_Nm, cvt_torque_in_Nm) -> np.ndarray:
@@ -388,13 +404,18 @@ class CycleProblem:
             return x
         for m in range(len(self.idx.modes)):
             x[self.idx.weight(m)] = modes == m
-            x[self.idx.cvt(m)] = np.where(modes == m, cvt, IDLE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM)
+            if self.idx.cvt(m) is not None:
+                x[self.idx.cvt(m)] = np.where(modes == m, cvt, IDLE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM)
         return x
 
     def fixed_start(self, x: np.ndarray, fixed_modes: np.ndarray) -> np.ndarray:
-        """A free-mode decision matrix ``x`` as the start of the fixed-mode problem: each
-        interval's ratio, engine speed, brake and the CVT torque of its mode."""
-        cvt = np.array([x[self.idx.cvt(m)] for m in range(len(self.idx.modes))])
+        """A free-mode decision matrix ``x`` (of this free-mode problem) as the start of the
+        fixed-mode problem: each interval's ratio, engine speed, brake and the CVT torque of
+        its mode."""
+        if self.idx.fixed:
+            raise ValueError("fixed_start converts a free-mode problem's decisions: call it on that problem")
+        cvt = np.array([x[j] if j is not None else np.zeros(x.shape[1])  # an unloaded CVT: torque 0
+                        for j in map(self.idx.cvt, range(len(self.idx.modes)))])
         return np.vstack([x[:3], cvt[np.asarray(fixed_modes), np.arange(x.shape[1])]])
 
     # --- solve --------------------------------------------------------------------

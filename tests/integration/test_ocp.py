@@ -169,3 +169,22 @@ def test_a_missing_c_compiler_ends_the_dp_with_a_clear_message(tmp_path, monkeyp
     finally:
         dp._kernel.cache_clear()  # the next DP loads the cached library again
     assert code == 1 and "no-such-cc" in err and "a C compiler is needed" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("layout", ["modified_cvpst", "direct_drive_cvpst"])
+def test_fixed_start_takes_each_interval_s_own_mode_values(layout):
+    from models.vehicle import wheel_demand
+    from ocp.problem import CVT_TORQUE_NOMINAL_NM, problem
+
+    pt, cycle = powertrain(layout), stop_and_go()
+    n = len(wheel_demand(cycle, pt.vehicle).dt_s)
+    free, fixed = problem(pt, n), problem(pt, n, fixed_modes=True)
+    modes = np.arange(n) % len(pt.modes)
+    cvt = np.linspace(1.0, 40.0, n)
+    x = free.start_from(modes, np.full(n, 1.5), np.full(n, 200.0), np.zeros(n), cvt)
+    start = free.fixed_start(x, modes)
+    assert start.shape == (fixed.idx.size, n) and np.array_equal(start[:3], x[:3])
+    loaded = np.array([pt.transmission(m).carries_cvt_torque for m in pt.modes])[modes]
+    np.testing.assert_allclose(start[3], np.where(loaded, cvt / CVT_TORQUE_NOMINAL_NM, 0.0))
+    with pytest.raises(ValueError, match="free-mode problem"):
+        fixed.fixed_start(start, modes)
