@@ -49,6 +49,11 @@ POSITIVE_CVT_TORQUE_NM = 1e-3
 #: IPOPT options for a start near the optimum
 WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
                       "ipopt.mu_strategy": "monotone"}
+#: IPOPT options of the fixed-mode NLP: finer steps of the Hessian regularisation (its
+#: Lagrangian Hessian is indefinite on most early iterations). On 12 layout x cycle pairs with
+#: the DP's modes 17 % fewer iterations in all (fewer or as many on 11), the same or a lower
+#: fuel; on the relaxed problem of `sur` mixed, so there the defaults stay (bench/README.md)
+FIXED_MODE_OPTIONS = {"ipopt.perturb_inc_fact": 2.0, "ipopt.perturb_inc_fact_first": 10.0}
 #: CVT torque at which a fixed-mode NLP evaluates the modes an interval is not in, N m
 IDLE_CVT_TORQUE_NM = 5.0
 #: data rows per interval: wheel speed, wheel torque, length, slip allowed (driving)
@@ -288,7 +293,7 @@ class CycleProblem:
             opts = {"ipopt.print_level": self.settings.print_level, "print_time": False,
                     "ipopt.tol": self.settings.tolerance, "ipopt.max_iter": self.settings.max_iterations,
                     "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive", **(WARM_START_OPTIONS if warm else {}),
-                    **dict(self.settings.ipopt_options)}
+                    **(FIXED_MODE_OPTIONS if self.idx.fixed else {}), **dict(self.settings.ipopt_options)}
             if self.settings.jit:
                 opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O0"], "verbose": False})
             if self.settings.structured_derivatives:
