@@ -20,6 +20,7 @@ the compiler (default ``cc``).
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import hashlib
 import os
@@ -29,8 +30,6 @@ import subprocess
 import tempfile
 import warnings
 from pathlib import Path
-
-import ctypes
 
 import casadi as ca
 import numpy as np
@@ -78,11 +77,12 @@ def compiled(f: ca.Function, derivatives: bool = False, background: bool = False
 
     ``derivatives``: also compile its first-order forward and reverse derivatives, so that
     CasADi can differentiate expressions that call it once (a compiled Function has no
-    symbolic derivatives of its own). ``background``: if the library is not cached yet,
-    start the compiler and return a `Lazy` stand-in that serves ``f`` (CasADi's VM) until
-    the library is ready, then the library: a function used only briefly (one design of a
-    sweep) never waits for the compiler. Falls back to ``f`` with one warning per process
-    when the compiler fails; silently when compiling is off or ``f`` is too small to gain.
+    symbolic derivatives of its own). ``background``: return a `Lazy` stand-in, which holds
+    the library's elementwise loop (:func:`elementwise`) and, if the library is not cached
+    yet, serves ``f`` (CasADi's VM) while the compiler runs: a function used only briefly
+    (one design of a sweep) never waits for the compiler. Falls back to ``f`` with one
+    warning per process when the compiler fails; silently when compiling is off or ``f``
+    is too small to gain (called through CasADi, not elementwise).
     """
     # a small Function gains nothing called through CasADi, but much evaluated elementwise
     small = f.is_a("SXFunction") and f.n_instructions() < MIN_INSTRUCTIONS and not background

@@ -320,7 +320,7 @@ def point_function(pt: Powertrain, mode: str) -> ca.Function:
     p = point(pt, mode, *syms)
     outs = [getattr(p, f) if not f.startswith("loss_") else p.losses_W[f[5:-2]] for f in POINT_FIELDS]
     return _fast(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
-                                [ca.SX(o) if not isinstance(o, ca.SX) else o for o in outs]))
+                             [ca.SX(o) if not isinstance(o, ca.SX) else o for o in outs]))
 
 
 def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
@@ -359,7 +359,7 @@ def _engine_functions(p: EngineParameters):
     w, t = ca.SX.sym("w"), ca.SX.sym("t")
     fuel = _fast(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
     limits = _fast(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
-                                                  engine_model.motoring_torque_Nm(w, p)]))
+                                               engine_model.motoring_torque_Nm(w, p)]))
     return fuel, limits
 
 
@@ -620,7 +620,7 @@ class CandidateGrid(CandidateSet):
                 u = np.where(rr_ != rl, (rj - rl) / np.where(rr_ != rl, rr_ - rl, 1.0), 0.0)
                 guess = np.where(np.isfinite(tl) & np.isfinite(tr), tl + u * (tr - tl), np.where(np.isfinite(tl), tl, tr))
             t_in, t_cvt = tm.backward_torques(self.input_speed_rad_s[i, j], t_out[i, j], self.ratio[i, j],
-                                          np.zeros(i.size), tolerance_Nm, guess)
+                                              np.zeros(i.size), tolerance_Nm, guess)
             t_in_all[i, j], t_cvt_all[i, j] = t_in, t_cvt
 
 
@@ -680,7 +680,7 @@ def _exact(grid: CandidateSet, i, j, category, input_torque_Nm, rate, w_prev, dt
         frac = np.clip((target - d_pump - t0) / np.where(t1 != t0, t1 - t0, 1.0), 0.0, 1.0)
         c0 = grid.cvt_torque_zero_Nm[i, j][b]
         t_out[b], t_cvt[b] = tm.forward_torques(w_in[b], target, r[b], rate[b], frac * t_out[b],
-                                            c0 + frac * (t_cvt[b] - c0))
+                                                c0 + frac * (t_cvt[b] - c0))
     if mode == "neutral":
         brake = np.zeros(i.size)
     else:  # what the transmission does not deliver of a braking demand is braked
@@ -803,8 +803,9 @@ def _deliver_max(grid: CandidateGrid, rows, w_prev, s_prev, dt):
     tm = pt.transmission(mode)
     # the transmission's input torque holds the pump at the input speed, the engine turns it at its own
     slip_pump = d_pump - pump_torque_change_Nm(pt, mode, w_in, rate)
-    t_out, t_cvt = tm.forward_torques(w_in, target - slip_pump, r, rate, scale * grid.output_torque_demand_Nm[rows, cols],
-                                  scale * grid.cvt_torque_in_Nm[rows, cols])
+    t_out, t_cvt = tm.forward_torques(w_in, target - slip_pump, r, rate,
+                                      scale * grid.output_torque_demand_Nm[rows, cols],
+                                      scale * grid.cvt_torque_in_Nm[rows, cols])
     t_wheel = driveline.wheel_torque_Nm(t_out, pt.driveline)
     frame = evaluate_points(pt, mode, wheel_speed_rad_s=w_w, wheel_torque_Nm=t_wheel, ratio=r, cvt_torque_in_Nm=t_cvt,
                             brake_torque_Nm=0.0, engine_speed_prev_rad_s=w_prev, dt_s=dt, ratio_rate_per_s=rate,

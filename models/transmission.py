@@ -259,7 +259,7 @@ class TransmissionModel:
                               f"{rad_s_to_rpm(w[i]):.6g} rpm, torque {t_in[i]:.6g} N m, ratio {r[i]:.6g}")
         return result
 
-    def _frame(self, values, check=True) -> pd.DataFrame:
+    def _frame(self, values) -> pd.DataFrame:
         names = _OUTPUTS + tuple(f"loss_{c}_W" for c in layouts.LOSS_COMPONENTS)
         frame = pd.DataFrame(dict(zip(names, values)))
         bad = ~np.isfinite(frame["cvt_residual_Nm"]) | (np.abs(frame["cvt_residual_Nm"]) > 1e3 * ROOT_TOLERANCE_Nm)
@@ -267,7 +267,7 @@ class TransmissionModel:
             t = frame["cvt_torque_in_Nm"] / self.params.cvt.rated_torque_Nm
             at_jump = (np.abs(t - cvt.ETA_25_JOIN) < 1e-9) | (np.abs(t - cvt.ETA_04_JOIN) < 1e-9)
             bad &= ~(at_jump & (frame["cvt_residual_Nm"] > 0))
-        if check and bad.any():
+        if bad.any():
             raise SolverError(f"{self.layout}/{self.mode}: the CVT torque did not converge at "
                               f"{int(bad.sum())} of {len(frame)} points (first: row {int(np.flatnonzero(bad)[0])})")
         return frame

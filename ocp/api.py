@@ -14,7 +14,7 @@ from models.powertrain import Powertrain, TraceMissError, as_powertrain, evaluat
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
 from ocp.dp import NoAdmissibleState, solve_dp
-from ocp.optimise import solve_nlp
+from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
@@ -51,12 +51,6 @@ def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
     # the optimiser's history (another engine speed before the interval) can deliver it too
     torque[miss] = (1.0 - TRACE_MISS_MARGIN) * frame["wheel_torque_Nm"].to_numpy()[miss]
     return demand.with_wheel_torque(torque), miss, probe
-
-
-def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
-    """The fixed-mode NLP's start (scaled decision matrix) from the DP's schedule."""
-    return problem(pt, len(demand.dt_s), settings, fixed_modes=True).start_from(
-        dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"], dp["cvt_torque_in_Nm"])
 
 
 def probe_start(pt, demand: WheelDemand, settings: OCPSettings, probe: Solution) -> np.ndarray:

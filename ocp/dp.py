@@ -79,7 +79,7 @@ def _distinct_candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, 
         for name in ("fuel_rate_kg_s", "engine_speed_rad_s", "engine_torque_Nm", "cvt_torque_in_Nm",
                      "brake_torque_Nm", "input_speed_rad_s", "max_torque_Nm", "motoring_torque_Nm"):
             v = c[name]
-            cols[name] = np.broadcast_to(v, (n, g)).copy() if v.shape[1] == 1 else v
+            cols[name] = np.broadcast_to(v, (n, g))  # a view; `_candidates` gathers the rows
         feasible = np.broadcast_to(c["feasible"], (n, g)).copy()
         state = np.r_[grid, np.full(floors.size, grid[-1])]
         if mode == "lock":

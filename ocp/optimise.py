@@ -84,7 +84,13 @@ def _function_time(result) -> float:
     return float(sum(v for k, v in result["stats"].items() if k.startswith("t_wall_nlp_")))
 
 
-def _rounded_start(pt, demand, settings, prob, fixed, x_relaxed, chosen):
+def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
+    """The fixed-mode NLP's start (scaled decision matrix) from a DP schedule (`solve_dp`)."""
+    return problem(pt, len(demand.dt_s), settings, fixed_modes=True).start_from(
+        dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"], dp["cvt_torque_in_Nm"])
+
+
+def _rounded_start(pt, demand, settings, prob, x_relaxed, chosen):
     """The re-solve's start with the rounded modes: the DP's best ratios and engine speeds
     for those modes (a consistent schedule near the optimum: 88 IPOPT iterations on WLTC
     3b, where the relaxed optimum's values, which rounding leaves inconsistent wherever a
@@ -93,8 +99,7 @@ def _rounded_start(pt, demand, settings, prob, fixed, x_relaxed, chosen):
         dp = solve_dp(pt, demand, settings, modes=chosen)
     except NoAdmissibleState:
         return prob.fixed_start(x_relaxed, chosen), "relaxed optimum"
-    return fixed.start_from(dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"],
-                            dp["cvt_torque_in_Nm"]), "DP over the rounded modes"
+    return dp_start(pt, demand, settings, dp), "DP over the rounded modes"
 
 
 def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
@@ -132,7 +137,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  fractional_share=float(np.mean((weights > 1e-3) & (weights < 1 - 1e-3))))
     available = prob.available_modes(demand)
     chosen, forced = sum_up_rounding(weights, demand.dt_s, available, settings.min_dwell_s)
-    x_fixed, stats["fixed_start"] = _rounded_start(pt, demand, settings, prob, fixed, relaxed["x"], chosen)
+    x_fixed, stats["fixed_start"] = _rounded_start(pt, demand, settings, prob, relaxed["x"], chosen)
     final = fixed.solve(demand, x_fixed, fixed_modes=chosen, warm=True)
     stats.update(fixed_iterations=final["iterations"], fixed_time_s=final["solve_time_s"],
                  fixed_status=final["status"], dwell_forced=forced,

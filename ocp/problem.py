@@ -107,8 +107,8 @@ class CycleProblem:
         self.ratio_min, self.ratio_max = pt.ratio_range(self.lay.drive_mode)
         self.idx = Layout(self.lay.modes, fixed_modes, tuple(pt.transmission(m).carries_cvt_torque
                                                             for m in self.lay.modes))
-        self.rated_cvt_torque_Nm = pt.transmission(self.lay.drive_mode).params.cvt.rated_torque_Nm
         params = pt.transmission(self.lay.drive_mode).params
+        self.rated_cvt_torque_Nm = params.cvt.rated_torque_Nm
         self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
         #: the thesis's CVT fit (Eq. 3-31) is singular at zero torque: keep its unknown positive
         self.positive_cvt_torque = params.cvt.regularise_below_torque_fraction is None
@@ -198,15 +198,15 @@ class CycleProblem:
         n, size = self.n, self.idx.size
         interval = self._interval()
         self.n_g = interval.size1_out(1)
-        self._derivatives = self._structured_derivatives(interval) if self.settings.structured_derivatives else {}
+        local = self._structured_derivatives(interval) if self.settings.structured_derivatives else None
         X = ca.MX.sym("X", size, n)
         P = ca.MX.sym("P", self.idx.n_parameters, n)
         start = ca.MX.sym("start", size)  # the state before the cycle: idling, no rate, no switch
         prev = ca.horzcat(start, X[:, :-1])
         cost, g, fuel_g = (compiled(interval, derivatives=True) if self.settings.compiled else interval).map(n)(prev, X, P)
         self.nlp = {"x": ca.vec(X), "p": ca.vertcat(ca.vec(P), start), "f": ca.sum2(cost), "g": ca.vec(g)}
-        if self._derivatives:
-            self._derivatives = self._assemble(self._derivatives, X, P, prev)
+        #: the NLP's gradient, Jacobian and Hessian Functions for IPOPT (none: CasADi's own)
+        self._derivatives = self._assemble(local, X, P, prev) if local else {}
         #: the fuel part of the objective (no switch costs), g: for the relaxed optimum
         self.fuel_function = ca.Function("fuel_g", [self.nlp["x"], self.nlp["p"]], [ca.sum2(fuel_g)])
         self._solvers: dict[bool, ca.Function] = {}

@@ -38,8 +38,8 @@ import pandas as pd
 import drive_cycles
 from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
 from ocp import design as D
-from ocp.api import dp_following, dp_start
-from ocp.optimise import solve_nlp
+from ocp.api import dp_following
+from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, problem
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
