@@ -67,6 +67,7 @@ __all__ = [
     "bsfc_g_kWh",
     "bsfc_minimum",
     "inertia_power_W",
+    "kinetic_energy_J",
     "fuel_map_figure",
 ]
 
@@ -313,6 +314,12 @@ def bsfc_minimum(p: EngineParameters, n_speed: int = 161, n_torque: int = 161):
 def inertia_power_W(speed_rad_s, accel_rad_s2, p: EngineParameters):
     """Power to accelerate the engine's rotating parts, ``J omega domega/dt``, W."""
     return p.inertia_kg_m2 * speed_rad_s * accel_rad_s2
+
+
+@symbolic_or_numeric
+def kinetic_energy_J(speed_rad_s, p: EngineParameters):
+    """Kinetic energy of the engine's rotating parts, ``J omega**2 / 2``, J."""
+    return 0.5 * p.inertia_kg_m2 * speed_rad_s * speed_rad_s
 
 
 # --- report figure ------------------------------------------------------------------

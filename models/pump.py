@@ -34,8 +34,13 @@ def power_demand_W(duty: PumpDuty, p: PumpParameters, ratio_rate_per_s=0.0):
     return p.steady_power_W + extra * smooth_abs(ratio_rate_per_s, p.ratio_rate_width_per_s)
 
 
+def torque_per_W(speed_rad_s, p: PumpParameters):
+    """Pump torque per watt of its power demand at a shaft speed, N m/W: ``1 / max(w, w_full)``
+    (smoothly); below full-power speed the delivered power follows the speed."""
+    width = 0.2 * p.full_power_speed_rad_s
+    return 1.0 / smooth_max_banded(speed_rad_s, p.full_power_speed_rad_s, width)
+
+
 def torque_Nm(speed_rad_s, duty: PumpDuty, p: PumpParameters, ratio_rate_per_s=0.0):
     """Pump torque on the input shaft; its power is torque x speed."""
-    power = power_demand_W(duty, p, ratio_rate_per_s)
-    width = 0.2 * p.full_power_speed_rad_s
-    return power / smooth_max_banded(speed_rad_s, p.full_power_speed_rad_s, width)
+    return power_demand_W(duty, p, ratio_rate_per_s) * torque_per_W(speed_rad_s, p)

@@ -10,10 +10,12 @@ import pandas as pd
 import drive_cycles
 from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
-from models.powertrain import Powertrain, TraceMissError, as_powertrain, evaluate_schedule
+from models import trace_miss
+from models.evaluation import evaluate_schedule
+from models.powertrain import Powertrain, TraceMissError, as_powertrain
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp import baseline
-from ocp.dp import NoAdmissibleState, solve_dp
+from ocp.dp import evaluate_dp, solve_dp
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem
 from ocp.settings import OCPSettings
@@ -37,95 +39,38 @@ def check_solver(solver: str, params=None, error: type[ValueError] = ModelInputE
                     "singular at zero torque), which IPOPT needs: use solver 'dp' with it, or the default model")
 
 
-#: where the trace cannot be followed, the optimiser is asked for this fraction less than
-#: the causal baseline delivered there
-TRACE_MISS_MARGIN = 0.03
+def dp_schedule(pt, cycle, demand: WheelDemand, settings: OCPSettings, allow_trace_miss: bool):
+    """The DP's optimum (`ocp.dp.solve_dp`: the least energy short first, then fuel), its
+    exact evaluation, and the demand that schedule follows (the demand, cut where it misses).
 
-
-def followable_demand(pt, cycle, demand: WheelDemand, allow_trace_miss: bool):
-    """The demand the car can follow, the intervals it cannot, and the causal probe's
-    `Solution` (a schedule that follows it).
-
-    The causal baseline (`ocp.baseline`, delivering the engine's maximum where it falls
-    short) finds the intervals where no admissible mode and ratio meets the demand.
-    Without `allow_trace_miss` they raise `TraceMissError`; with it the demand there is
-    cut to what the baseline delivered (less `TRACE_MISS_MARGIN`), and the miss is reported
-    in the summary.
+    Returns (DP result, exact frame, followed demand, missed intervals). Where the best
+    schedule misses the trace, `TraceMissError` names the intervals, the demand and what
+    that schedule delivers there, unless ``allow_trace_miss``.
     """
-    probe = baseline.simulate(cycle, pt, allow_trace_miss=True)
-    frame = probe.frame
+    where = f"{pt.layout} on {cycle.name}: "
+    dp = solve_dp(pt, demand, settings)
+    frame = evaluate_dp(pt, demand, dp, settings, where)
     miss = frame["trace_miss"].to_numpy(dtype=bool)
-    if not miss.any():
-        return demand, miss, probe
-    table = pd.DataFrame({"t_s": frame["t_s"][miss], "demand_W": frame["wheel_power_demand_W"][miss],
-                          "available_W": frame["wheel_power_W"][miss]})
-    if not allow_trace_miss:
-        raise TraceMissError(table, where=f"{pt.layout} on {cycle.name}: ")
-    torque = demand.wheel_torque_Nm.copy()
-    # what the baseline delivered with its own engine-speed history, less a margin so that
-    # the optimiser's history (another engine speed before the interval) can deliver it too
-    torque[miss] = (1.0 - TRACE_MISS_MARGIN) * frame["wheel_torque_Nm"].to_numpy()[miss]
-    return demand.with_wheel_torque(torque), miss, probe
+    if miss.any() and not allow_trace_miss:
+        raise trace_miss.refusal(frame, where)
+    followed = demand if not miss.any() else demand.with_wheel_torque(
+        np.where(miss, frame["wheel_torque_Nm"].to_numpy(), demand.wheel_torque_Nm))
+    return dp, frame, followed, miss
 
 
-def probe_start(pt, demand: WheelDemand, settings: OCPSettings, probe: Solution) -> np.ndarray:
-    """The relaxed NLP's start from the causal probe's schedule (`followable_demand`)."""
-    f = probe.frame
-    modes = np.array([pt.modes.index(m) for m in f["mode"]])
-    return problem(pt, len(demand.dt_s), settings).start_from(
-        modes, f["ratio"].to_numpy(), f["engine_speed_rad_s"].to_numpy(), f["brake_torque_Nm"].to_numpy(),
-        f["cvt_torque_in_Nm"].to_numpy())
-
-
-def solve_dp_following(pt, demand: WheelDemand, settings, miss, allow_trace_miss: bool, where: str = ""):
-    """The DP; where an interval has no admissible state, its demand is cut further.
-
-    The DP's candidates are steady engine points on its ratio grid: they may fail where the
-    causal baseline, with its own engine-speed history, follows the trace or delivers more
-    (e.g. by releasing the engine's inertia energy within one short interval). With
-    ``allow_trace_miss`` the demand of such an interval is cut by 10 % up to five times and
-    the interval is counted as missed. Returns (DP result, demand it followed, missed
-    intervals); raises `NoAdmissibleState` with the interval's time otherwise.
-    """
-    miss = miss.copy()
-    for attempt in range(6):
-        try:
-            return solve_dp(pt, demand, settings), demand, miss
-        except NoAdmissibleState as exc:
-            k = exc.interval
-            if not allow_trace_miss or attempt == 5:
-                cut = f" even with its demand cut by {100 * (1 - 0.9 ** attempt):.0f} %" if attempt else ""
-                hint = ("" if allow_trace_miss else
-                        ", though a causal policy follows the trace there: allow a trace miss to follow it as "
-                        "closely as the DP can, or use the NLP with sum-up rounding (no DP)")
-                raise NoAdmissibleState(k, f"{where}{exc}: no mode and grid ratio serves the demand from a state "
-                                           f"the DP can reach{cut}{hint}") from None
-            torque = demand.wheel_torque_Nm.copy()
-            torque[k] *= 0.9
-            demand = demand.with_wheel_torque(torque)
-            miss[k] = True
-
-
-def dp_following(pt, cycle, demand: WheelDemand, settings, allow_trace_miss: bool):
-    """(DP result, demand it followed, missed intervals) for a cycle's wheel demand.
-
-    The DP first tries the demand as it is: if it reaches every interval within all its
-    constraints (rate limit, torque reserve, dwell), the car follows the trace and no
-    causal probe is needed. Otherwise `followable_demand` finds where and by how much the
-    car falls short (raising `TraceMissError` unless ``allow_trace_miss``) and the DP runs
-    on the demand the car can follow.
-    """
-    first = None
+def causal_start(pt, cycle, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
+    """The relaxed NLP's start (sum-up rounding): the causal baseline's schedule on the
+    demand the optimum follows, independent of the DP's modes; the DP's schedule where the
+    baseline cannot follow it."""
+    prob = problem(pt, len(demand.dt_s), settings)
     try:
-        first = solve_dp(pt, demand, settings)
-        if not first["relaxed_intervals"]:
-            return first, demand, np.zeros(len(demand.dt_s), dtype=bool)
-    except NoAdmissibleState:
-        pass
-    followed, miss, _ = followable_demand(pt, cycle, demand, allow_trace_miss)
-    if first is not None and not miss.any():  # the demand unchanged: that DP stands
-        return first, demand, miss
-    return solve_dp_following(pt, followed, settings, miss, allow_trace_miss, where=f"{pt.layout} on {cycle.name}: ")
+        f = baseline.drive(pt, demand, where=f"{pt.layout} on {cycle.name}: ")
+    except (TraceMissError, ModelInputError):
+        return prob.start_from(dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], np.zeros(len(demand.dt_s)),
+                               np.full(len(demand.dt_s), np.nan))
+    modes = np.array([pt.modes.index(m) for m in f["mode"]])
+    return prob.start_from(modes, f["ratio"].to_numpy(), f["engine_speed_rad_s"].to_numpy(),
+                           f["brake_torque_Nm"].to_numpy(), f["cvt_torque_in_Nm"].to_numpy())
 
 
 def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = "default", vehicle="reference",
@@ -153,33 +98,26 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
     meta = {"layout": layout, "cycle": cycle.name, "model": model,
             "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings)}
-    if solver == "dp" or settings.integer == "dp":
-        dp, demand, miss = dp_following(pt, cycle, original, settings, allow_trace_miss)
-        meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_ratio_step=dp["ratio_grid_step"])
-    else:
-        demand, miss, probe = followable_demand(pt, cycle, original, allow_trace_miss)
+    dp, frame, demand, miss = dp_schedule(pt, cycle, original, settings, allow_trace_miss)
+    meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_short_J=dp["short_J"],
+                dp_ratio_step=dp["ratio_grid_step"], dp_chunks=dp["chunks"])
     if solver == "dp":
-        # exact numbers of the DP's schedule; the brake share is settled with the actual
-        # engine-speed history (inertia), which the DP's stage costs only linearise
-        names = np.array(pt.modes, dtype=object)[dp["modes"]]
-        ratio = np.where(names == "neutral", pt.ratio_range("neutral")[0], dp["ratio"])  # neutral: parked ratio
-        traj = evaluate_schedule(pt, demand, names, ratio, engine_speeds_rad_s=dp["engine_speed_rad_s"],
-                                 allow_trace_miss=allow_trace_miss, where=f"{layout} on {cycle.name}: ")
-        meta.update(solver="dp", success=True, dp_relaxed_intervals=len(dp["relaxed_intervals"]))
+        traj = frame
+        meta.update(solver="dp", success=True)
     else:
-        # the NLP starts from the DP's schedule, or (sum-up rounding) the causal probe's
-        x0 = dp_start(pt, demand, settings, dp) if settings.integer == "dp" else probe_start(pt, demand, settings,
-                                                                                            probe)
+        # the NLP follows what the best schedule delivers; it starts from the DP's schedule
+        # (modes fixed) or, with sum-up rounding, from the causal baseline's
+        x0 = (dp_start(pt, demand, settings, dp, frame) if settings.integer == "dp"
+              else causal_start(pt, cycle, demand, settings, dp))
         result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=dp["modes"] if settings.integer == "dp" else None)
         traj = result.trajectory
         meta.update(solver="nlp", success=True, integer=settings.integer, relaxed_fuel_g=result.relaxed_fuel_g,
                     **result.stats)
         if result.relaxed_fuel_g == result.relaxed_fuel_g:  # not NaN
             meta["rounding_gap_percent"] = 100.0 * (result.fuel_g / result.relaxed_fuel_g - 1.0)
-        traj["wheel_torque_Nm"] = demand.wheel_torque_Nm  # what the wheels got: the demand the NLP followed
     # against the original demand: what the wheels got (wheel_power_W) and what they missed
     traj["wheel_power_demand_W"] = original.wheel_power_W
     traj["power_short_W"] = original.wheel_power_W - traj["wheel_power_W"].to_numpy()
-    traj["trace_miss"] = miss | (traj["trace_miss"].to_numpy(dtype=bool) if "trace_miss" in traj else False)
+    traj["trace_miss"] = trace_miss.missed(traj["power_short_W"])
     meta["solve_time_s"] = time.perf_counter() - t0
     return Solution(traj, meta, pt.engine)

@@ -1,26 +1,26 @@
-"""Dynamic programming over (mode, ratio): the global reference for the NLP.
+"""Dynamic programming over (mode, CVT state, engine speed): the global reference.
 
-State: clutch mode m, CVT ratio on a grid (0.01 by default), and the time spent in the
-mode (up to the minimum dwell time; a mode that cannot go on may be left earlier, as in
-the rounding). Where no state can be reached within the ratio-rate limit, the engine's
-torque reserve and the dwell time (a trace the car cannot follow), that interval is
-reached without them and listed in ``relaxed_intervals``. The ratio is the CVT's state in
-every mode, as in the NLP: `lock` admits only ratio 1, `neutral` carries the ratio without using it. Moves
-between intervals respect the ratio-rate limit; a mode switch costs `mode_switch_cost_g`
-and is allowed only after the dwell time.
+State: the candidates of `ocp.candidates` (mode; CVT state on a uniform grid of steps of
+at most 0.01; launch floors; the engine's speed in neutral) and the time the mode has been
+held (for the minimum dwell time, in seconds whatever the sampling). A move from one
+interval to the next respects the ratio-rate limit between engaged states (neutral resets
+the CVT state) and the dwell time; a switch costs `mode_switch_cost_g`.
 
-Stage costs are the steady fuel of every candidate, from `models.powertrain.
-evaluate_candidates` (the same model functions as the NLP, solved by Newton). The two
-terms that couple intervals, engine inertia and the pump's ratio-rate power, are charged
-at each candidate's marginal fuel per engine power (exact for an engine whose fuel is
-affine in power, close for a Willans engine), and the engine must supply them within its
-full-load torque and release them only down to its motoring torque. While braking the
-engine may not be revved up (at fuel cut-off the marginal fuel is zero and the
-linearisation would make that look free). The sweep over intervals is C
-(``ocp/dp_sweep.c``). The schedule
-found is then evaluated exactly (`models.powertrain.evaluate_schedule`, which also
-settles the brake share with the actual engine-speed history), so the reported fuel has
-no linearisation.
+Cost, lexicographic: first the energy the wheels do not get (the trace miss, in integer
+millijoules so that sums are exact), then fuel. Where the car can follow the trace the
+first term is zero and the DP minimises fuel; where it cannot, it finds the schedule that
+misses the least energy (anticipating: it may spin the engine up before a steep demand),
+and the least fuel among those. The engine side of every move (inertia, pump work of the
+ratio step, brake share, trace miss, torque window) is `models.constraints.engine_rule`,
+compiled into the C sweep (``ocp/dp_sweep.c``); fuel is the candidate's exact steady fuel
+plus the change of its coupling torque read from a fine fuel table (bilinear; its error
+cancels at zero coupling). The schedule is then evaluated exactly
+(`models.evaluation.evaluate_schedule`), which reports the fuel and any miss.
+
+Memory is bounded whatever the cycle's length: the intervals are swept in chunks whose
+candidate arrays and back pointers fit ``memory_budget_bytes``; only the value function at
+each chunk's start is kept, and the back pointers of a chunk are recomputed from it while
+tracing the optimum back (twice the sweep's time where there is more than one chunk).
 """
 from __future__ import annotations
 
@@ -32,166 +32,212 @@ from pathlib import Path
 import numpy as np
 
 from models.compiled import library
-from models.powertrain import Powertrain, evaluate_candidates, fuel_rate_kg_s, pump_torque_change_Nm, ratio_grid
+from models.constraints import RULE_INPUTS, engine_rule_c_source
+from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.vehicle import WheelDemand
+from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
 from ocp.settings import OCPSettings
+
+#: default memory for one chunk's candidate arrays and back pointers, bytes
+MEMORY_BUDGET_BYTES = 400 * 2 ** 20
+#: fuel table steps: engine speed (rad/s) and torque (N m)
+TABLE_SPEED_STEP_RAD_S = 1.0
+TABLE_TORQUE_STEP_NM = 0.25
+_SHORT_INF = 0x3FFFFFFFFFFFFFFF
 
 
 class NoAdmissibleState(ValueError):
-    """No mode and ratio can serve interval `interval` (the car cannot follow the trace there)."""
+    """No state can serve interval `interval` (the trace is beyond any schedule of the DP)."""
 
     def __init__(self, interval: int, message: str):
         super().__init__(message)
         self.interval = interval
 
 
-#: torque step of the marginal-fuel finite difference, N m
-_DT_NM = 0.5
-
-
-def _states(grid: np.ndarray, floors: np.ndarray) -> np.ndarray:
-    """The DP's CVT states: the ratio grid, then one launch state per engine-speed floor (at
-    the largest ratio)."""
-    return np.r_[grid, np.full(floors.size, grid[-1])]
-
-
-def _candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: np.ndarray):
-    """`_distinct_candidates`, computed once for the intervals of one wheel speed, wheel
-    torque and length (a cycle's stops, cruises and repeated phases share theirs)."""
-    key = np.stack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s], axis=1)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inverse = np.asarray(inverse).ravel()
-    out = _distinct_candidates(pt, demand.take(first), grid, floors)
-    return {mode: {name: v[inverse] for name, v in c.items()} for mode, c in out.items()}
-
-
-def _distinct_candidates(pt: Powertrain, demand: WheelDemand, grid: np.ndarray, floors: np.ndarray):
-    """Per mode: fuel rate, engine speed, marginal fuel, pump coefficient, one column per state.
-
-    Drive/split states: the ratio grid with the engine at (at least) idle, then the launch
-    ratio with the engine held at higher speeds (`floors`: a slipping launch clutch gives
-    more torque). Lock and neutral: one candidate, repeated on the common state vector.
-    """
-    state = _states(grid, floors)
-    n, g = len(demand.dt_s), state.size
-    out = {}
-    for mode in pt.modes:
-        if mode in ("split", "drive"):
-            parts = [evaluate_candidates(pt, demand, mode, ratios=grid),
-                     evaluate_candidates(pt, demand, mode, ratios=grid[-1:], engine_speed_floors_rad_s=floors)]
-            c = {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
-        else:
-            c = evaluate_candidates(pt, demand, mode)
-        cols = {}
-        for name in ("fuel_rate_kg_s", "engine_speed_rad_s", "engine_torque_Nm", "cvt_torque_in_Nm",
-                     "brake_torque_Nm", "input_speed_rad_s", "max_torque_Nm", "motoring_torque_Nm"):
-            v = c[name]
-            cols[name] = np.broadcast_to(v, (n, g))  # a view; `_candidates` gathers the rows
-        feasible = np.broadcast_to(c["feasible"], (n, g)).copy()
-        if mode == "lock":
-            feasible &= np.isclose(state, 1.0)[None, :] & (np.arange(g) < grid.size)[None, :]
-        if mode == "neutral":
-            feasible &= (np.arange(g) < grid.size)[None, :]
-        w, t = cols["engine_speed_rad_s"], cols["engine_torque_Nm"]
-        ok = feasible & np.isfinite(w) & np.isfinite(t)
-        marginal = np.zeros((n, g))
-        pump = np.zeros((n, g))
-        if ok.any():
-            f1 = fuel_rate_kg_s(pt, w[ok], t[ok] + _DT_NM)
-            marginal[ok] = (f1 - cols["fuel_rate_kg_s"][ok]) / (_DT_NM * w[ok])  # kg/s per W
-            pump[ok] = pump_torque_change_Nm(pt, mode, w[ok], 1.0)  # the rate part, at the engine speed
-        cols["fuel_rate_kg_s"] = np.where(ok, cols["fuel_rate_kg_s"], np.inf)
-        out[mode] = dict(cols, feasible=ok, marginal=marginal, pump=pump)
-    return out
-
-
 @functools.cache
 def _kernel():
-    """The forward sweep (``dp_sweep.c``, compiled once by `models.compiled.library`)."""
-    lib = ctypes.CDLL(str(library("dp_sweep", Path(__file__).with_name("dp_sweep.c").read_bytes())))
-    sweep = lib.dp_sweep
+    """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
+    arguments are passed by `_Sweep.run` in the order of the C signature."""
+    source = engine_rule_c_source() + "\n" + Path(__file__).with_name("dp_sweep.c").read_text()
+    sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
     sweep.restype = ctypes.c_long
-    integer, real, pointer = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
-    sweep.argtypes = [integer] * 4 + [pointer] * 11 + [real] * 3 + [integer, real, integer] + [pointer] * 3
     return sweep
 
 
-def _sweep(arrays: dict, state, dt, braking, can_go_on, J, rate_max, dwell, switch_g, start, w_idle, n_grid):
-    """Run the C sweep; (final values: mode x state x dwell, relaxed flags, back pointers
-    (each cell's predecessor as a flat index into the values' shape), the first interval with
-    no admissible state or -1)."""
-    nm, n, g = arrays["stage"].shape
-    c = lambda a, dtype=np.float64: np.ascontiguousarray(a, dtype=dtype)
-    inputs = [c(arrays[name]) for name in ("stage", "lam", "w", "pump", "reserve", "reserve_low", "speed_next")]
-    inputs += [c(state), c(dt), c(braking, np.uint8), c(can_go_on, np.uint8)]
-    value, relaxed = np.empty((nm, g, dwell)), np.zeros(n, dtype=np.uint8)
-    back = np.empty((n, nm, g, dwell), dtype=np.int32)
-    failed = _kernel()(nm, n, g, dwell, *(a.ctypes.data for a in inputs), J, rate_max, switch_g, start, w_idle,
-                       n_grid, value.ctypes.data, relaxed.ctypes.data, back.ctypes.data)
-    if failed == -2:
-        raise MemoryError("dynamic programming: out of memory in the sweep")
-    return value, relaxed.astype(bool), back, int(failed)
+@functools.lru_cache(maxsize=8)
+def fuel_table(pt: Powertrain):
+    """(w0, dw, nw, t0, dt, nt, table) of the engine's fuel rate (kg/s) over its speed and
+    torque range (`models.engine.fuel_rate_kg_s`), for the sweep's coupling increments."""
+    e = pt.engine
+    w = np.arange(e.idle_speed_rad_s - 2.0, e.max_speed_rad_s + 2.0 + TABLE_SPEED_STEP_RAD_S, TABLE_SPEED_STEP_RAD_S)
+    from models.powertrain import engine_limits_Nm
+
+    t_max, t_mot = engine_limits_Nm(pt, w)
+    t = np.arange(float(np.min(t_mot)) - 2.0, float(np.max(t_max)) + 2.0 + TABLE_TORQUE_STEP_NM,
+                  TABLE_TORQUE_STEP_NM)
+    table = fuel_rate_kg_s(pt, w[:, None], t[None, :])
+    return float(w[0]), TABLE_SPEED_STEP_RAD_S, w.size, float(t[0]), TABLE_TORQUE_STEP_NM, t.size, \
+        np.ascontiguousarray(table, dtype=np.float64)
+
+
+def dwell_counters(t_start_s: np.ndarray, dwell_s: float) -> int:
+    """How many dwell counters the DP needs: the most intervals that fit in the dwell time
+    (so that a counter held that long has always held the mode long enough)."""
+    if dwell_s <= 0 or t_start_s.size == 0:
+        return 1
+    t = np.asarray(t_start_s, dtype=float)
+    idx = np.searchsorted(t, t - dwell_s + 1e-9, side="right") - 1
+    counts = np.arange(t.size) - idx
+    reachable = idx >= 0
+    return int(max(1, counts[reachable].max() if reachable.any() else t.size))
+
+
+def _held(t_start_s: np.ndarray, k0: int, k1: int, dwell: int) -> np.ndarray:
+    """held[k][d]: time a mode entered at interval k-1-d has been held at k (inf before the cycle)."""
+    ks = np.arange(k0, k1)[:, None]
+    entered = ks - 1 - np.arange(dwell)[None, :]
+    return np.where(entered >= 0, t_start_s[ks] - t_start_s[np.maximum(entered, 0)], np.inf)
+
+
+def _chunk_length(st: States, dwell: int, n: int, budget: int) -> int:
+    per_interval = st.size * (8 * (len(STAGE_FIELDS) + 30) + 4 * dwell)
+    return int(max(1, min(n, budget // max(per_interval, 1))))
+
+
+class _Sweep:
+    """One chunk of intervals: its stage data and the kernel call."""
+
+    def __init__(self, pt, st, demand, settings, rate_max, dwell, held_modes):
+        self.pt, self.st, self.demand, self.settings = pt, st, demand, settings
+        self.rate_max, self.dwell, self.held_modes = rate_max, dwell, held_modes
+        self.table = fuel_table(pt)
+        self.candidates_time_s = 0.0
+
+    def data(self, k0: int, k1: int) -> dict:
+        t0 = time.perf_counter()
+        part = self.demand.take(slice(k0, k1))
+        held = None if self.held_modes is None else self.held_modes[k0:k1]
+        data = stage_data(self.pt, self.st, part, held)
+        data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
+        data["held"] = _held(self.demand.t_start_s, k0, k1, self.dwell)
+        data["demand"] = part
+        self.candidates_time_s += time.perf_counter() - t0
+        return data
+
+    def run(self, data: dict, short_v, fuel_v, energy_prev, back=None) -> int:
+        """Sweep a chunk from the values ``short_v``/``fuel_v`` and the states' engine
+        energies before it (updated in place); back pointers into ``back`` if given."""
+        st, part = self.st, data["demand"]
+        keep = []  # the arrays must live until the call returns
+
+        def array(values, dtype=np.float64):
+            a = np.ascontiguousarray(values, dtype=dtype)
+            keep.append(a)
+            return ctypes.c_void_p(a.ctypes.data)
+
+        long_, real = ctypes.c_long, ctypes.c_double
+        w0, dw, nw, t0, dtq, nt, table = self.table
+        args = [long_(st.size), long_(len(part.dt_s)), long_(self.dwell), long_(len(self.pt.modes)),
+                array(st.mode_of, np.int64), array(st.grid_of, np.int64), array(st.drive_of, np.uint8),
+                *(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8),
+                array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W),
+                array(data["can_go_on"], np.uint8), array(data["band"], np.int64), array(data["pump_power"]),
+                long_(data["pump_power"].shape[1] - 1), array(data["held"]),
+                real(self.settings.min_dwell_s), real(self.settings.mode_switch_cost_g),
+                real(w0), real(dw), long_(nw), real(t0), real(dtq), long_(nt), array(table),
+                ctypes.c_void_p(short_v.ctypes.data), ctypes.c_void_p(fuel_v.ctypes.data),
+                ctypes.c_void_p(energy_prev.ctypes.data),
+                ctypes.c_void_p(None if back is None else back.ctypes.data)]
+        failed = _kernel()(*args)
+        if failed == -2:
+            raise MemoryError("dynamic programming: out of memory in the sweep")
+        return int(failed)
 
 
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
-             ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0, modes=None) -> dict:
-    """The DP optimum: modes, ratios, engine speeds, CVT torques, brake torques per interval.
+             ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0, modes=None,
+             memory_budget_bytes: int = MEMORY_BUDGET_BYTES) -> dict:
+    """The DP optimum: per interval the mode index, ratio and engine speed, and the DP's
+    own account (``cost_g`` fuel with switch costs, ``short_J`` the energy it misses).
 
     ``modes`` (mode indices per interval, optional): the schedule of modes to keep, the DP
     then choosing only the ratios and engine speeds (e.g. the start of a re-solve with
-    rounded modes); the switch costs are charged as ever."""
-    t0 = time.perf_counter()
-    grid = ratio_grid(pt, pt.modes[0], ratio_step)
-    held = None if modes is None else np.asarray(modes, dtype=int)
-    modes = pt.modes
-    rate_max = settings.ratio_rate_max_per_s or pt.transmission(modes[0]).params.pump.max_ratio_rate_per_s
-    e = pt.engine
-    floors = np.arange(e.idle_speed_rad_s + launch_floor_step_rad_s, e.max_speed_rad_s, launch_floor_step_rad_s)
-    cand = _candidates(pt, demand, grid, floors)
-    if held is not None:
-        if held.shape != (len(demand.dt_s),):
-            raise ValueError(f"solve_dp: {held.size} modes for {len(demand.dt_s)} intervals")
-        for m, mode in enumerate(modes):
-            c = cand[mode]
-            c["feasible"] = c["feasible"] & (held == m)[:, None]
-            c["fuel_rate_kg_s"] = np.where(c["feasible"], c["fuel_rate_kg_s"], np.inf)
-    t_candidates = time.perf_counter() - t0
-    state = _states(grid, floors)
-    n, g, nm = len(demand.dt_s), state.size, len(modes)
-    dwell = max(1, int(np.ceil(settings.min_dwell_s / max(float(np.min(demand.dt_s)), 1e-9) - 1e-9)))
-    w_idle = pt.engine.idle_speed_rad_s
-    dt = demand.dt_s[:, None]
-    arrays = {name: np.empty((nm, n, g)) for name in ("stage", "lam", "w", "pump", "reserve", "reserve_low",
-                                                       "speed_next")}
-    for m, mode in enumerate(modes):
-        c = cand[mode]
-        arrays["stage"][m] = 1e3 * c["fuel_rate_kg_s"] * dt  # g, inf where infeasible
-        arrays["lam"][m] = 1e3 * c["marginal"] * dt  # g per W
-        arrays["w"][m] = c["engine_speed_rad_s"]
-        arrays["pump"][m] = c["pump"]
-        # the engine must also supply its inertia torque within its full-load torque ...
-        arrays["reserve"][m] = c["max_torque_Nm"] - c["engine_torque_Nm"]
-        # ... and may release its inertia energy only down to its motoring torque, unless
-        # friction brakes are on (their share then drops instead)
-        braked = (mode != "neutral") & (c["brake_torque_Nm"] > 0)
-        arrays["reserve_low"][m] = np.where(braked, np.inf, c["engine_torque_Nm"] - c["motoring_torque_Nm"])
-        arrays["speed_next"][m] = np.where(c["feasible"], c["engine_speed_rad_s"], w_idle)
-    can_go_on = np.stack([cand[mode]["feasible"].any(axis=1) for mode in modes], axis=1)
-    value, relaxed_flags, back, failed = _sweep(
-        arrays, state, demand.dt_s, demand.wheel_torque_Nm < 0.0, can_go_on, float(pt.engine.inertia_kg_m2),
-        float(rate_max), dwell, float(settings.mode_switch_cost_g), modes.index("neutral"), float(w_idle), grid.size)
-    if failed >= 0:
-        raise NoAdmissibleState(int(failed), f"dynamic programming: no admissible state at interval {failed} (t = "
-                                             f"{demand.t_start_s[failed]:g} s)")
-    relaxed = [int(k) for k in np.flatnonzero(relaxed_flags)]  # reachable only without the rate limit, reserve, dwell
-    m, i, d = np.unravel_index(int(np.argmin(value)), value.shape)
-    best_cost = float(value[m, i, d])
-    mode_idx, ratio_idx = np.empty(n, dtype=int), np.empty(n, dtype=int)
-    for k in range(n - 1, -1, -1):
-        mode_idx[k], ratio_idx[k] = m, i
-        m, i, d = np.unravel_index(int(back[k, m, i, d]), value.shape)
-    pick = lambda name: np.array([cand[modes[mm]][name][k, ii] for k, (mm, ii) in enumerate(zip(mode_idx, ratio_idx))])
-    return dict(modes=mode_idx, ratio=state[ratio_idx], engine_speed_rad_s=pick("engine_speed_rad_s"),
-                cvt_torque_in_Nm=pick("cvt_torque_in_Nm"), brake_torque_Nm=pick("brake_torque_Nm"),
-                cost_g=best_cost, time_s=time.perf_counter() - t0, candidates_time_s=t_candidates,
-                ratio_grid_step=ratio_step, dwell_intervals=dwell, relaxed_intervals=relaxed)
+    rounded modes); the switch costs are charged as ever. Raises `NoAdmissibleState` where
+    no state can be reached at all (e.g. ``modes`` that cannot serve an interval)."""
+    t_begin = time.perf_counter()
+    st = states(pt, ratio_step, launch_floor_step_rad_s)
+    n = len(demand.dt_s)
+    if n == 0:
+        raise ValueError("solve_dp: no intervals")
+    held_modes = None if modes is None else np.asarray(modes, dtype=int)
+    if held_modes is not None and held_modes.shape != (n,):
+        raise ValueError(f"solve_dp: {held_modes.size} modes for {n} intervals")
+    rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
+                else float(settings.ratio_rate_max_per_s))
+    dwell = dwell_counters(demand.t_start_s, settings.min_dwell_s)
+    sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, held_modes)
+    length = _chunk_length(st, dwell, n, memory_budget_bytes)
+    bounds = [(k, min(n, k + length)) for k in range(0, n, length)]
+    from models.engine import kinetic_energy_J
+
+    short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
+    fuel_v = np.full((st.size, dwell), np.inf)
+    short_v[st.idle_neutral, dwell - 1] = 0  # idling in neutral before the cycle, free to switch
+    fuel_v[st.idle_neutral, dwell - 1] = 0.0
+    energy_prev = np.full(st.size, float(kinetic_energy_J(pt.engine.idle_speed_rad_s, pt.engine)))
+    checkpoints, single = [], len(bounds) == 1
+    back = data = None
+    for k0, k1 in bounds:
+        checkpoints.append((short_v.copy(), fuel_v.copy(), energy_prev.copy()))
+        data = sweep.data(k0, k1)
+        if single:
+            back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
+        failed = sweep.run(data, short_v, fuel_v, energy_prev, back)
+        if failed >= 0:
+            k = k0 + failed
+            raise NoAdmissibleState(k, f"dynamic programming: no admissible state at interval {k} "
+                                       f"(t = {demand.t_start_s[k]:g} s)")
+    best = np.lexsort((fuel_v.ravel(), short_v.ravel()))[0]
+    short_mJ, cost_g = int(short_v.ravel()[best]), float(fuel_v.ravel()[best])
+    state = np.empty(n, dtype=np.int64)
+    speed = np.empty(n)
+    cell = int(best)
+    for number in range(len(bounds) - 1, -1, -1):
+        k0, k1 = bounds[number]
+        if not single:
+            s0, f0, e0 = (a.copy() for a in checkpoints[number])
+            data = sweep.data(k0, k1)
+            back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
+            sweep.run(data, s0, f0, e0, back)
+        for k in range(k1 - 1, k0 - 1, -1):
+            s = cell // dwell
+            state[k] = s
+            speed[k] = data["engine_speed_rad_s"][k - k0, s]
+            cell = int(back[k - k0].ravel()[cell])
+    mode_idx = st.mode_of[state]
+    return dict(modes=mode_idx, state=state, ratio=st.ratio_of[state], engine_speed_rad_s=speed,
+                cost_g=cost_g, short_J=short_mJ / 1e3, time_s=time.perf_counter() - t_begin,
+                candidates_time_s=sweep.candidates_time_s, ratio_grid_step=st.grid_step, dwell_intervals=dwell,
+                chunks=len(bounds), states=st.size)
+
+
+def evaluate_dp(pt: Powertrain, demand: WheelDemand, dp: dict, settings: OCPSettings = OCPSettings(),
+                where: str = ""):
+    """The exact evaluation of a DP schedule (`models.evaluation.evaluate_schedule`; trace
+    misses allowed: they are reported in the frame)."""
+    from models.evaluation import evaluate_schedule
+
+    names = np.array(pt.modes, dtype=object)[dp["modes"]]
+    return evaluate_schedule(pt, demand, names, dp["ratio"], engine_speeds_rad_s=dp["engine_speed_rad_s"],
+                             allow_trace_miss=True, where=where, ratio_rate_max_per_s=settings.ratio_rate_max_per_s)
+
+
+def _check_rule_signature():  # the sweep passes the rule's inputs in this order
+    expected = ("torque_base_Nm", "torque_zero_Nm", "energy_prev_J", "energy_J", "engine_speed_rad_s", "dt_s",
+                "pump_power_W", "pump_torque_per_W", "max_torque_Nm", "motoring_torque_Nm", "braking", "neutral",
+                "wheel_power_per_Nm", "wheel_power_demand_W", "tolerance_Nm")
+    if RULE_INPUTS != expected:
+        raise RuntimeError(f"ocp/dp_sweep.c passes the engine rule's inputs as {expected}, the rule has {RULE_INPUTS}")
+
+
+_check_rule_signature()

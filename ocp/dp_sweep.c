@@ -1,137 +1,167 @@
 /* The forward sweep of the dynamic programme in ocp/dp.py (see `solve_dp` there).
 
    Compiled once by models.compiled.library (cc -O2, no fast-math, no FMA contraction:
-   the arithmetic is done in the order written) and called through ctypes.
+   the arithmetic is done in the order written) together with the C code CasADi generates
+   for models.constraints.engine_rule, which this file includes first: the engine side of
+   every move (inertia, pump, brake share, trace miss, torque window) is that function,
+   not a copy of it. Called through ctypes, one chunk of intervals at a time.
 
-   Arrays are C-ordered:
-     stage, lam, w, pump, reserve, reserve_low, speed_next   [nm][n][g]
-     state [g]; dt, braking [n]; can_go_on [n][nm]
-     value (out) [nm][g][dwell]; relaxed (out) [n]; back (out) [n][nm][g][dwell]
+   States s = 0..S-1 (all modes): mode_of[s], grid_of[s] (index on the uniform CVT-state
+   grid; -1 in neutral, whose CVT state is not tracked), drive_of[s] (1 where the ratio
+   rate drives the pump). Per interval k of the chunk and state s ([K][S], C order):
+   torque_base/zero, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
+   power per N m, steady fuel and steady engine torque, ok (the candidate is admissible
+   at all). Per interval: dt, braking, wheel demand, can_go_on[k][m] (mode m can serve the
+   interval in full: its dwell may be cut short), band[k] (grid steps the state may move),
+   pump_power[k][0..B] (extra pump power of a move of that many steps), held[k][d] (time a
+   mode entered at k-1-d has been held at k).
 
-   Per mode m, interval k and state j: `stage` fuel in g (inf where infeasible), `lam` the
-   marginal fuel in g per W, engine speed `w`, the pump's ratio-rate coefficient `pump`, the
-   engine's torque reserve above (`reserve`) and below (`reserve_low`) its torque, and
-   `speed_next`: the engine speed the next interval starts from. A move from state i to
-   candidate j costs the candidate's stage fuel plus its marginal fuel times the coupling
-   energy: engine inertia (from the previous engine speed) and pump work of the ratio step.
-   Strict moves respect the ratio-rate band, the engine's torque reserve for that energy
-   and, while braking, do not rev the engine up; a switch costs `switch_g` and comes only
-   after the dwell time, unless the held mode cannot go on. Where no strict move reaches any
-   state, the interval is reached without those limits and flagged in `relaxed`. Ties go to
-   the lowest state index. `back` holds each reached cell's predecessor as its flat index
-   (m * g + i) * dwell + d into `value`'s shape.
+   A move i -> j costs, lexicographically, first the energy short (integer mJ, so sums
+   are exact and the order total), then fuel in g: the steady fuel of j plus the change
+   the move's coupling makes, read from the bilinear fuel table (the table's error cancels
+   at zero coupling), plus switch_g for a mode switch, allowed after the dwell time
+   (`held` >= dwell_s, or the counter saturated) or where the held mode cannot go on.
+   Ties go to the lowest state index. Values are [S][D] (D dwell counters: the intervals
+   a mode has been held beyond its first, saturating); `back` (optional, [K][S][D])
+   receives each reached cell's predecessor as the flat index s * D + d of the interval
+   before.
 
-   Returns -1, the first interval with no admissible state, or -2 (out of memory). */
+   Returns -1, or the chunk's first interval with no reachable state, or -2 (out of memory). */
 #include <math.h>
 #include <stdlib.h>
 
-long dp_sweep(long nm, long n, long g, long dwell,
-              const double *stage, const double *lam, const double *w, const double *pump,
-              const double *reserve, const double *reserve_low, const double *speed_next,
-              const double *state, const double *dt, const unsigned char *braking,
-              const unsigned char *can_go_on, double J, double rate_max, double switch_g,
-              long start, double w_idle, long n_grid,
-              double *value, unsigned char *relaxed, int *back) {
-#define CELL(m, k, j) (((m) * n + (k)) * g + (j))
-#define VAL(m, i, d) (((m) * g + (i)) * dwell + (d))
-#define BACK(k, m, j, d) ((((k) * nm + (m)) * g + (j)) * dwell + (d))
-  long size = nm * g * dwell, k, m, mp, i, j, d, q, c, a;
-  double *next = malloc(sizeof(double) * size), *prev = malloc(sizeof(double) * nm * g);
-  double *spin = malloc(sizeof(double) * g); /* the source states' inertia energy / dt */
-  long *src = malloc(sizeof(long) * g), *cols = malloc(sizeof(long) * g);
+#define SHORT_INF 0x3fffffffffffffffLL
+
+static double table_fuel(double w, double t, double w0, double dw, long nw, double t0, double dtq, long nt,
+                         const double *table) {
+  double x = (w - w0) / dw, y = (t - t0) / dtq, a, b;
+  long i, j;
+  if (x < 0.0) x = 0.0;
+  if (x > nw - 1.000001) x = nw - 1.000001;
+  if (y < 0.0) y = 0.0;
+  if (y > nt - 1.000001) y = nt - 1.000001;
+  i = (long)x;
+  j = (long)y;
+  a = x - i;
+  b = y - j;
+  return (1.0 - a) * ((1.0 - b) * table[i * nt + j] + b * table[i * nt + j + 1])
+         + a * ((1.0 - b) * table[(i + 1) * nt + j] + b * table[(i + 1) * nt + j + 1]);
+}
+
+static int better(long long s1, double f1, long long s2, double f2) {
+  return s1 < s2 || (s1 == s2 && f1 < f2);
+}
+
+long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *grid_of, const unsigned char *drive_of,
+              const double *torque_base, const double *torque_zero, const double *energy, const double *w,
+              const double *per_w, const double *t_max, const double *t_mot, const double *per_nm,
+              const double *fuel_base, const double *torque_steady, const unsigned char *ok, const double *dt,
+              const unsigned char *braking, const double *demand_W, const unsigned char *can_go_on, const long *band,
+              const double *pump_power, long B, const double *held, double dwell_s, double switch_g, double w0,
+              double dw, long nw, double t0, double dtq, long nt, const double *table, long long *short_v,
+              double *fuel_v, double *energy_prev, int *back) {
+  long size = S * D, k, i, j, d, a;
+  long long *short_n = malloc(sizeof(long long) * size);
+  double *fuel_n = malloc(sizeof(double) * size);
+  long long *move_s = malloc(sizeof(long long) * S);
+  double *move_f = malloc(sizeof(double) * S);
   long failed = -1;
-  if (!next || !prev || !spin || !src || !cols) {
+  if (!short_n || !fuel_n || !move_s || !move_f) {
     failed = -2;
     goto done;
   }
-  for (a = 0; a < size; ++a) value[a] = INFINITY;
-  for (i = 0; i < n_grid; ++i) value[VAL(start, i, dwell - 1)] = 0.0; /* idling in neutral, ratio free */
-  for (a = 0; a < nm * g; ++a) prev[a] = w_idle;
-  for (k = 0; k < n; ++k) {
-    double step_dt = dt[k], band = rate_max * step_dt + 1e-9;
-    int reached = 0, strict;
-    relaxed[k] = 0;
-    for (strict = 1; strict >= 0 && !reached; --strict) {
-      for (a = 0; a < size; ++a) next[a] = INFINITY;
-      for (a = 0; a < size; ++a) back[BACK(k, 0, 0, 0) + a] = 0;
-      for (m = 0; m < nm; ++m) {
-        long nc = 0;
-        for (j = 0; j < g; ++j)
-          if (stage[CELL(m, k, j)] < INFINITY) cols[nc++] = j;
-        if (nc == 0) continue;
-        for (mp = 0; mp < nm; ++mp) {
-          /* (dwell counter before, after, extra g): staying advances the counter (saturating);
-             a switch resets it, only after the dwell unless the held mode cannot go on */
-          long d_lo = 0;
-          double extra = switch_g;
-          if (mp == m) extra = 0.0;
-          else if (strict && can_go_on[k * nm + mp]) d_lo = dwell - 1;
-          for (d = d_lo; d < dwell; ++d) {
-            long d_next = mp == m ? (d + 1 < dwell - 1 ? d + 1 : dwell - 1) : 0, ns = 0;
-            const double *from = prev + mp * g;
-            for (i = 0; i < g; ++i) /* the reachable source states, in index order */
-              if (value[VAL(mp, i, d)] < INFINITY) {
-                src[ns++] = i;
-                spin[i] = J * (from[i] * from[i]) / (2 * step_dt);
-              }
-            for (c = 0; c < nc; ++c) {
-              long cell, best_i = -1;
-              double wj, inertia_next, pump_power, pump_torque, st, lm, hi, lo, best = INFINITY;
-              j = cols[c];
-              cell = CELL(m, k, j);
-              wj = w[cell];
-              inertia_next = J * wj * wj / (2 * step_dt);
-              pump_power = pump[cell] * wj / step_dt;
-              pump_torque = pump[cell] / step_dt;
-              st = stage[cell];
-              lm = lam[cell];
-              hi = reserve[cell];
-              lo = -reserve_low[cell];
-              for (q = 0; q < ns; ++q) {
-                double step, inertia, total;
-                i = src[q];
-                step = fabs(state[i] - state[j]);
-                inertia = inertia_next - spin[i];
-                if (strict) {
-                  double extra_torque;
-                  if (step > band) continue;
-                  extra_torque = inertia / wj + pump_torque * step;
-                  if (extra_torque > hi || extra_torque < lo) continue;
-                  if (braking[k] && wj > from[i] + 1.0) continue;
-                }
-                total = value[VAL(mp, i, d)] + (st + lm * (inertia + pump_power * step)) + extra;
-                if (total < best) {
-                  best = total;
-                  best_i = i;
-                }
-              }
-              if (best_i >= 0 && best < next[VAL(m, j, d_next)]) {
-                next[VAL(m, j, d_next)] = best;
-                back[BACK(k, m, j, d_next)] = (int)VAL(mp, best_i, d);
-              }
-            }
+  for (k = 0; k < K; ++k) {
+    const double step_dt = dt[k];
+    const long row = k * S;
+    int reached = 0;
+    for (a = 0; a < size; ++a) {
+      short_n[a] = SHORT_INF;
+      fuel_n[a] = INFINITY;
+    }
+    if (back)
+      for (a = 0; a < size; ++a) back[k * size + a] = -1;
+    for (j = 0; j < S; ++j) {
+      long mj = mode_of[j], gj = grid_of[j];
+      double f_steady;
+      if (!ok[row + j]) continue;
+      f_steady = table_fuel(w[row + j], torque_steady[row + j], w0, dw, nw, t0, dtq, nt, table);
+      /* the cost of each move into j from every source state i */
+      for (i = 0; i < S; ++i) {
+        long gi = grid_of[i], steps = 0;
+        double arg_v[15], res_v[6], pump = 0.0;
+        const double *arg[15];
+        double *res[6];
+        long q;
+        move_s[i] = SHORT_INF;
+        if (gi >= 0 && gj >= 0) {
+          steps = gi > gj ? gi - gj : gj - gi;
+          if (steps > band[k]) continue;
+          if (drive_of[j]) pump = pump_power[k * (B + 1) + steps];
+        }
+        arg_v[0] = torque_base[row + j];
+        arg_v[1] = torque_zero[row + j];
+        arg_v[2] = energy_prev[i];
+        arg_v[3] = energy[row + j];
+        arg_v[4] = w[row + j];
+        arg_v[5] = step_dt;
+        arg_v[6] = pump;
+        arg_v[7] = per_w[row + j];
+        arg_v[8] = t_max[row + j];
+        arg_v[9] = t_mot[row + j];
+        arg_v[10] = braking[k];
+        arg_v[11] = gj < 0 ? 1.0 : 0.0;
+        arg_v[12] = per_nm[row + j];
+        arg_v[13] = demand_W[k];
+        arg_v[14] = 0.0; /* a solver choosing: no tolerance */
+        for (q = 0; q < 15; ++q) arg[q] = arg_v + q;
+        for (q = 0; q < 6; ++q) res[q] = res_v + q;
+        engine_rule(arg, res, 0, 0, 0);
+        if (res_v[3] < 0.5) continue;
+        move_s[i] = llround(res_v[2] * step_dt * 1000.0);
+        move_f[i] = 1e3 * step_dt
+                    * (fuel_base[row + j]
+                       + (table_fuel(w[row + j], res_v[0], w0, dw, nw, t0, dtq, nt, table) - f_steady));
+      }
+      /* staying in the mode advances the dwell counter; a switch resets it */
+      for (d = 0; d < D; ++d) {
+        long d_stay = d + 1 < D - 1 ? d + 1 : D - 1;
+        for (i = 0; i < S; ++i) {
+          long mi = mode_of[i], cell_from = i * D + d, cell_to;
+          long long s_total;
+          double f_total;
+          if (move_s[i] == SHORT_INF || short_v[cell_from] == SHORT_INF) continue;
+          if (mi == mj) {
+            cell_to = j * D + d_stay;
+            f_total = fuel_v[cell_from] + move_f[i];
+          } else {
+            if (!(d == D - 1 || held[k * D + d] >= dwell_s - 1e-9 || !can_go_on[k * M + mi])) continue;
+            cell_to = j * D;
+            f_total = fuel_v[cell_from] + move_f[i] + switch_g;
+          }
+          s_total = short_v[cell_from] + move_s[i];
+          if (better(s_total, f_total, short_n[cell_to], fuel_n[cell_to])) {
+            short_n[cell_to] = s_total;
+            fuel_n[cell_to] = f_total;
+            if (back) back[k * size + cell_to] = (int)cell_from;
           }
         }
       }
-      for (a = 0; a < size && !reached; ++a) reached = next[a] < INFINITY;
-      if (!reached) relaxed[k] = 1;
     }
+    for (a = 0; a < size && !reached; ++a) reached = short_n[a] != SHORT_INF;
     if (!reached) {
       failed = k;
       goto done;
     }
-    for (a = 0; a < size; ++a) value[a] = next[a];
-    for (m = 0; m < nm; ++m)
-      for (j = 0; j < g; ++j) prev[m * g + j] = speed_next[CELL(m, k, j)];
+    for (a = 0; a < size; ++a) {
+      short_v[a] = short_n[a];
+      fuel_v[a] = fuel_n[a];
+    }
+    for (j = 0; j < S; ++j) energy_prev[j] = energy[row + j];
   }
 done:
-  free(next);
-  free(prev);
-  free(spin);
-  free(src);
-  free(cols);
+  free(short_n);
+  free(fuel_n);
+  free(move_s);
+  free(move_f);
   return failed;
-#undef CELL
-#undef VAL
-#undef BACK
 }

@@ -7,10 +7,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from models.powertrain import POINT_FIELDS, POINT_INPUTS, Powertrain, point_function
+from models.evaluation import evaluate_schedule
+from models.powertrain import POINT_FIELDS, Powertrain, evaluate_points
 from models.transmission import SolverError
 from models.vehicle import WheelDemand
-from ocp.dp import NoAdmissibleState, solve_dp
+from ocp.dp import NoAdmissibleState, evaluate_dp, solve_dp
 from ocp.integer import dwell_violations, sum_up_rounding
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, SPEED_NOMINAL_RAD_S, problem
 from ocp.settings import OCPSettings
@@ -39,14 +40,13 @@ class NLPResult:
     kkt: dict = field(default_factory=dict)
 
 
-def evaluate_trajectory(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, ratio: np.ndarray,
-                        engine_speed_rad_s: np.ndarray, brake_torque_Nm: np.ndarray,
-                        cvt_torque_in_Nm: np.ndarray) -> pd.DataFrame:
-    """Exact per-interval numbers of a schedule, from `models.powertrain.point_function`.
-
-    The engine idles before the first interval; the ratio rate is the backward
-    difference of the ratio (zero at the first interval).
-    """
+def iterate_table(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, ratio: np.ndarray,
+                  engine_speed_rad_s: np.ndarray, brake_torque_Nm: np.ndarray,
+                  cvt_torque_in_Nm: np.ndarray) -> pd.DataFrame:
+    """The numbers of an NLP iterate as IPOPT left it (`models.powertrain.point_function` at
+    its decisions, nothing solved or checked): the ``last_iterate`` of a solve that did not
+    converge, for diagnosis. A converged solution is evaluated exactly instead
+    (`models.evaluation.evaluate_schedule`)."""
     modes = pt.modes
     rate = np.diff(ratio, prepend=ratio[0]) / demand.dt_s
     w_prev = np.r_[pt.engine.idle_speed_rad_s, engine_speed_rad_s[:-1]]
@@ -59,12 +59,10 @@ def evaluate_trajectory(pt: Powertrain, demand: WheelDemand, mode_index: np.ndar
         at = np.flatnonzero(mode_index == m)
         if at.size == 0:
             continue
-        f = point_function(pt, mode)
-        out = f.map(at.size)(*[np.asarray(inputs[name], dtype=float)[at][None, :] for name in POINT_INPUTS])
-        frame = pd.DataFrame({name: np.asarray(v, dtype=float).ravel() for name, v in zip(POINT_FIELDS, out)},
-                             index=at)
+        frame = evaluate_points(pt, mode, **{name: np.asarray(v, dtype=float)[at] for name, v in inputs.items()})
+        frame.index = at
         frame.insert(0, "mode", mode)
-        rows.append(frame)
+        rows.append(frame[["mode", *POINT_FIELDS]])
     traj = pd.concat(rows).sort_index()
     traj.insert(0, "t_s", demand.t_start_s)
     traj.insert(1, "dt_s", demand.dt_s)
@@ -72,11 +70,34 @@ def evaluate_trajectory(pt: Powertrain, demand: WheelDemand, mode_index: np.ndar
     return traj
 
 
+def nlp_schedule(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, x: np.ndarray):
+    """(mode names, ratios, engine speeds) of a fixed-mode NLP solution (scaled decision
+    matrix ``x``), projected onto the bounds that IPOPT meets only to its tolerance (engine
+    speed within idle..max and not below the input speed engaged; lock at 1)."""
+    e = pt.engine
+    names = np.array(pt.modes, dtype=object)[np.asarray(mode_index)]
+    lo, hi = pt.ratio_range(pt.drive_mode)
+    ratio = np.clip(x[0], lo, hi)
+    ratio = np.where(names == "lock", 1.0, ratio)
+    w_e = x[1] * SPEED_NOMINAL_RAD_S
+    w_in = np.where(names == "lock", 1.0, ratio) * pt.driveline.final_drive_ratio * demand.wheel_speed_rad_s
+    floor = np.where(names == "neutral", e.idle_speed_rad_s, np.maximum(w_in, e.idle_speed_rad_s))
+    return names, ratio, np.clip(w_e, floor, e.max_speed_rad_s)
+
+
 def _trajectory_of(pt, demand, prob, mode_index, x):
-    """`evaluate_trajectory` of an NLP iterate (scaled decision matrix `x`)."""
+    """The exact evaluation of a converged NLP solution (`models.evaluation.evaluate_schedule`)."""
+    x = x if prob.idx.fixed else prob.fixed_start(x, mode_index)
+    names, ratio, w_e = nlp_schedule(pt, demand, mode_index, x)
+    return evaluate_schedule(pt, demand, names, ratio, engine_speeds_rad_s=w_e,
+                             ratio_rate_max_per_s=prob.settings.ratio_rate_max_per_s)
+
+
+def _iterate_of(pt, demand, prob, mode_index, x):
+    """`iterate_table` of an NLP iterate (scaled decision matrix `x`)."""
     cvt = (x if prob.idx.fixed else prob.fixed_start(x, mode_index))[3]
-    return evaluate_trajectory(pt, demand, mode_index, x[0], x[1] * SPEED_NOMINAL_RAD_S, x[2] * BRAKE_NOMINAL_NM,
-                               cvt * CVT_TORQUE_NOMINAL_NM)
+    return iterate_table(pt, demand, mode_index, x[0], x[1] * SPEED_NOMINAL_RAD_S, x[2] * BRAKE_NOMINAL_NM,
+                         cvt * CVT_TORQUE_NOMINAL_NM)
 
 
 def _function_time(result) -> float:
@@ -84,20 +105,26 @@ def _function_time(result) -> float:
     return float(sum(v for k, v in result["stats"].items() if k.startswith("t_wall_nlp_")))
 
 
-def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict) -> np.ndarray:
-    """The fixed-mode NLP's start (scaled decision matrix) from a DP schedule (`solve_dp`)."""
+def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict, frame: pd.DataFrame | None = None
+             ) -> np.ndarray:
+    """The fixed-mode NLP's start (scaled decision matrix) from a DP schedule (`solve_dp`)
+    and its exact evaluation ``frame`` (evaluated here if not given)."""
+    frame = evaluate_dp(pt, demand, dp, settings) if frame is None else frame
     return problem(pt, len(demand.dt_s), settings, fixed_modes=True).start_from(
-        dp["modes"], dp["ratio"], dp["engine_speed_rad_s"], dp["brake_torque_Nm"], dp["cvt_torque_in_Nm"])
+        dp["modes"], dp["ratio"], frame["engine_speed_rad_s"].to_numpy(), frame["brake_torque_Nm"].to_numpy(),
+        frame["cvt_torque_in_Nm"].to_numpy())
 
 
 def _rounded_start(pt, demand, settings, prob, x_relaxed, chosen):
     """The re-solve's start with the rounded modes: the DP's best ratios and engine speeds
-    for those modes (a consistent schedule near the optimum: 88 IPOPT iterations on WLTC
-    3b, where the relaxed optimum's values, which rounding leaves inconsistent wherever a
-    weight was fractional, take 135); the relaxed values where that DP finds no path."""
+    for those modes (a consistent schedule near the optimum, where the relaxed optimum's
+    values are inconsistent wherever a weight was fractional); the relaxed values where the
+    rounded modes cannot follow the demand."""
     try:
         dp = solve_dp(pt, demand, settings, modes=chosen)
     except NoAdmissibleState:
+        return prob.fixed_start(x_relaxed, chosen), "relaxed optimum"
+    if dp["short_J"] > 0:
         return prob.fixed_start(x_relaxed, chosen), "relaxed optimum"
     return dp_start(pt, demand, settings, dp), "DP over the rounded modes"
 
@@ -113,10 +140,11 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
     if fixed_modes is not None:
         x_start = fixed.guess(demand) if x0 is None else x0
         final = fixed.solve(demand, x_start, fixed_modes=fixed_modes, warm=x0 is not None)
-        traj = _trajectory_of(pt, demand, fixed, fixed_modes, final["x"])
         if not final["success"]:
             raise OptimisationError(f"{pt.layout}: the NLP with fixed modes did not converge (IPOPT: "
-                                    f"{final['status']}, {final['iterations']} iterations)", traj, final["status"])
+                                    f"{final['status']}, {final['iterations']} iterations)",
+                                    _iterate_of(pt, demand, fixed, fixed_modes, final["x"]), final["status"])
+        traj = _trajectory_of(pt, demand, fixed, fixed_modes, final["x"])
         stats = dict(build_time_s=build + final["build_time_s"], iterations=final["iterations"],
                      ipopt_time_s=final["solve_time_s"],
                      function_evaluation_time_s=_function_time(final), objective_g=float(final["f"]))
@@ -128,7 +156,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
     x_start = prob.guess(demand) if x0 is None else x0
     relaxed = prob.solve(demand, x_start, warm=x0 is not None)
     if not relaxed["success"]:
-        last = _trajectory_of(pt, demand, prob, np.argmax(prob.mode_weights(relaxed["x"]), axis=0), relaxed["x"])
+        last = _iterate_of(pt, demand, prob, np.argmax(prob.mode_weights(relaxed["x"]), axis=0), relaxed["x"])
         raise OptimisationError(f"{pt.layout}: the relaxed NLP did not converge (IPOPT: {relaxed['status']}, "
                                 f"{relaxed['iterations']} iterations)", last, relaxed["status"])
     weights = prob.mode_weights(relaxed["x"])
@@ -143,7 +171,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  fixed_status=final["status"], dwell_forced=forced,
                  dwell_violations=dwell_violations(chosen, demand.dt_s, settings.min_dwell_s))
     if not final["success"]:
-        last = _trajectory_of(pt, demand, fixed, chosen, final["x"])
+        last = _iterate_of(pt, demand, fixed, chosen, final["x"])
         raise OptimisationError(f"{pt.layout}: the NLP with rounded modes did not converge (IPOPT: "
                                 f"{final['status']}, {final['iterations']} iterations)", last, final["status"])
     traj = _trajectory_of(pt, demand, fixed, chosen, final["x"])

@@ -34,8 +34,9 @@ import numpy as np
 
 from models import layouts
 from models.compiled import compiled
-from models.powertrain import Powertrain, evaluate_candidates, point
+from models.powertrain import Powertrain, point
 from models.vehicle import WheelDemand
+from ocp.candidates import serves_in_full
 from ocp.settings import OCPSettings
 
 #: nominal sizes of the scaled decision variables
@@ -354,8 +355,8 @@ class CycleProblem:
         for m, mode in enumerate(modes):
             if mode == "neutral":
                 out[m] = braking
-            elif mode == "lock":  # one candidate per interval: its exact feasibility (torque, speed)
-                out[m] = evaluate_candidates(self.pt, demand, "lock")["feasible"][:, 0]
+            elif mode == "lock":  # one candidate per interval: whether it serves the demand held steady
+                out[m] = serves_in_full(self.pt, demand, "lock")
             else:
                 out[m] = ~braking | (w_out * self.ratio_max >= idle)
         return out

@@ -1,0 +1,170 @@
+"""Candidates of an interval: a mode, CVT ratio and engine speed, solved without history,
+and their engine side after a history.
+
+A candidate fixes everything of the chain that does not depend on the interval before:
+input and engine speed, the torque through the launch clutch for the wheel demand
+(backward solve of the transmission, `models.transmission`), the same with the
+transmission delivering nothing (for the brake share and the trace miss), the engine's
+torque limits, the kinematic constraints of `models.constraints.interval_constraints`
+(engine speed window, clutch slip only while driving, the CVT's rated torque) and the fuel
+when held steady. :func:`engine_side` then applies the one rule of
+`models.constraints.engine_rule` for a history (previous engine speed, CVT state).
+
+`steady` serves every numeric consumer: the exact evaluation (`models.evaluation`, one
+candidate per interval), the DP's and the controllers' grids (`ocp.candidates`, many).
+"""
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from models import constraints as rules
+from models import engine as engine_model
+from models import launch_clutch, layouts, pump
+from models.compiled import compiled, evaluate
+from models.powertrain import (DRIVE_MODES, MARGIN_FIELDS, POINT_FIELDS, Powertrain, engine_limits_Nm, fuel_rate_kg_s,
+                               point_function)
+
+__all__ = ["STATIC_CONSTRAINTS", "SCREEN_TOLERANCE_Nm", "EXACT_TOLERANCE_Nm", "steady", "engine_side",
+           "pump_rate_power_W", "engine_speed_rad_s"]
+
+#: the constraints that do not depend on the history, checked on every candidate (the
+#: others, engine torque window and ratio rate, by `engine_side` and the solvers' moves)
+STATIC_CONSTRAINTS = ("engine_speed_max", "engine_speed_min", "clutch_slip", "clutch_slip_driving", "clutch_loss",
+                      "cvt_torque", "lock_ratio", "output_torque_min")
+#: residual tolerance of the candidates' transmission solves (grids), N m: far inside the
+#: exact evaluation's tolerance (`models.constraints.TORQUE_TOLERANCE_Nm`)
+SCREEN_TOLERANCE_Nm = 1e-8
+#: residual tolerance of the exact evaluation's solves, N m
+EXACT_TOLERANCE_Nm = 1e-10
+
+
+@functools.lru_cache(maxsize=64)
+def _pump_function(layout: str, mode: str, model_variant):
+    """(steady pump torque at the input speed, at the engine speed, pump torque per W at the
+    engine speed, extra pump power for a ratio rate) of a mode's duty."""
+    from models.transmission import model as transmission_model
+
+    params = transmission_model(layout, mode, model_variant).params
+    duty = layouts.pump_duty(layout, mode, params)
+    w_in, w_e, rate = ca.SX.sym("w_in"), ca.SX.sym("w_e"), ca.SX.sym("rate")
+    used = rate if mode in DRIVE_MODES else 0.0 * rate
+    extra = pump.power_demand_W(duty, params.pump, used) - pump.power_demand_W(duty, params.pump, 0.0)
+    outs = [pump.torque_Nm(w_in, duty, params.pump, 0.0), pump.torque_Nm(w_e, duty, params.pump, 0.0),
+            pump.torque_per_W(w_e, params.pump), extra]
+    return compiled(ca.Function("pump_numbers", [w_in, w_e, rate], [ca.SX(o) for o in outs]), background=True)
+
+
+def _pump_numbers(pt: Powertrain, mode: str, w_in, w_e, rate):
+    f = _pump_function(pt.layout, mode, pt.model_variant)
+    return evaluate(f, w_in, w_e, rate)
+
+
+def pump_rate_power_W(pt: Powertrain, mode: str, ratio_rate_per_s):
+    """Extra pump power of a ratio rate in a mode (0 outside drive/split), W."""
+    rate = np.asarray(ratio_rate_per_s, dtype=float)
+    flat = rate.ravel()
+    ones = np.ones_like(flat)
+    return _pump_numbers(pt, mode, ones, ones, flat)[3].reshape(rate.shape)
+
+
+def engine_speed_rad_s(pt: Powertrain, mode: str, input_speed_rad_s, floor_rad_s):
+    """The engine speed of a candidate with a launch floor: engaged, the launch clutch's
+    C1 max of input speed and floor (`models.launch_clutch`); neutral, the floor itself."""
+    if mode == "neutral":
+        return np.asarray(floor_rad_s, dtype=float) + 0.0 * np.asarray(input_speed_rad_s, dtype=float)
+    w_in, floor = np.broadcast_arrays(np.asarray(input_speed_rad_s, dtype=float), np.asarray(floor_rad_s, dtype=float))
+    return np.asarray(launch_clutch.launch_engine_speed_rad_s(w_in, floor, pt.clutch), dtype=float)
+
+
+def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, engine_speed, dt_s,
+           tolerance_Nm: float = SCREEN_TOLERANCE_Nm, cvt_guess_Nm=None, zero_output: bool = True,
+           solve=None) -> dict:
+    """The history-free numbers of candidates (1-D arrays of one length, one candidate each).
+
+    ``ratio``: the CVT state (lock: 1; neutral: ignored); ``engine_speed``: the engine speed
+    itself (engaged: at least the input speed; the caller applies the launch rule).
+    Returns a dict of arrays: ``input_speed_rad_s``, ``output_torque_Nm`` (the demand at the
+    transmission output), ``clutch_torque_Nm``/``cvt_torque_in_Nm`` (for the demand),
+    ``clutch_torque_zero_Nm``/``cvt_torque_zero_Nm`` (nothing delivered; engaged with
+    ``zero_output``, else the demand's), ``torque_base_Nm``/``torque_zero_Nm`` (engine torque
+    held steady), ``pump_torque_per_W``, ``max_torque_Nm``, ``motoring_torque_Nm``,
+    ``energy_J``, ``wheel_power_per_Nm``, ``static_ok`` (every `STATIC_CONSTRAINTS` holds),
+    ``fuel_base_kg_s`` (fuel held steady, brakes sharing by the rule), ``category_base``.
+    ``solve(tm, w_in, t_out, r, tolerance, guess)`` replaces the transmission's backward
+    solve (a grid passes a faster one with guesses).
+    """
+    e, tm = pt.engine, pt.transmission(mode)
+    w_w, t_w, r, w_e, dt = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (
+        wheel_speed_rad_s, wheel_torque_Nm, ratio, engine_speed, dt_s)))
+    n = w_w.size
+    solve = solve or (lambda tm_, w, t, rr, tol, guess: tm_.backward_torques(w, t, rr, np.zeros(w.size), tol, guess))
+    braking = t_w < 0.0
+    if mode == "neutral":
+        w_in = w_e.copy()
+        r_used = np.full(n, pt.ratio_range("neutral")[0])
+        t_out = np.zeros(n)
+    else:
+        r_used = np.ones(n) if mode == "lock" else r
+        w_in = r_used * pt.driveline.final_drive_ratio * w_w
+        from models import driveline
+
+        t_out = np.asarray(driveline.output_torque_Nm(t_w, pt.driveline), dtype=float) + np.zeros(n)
+        if pt.traction_only:
+            t_out = np.maximum(t_out, 0.0)
+    t_in, t_cvt = solve(tm, w_in, t_out, r_used, tolerance_Nm, cvt_guess_Nm)
+    pump_in, pump_e, per_w, _ = _pump_numbers(pt, mode, w_in, w_e, np.zeros(n))
+    clutch = t_in - pump_in
+    clutch0, cvt0 = clutch.copy(), t_cvt.copy()
+    if mode != "neutral" and zero_output:
+        need = t_out != 0.0
+        if need.any():
+            t0, c0 = solve(tm, w_in[need], np.zeros(int(need.sum())), r_used[need], tolerance_Nm, None)
+            clutch0[need], cvt0[need] = t0 - pump_in[need], c0
+    t_max, t_mot = engine_limits_Nm(pt, w_e)
+    energy = np.asarray(engine_model.kinetic_energy_J(w_e, e), dtype=float)
+    p_w = t_w * w_w
+    span = clutch - clutch0
+    traction = (p_w > 0) & (mode != "neutral")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
+    # the kinematic constraints, from the interval's own constraint set (steady, no brakes)
+    values = evaluate(point_function(pt, mode), w_w, t_w, r_used, t_cvt,
+                      np.zeros(n), w_e, dt, np.zeros(n), w_e, np.full(n, pt.max_ratio_rate_per_s))
+    margins = dict(zip(MARGIN_FIELDS, values[len(POINT_FIELDS):]))
+    static_ok = np.ones(n, dtype=bool)
+    for name in STATIC_CONSTRAINTS:
+        static_ok &= margins[f"margin_{name}"] >= -rules.TORQUE_TOLERANCE_Nm
+    if mode in DRIVE_MODES:  # the CVT within its rating wherever the brake share puts it
+        static_ok &= np.abs(cvt0) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm
+    base = clutch + pump_e
+    zero = clutch0 + pump_e
+    out = {"input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
+           "clutch_torque_zero_Nm": clutch0, "cvt_torque_zero_Nm": cvt0, "torque_base_Nm": base,
+           "torque_zero_Nm": zero, "pump_torque_per_W": per_w, "pump_input_Nm": pump_in, "pump_engine_Nm": pump_e,
+           "max_torque_Nm": t_max, "motoring_torque_Nm": t_mot, "energy_J": energy, "wheel_power_per_Nm": per_nm,
+           "engine_speed_rad_s": w_e, "braking": braking, "wheel_power_demand_W": p_w, "static_ok": static_ok,
+           "ratio": r_used}
+    held = engine_side(pt, mode, out, energy, np.zeros(n), dt)
+    out["category_base"] = held["category"]
+    out["engine_torque_base_Nm"] = held["engine_torque_Nm"]
+    out["fuel_base_kg_s"] = fuel_rate_kg_s(pt, w_e, held["engine_torque_Nm"])
+    out["steady_ok"] = static_ok & held["admissible"]
+    return out
+
+
+def engine_side(pt: Powertrain, mode: str, candidates: dict, energy_prev_J, pump_power_W, dt_s,
+                tolerance_Nm: float = 0.0) -> dict:
+    """`models.constraints.engine_rule` for candidates (a `steady` dict) after a history:
+    the engine's kinetic energy in the interval before and the ratio rate's extra pump power
+    (broadcast against the candidates); ``tolerance_Nm`` as there (0: a solver choosing)."""
+    c = candidates
+    return rules.engine_rule_numbers(
+        torque_base_Nm=c["torque_base_Nm"], torque_zero_Nm=c["torque_zero_Nm"], energy_prev_J=energy_prev_J,
+        energy_J=c["energy_J"], engine_speed_rad_s=c["engine_speed_rad_s"], dt_s=dt_s, pump_power_W=pump_power_W,
+        pump_torque_per_W=c["pump_torque_per_W"], max_torque_Nm=c["max_torque_Nm"],
+        motoring_torque_Nm=c["motoring_torque_Nm"], braking=c["braking"], neutral=float(mode == "neutral"),
+        wheel_power_per_Nm=c["wheel_power_per_Nm"], wheel_power_demand_W=c["wheel_power_demand_W"],
+        tolerance_Nm=tolerance_Nm)

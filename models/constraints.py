@@ -1,0 +1,206 @@
+"""What the powertrain can deliver: the chain's rules, stated once.
+
+Every solver and controller asks the same question of one interval: can this mode, CVT
+ratio and engine speed, after that history, deliver the wheel demand? The answer is
+written here once, in two forms of the same rules:
+
+* :func:`interval_constraints`: the constraint set of one interval as CasADi expressions
+  with bounds, built by `models.powertrain.point` from the chain's own quantities. The NLP
+  takes its rows from it, and the exact evaluation (`models.evaluation`) checks every
+  interval of every schedule against it, whichever solver made the schedule.
+* :func:`engine_rule`: for the solvers that choose among discrete candidates (the DP,
+  the causal controllers, the exact evaluation itself), the engine torque that a
+  candidate needs given the history, and what follows from it:
+
+  - **inertia**: ``T_J = (E - E_prev) / (dt w_e)`` with ``E = J w**2 / 2``
+    (`models.engine.kinetic_energy_J`; the same power as `models.powertrain.
+    inertia_power_W`);
+  - **pump**: the ratio rate's extra pump power at the engine's speed
+    (`models.pump.torque_per_W`);
+  - **brakes** (braking demand, engaged): the engine absorbs what it can down to its
+    motoring torque (fuel cut), the friction brakes take the rest; not admissible if even
+    with all the braking on the brakes the engine would fall below its motoring torque
+    (it cannot release its inertia energy that fast);
+  - **trace miss** (traction demand): above the engine's maximum torque the engine runs
+    at its maximum and the wheels get less (the energy short); not admissible if the
+    engine could not even carry the transmission with nothing delivered. In neutral a
+    traction demand is all short;
+  - otherwise the engine torque must lie within its motoring and maximum torque.
+
+The DP's C sweep includes this function's generated C code (:func:`engine_rule_c_source`),
+the others evaluate its compiled twin (:func:`engine_rule_numbers`): one rule, one
+arithmetic. Kinematic rules that do not depend on the history (engine speed window,
+clutch slip only while driving, the CVT's rated torque, lock at 1:1) are the same
+constraints of :func:`interval_constraints`, evaluated on the candidates.
+
+Ratio-rate limit and CVT state: the rate ``(s - s_prev)/dt`` of the CVT's state ``s``
+(the overall ratio in drive/split, 1 in lock) is limited between engaged intervals. In
+neutral no torque flows through the CVT and its state is not tracked: the first engaged
+interval after neutral starts from wherever it needs (no rate, no pump rate work). A
+simplification: a stopped belt CVT cannot shift.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from models.compiled import compiled, evaluate
+
+__all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "FULL", "BRAKES", "SHORT",
+           "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_c_source", "violations"]
+
+#: tolerance of the exact evaluation's checks on torques (N m) and on every other
+#: constraint in its own unit (rad/s, 1/s): the screening solves of the candidates are
+#: accurate to well below it, so what a solver accepted the exact evaluation accepts
+TORQUE_TOLERANCE_Nm = 1e-6
+
+#: categories of :func:`engine_rule`: as demanded; braking shared with the friction brakes;
+#: trace miss (the engine at its maximum torque, the wheels get less)
+FULL, BRAKES, SHORT = 1.0, 2.0, 3.0
+
+#: inputs of :func:`engine_rule`, in order
+RULE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "energy_prev_J", "energy_J", "engine_speed_rad_s", "dt_s",
+               "pump_power_W", "pump_torque_per_W", "max_torque_Nm", "motoring_torque_Nm", "braking",
+               "neutral", "wheel_power_per_Nm", "wheel_power_demand_W", "tolerance_Nm")
+#: outputs of :func:`engine_rule`, in order
+RULE_OUTPUTS = ("engine_torque_Nm", "category", "power_short_W", "admissible", "engine_torque_demand_Nm",
+                "engine_torque_zero_Nm")
+
+
+class Bound(NamedTuple):
+    """A constraint ``lower <= expression <= upper`` (either bound may be infinite)."""
+
+    expression: object
+    lower: object
+    upper: object
+
+
+def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, traction_only: bool, engine_speed_rad_s,
+                         input_speed_rad_s, engine_torque_Nm, max_torque_Nm, motoring_torque_Nm, idle_speed_rad_s,
+                         max_speed_rad_s, wheel_torque_Nm, brake_torque_Nm, output_torque_Nm, clutch_loss_W,
+                         cvt_residual_Nm, cvt_torque_in_Nm, rated_cvt_torque_Nm, ratio, ratio_rate_per_s,
+                         ratio_rate_max_per_s) -> dict:
+    """The constraint set of one interval: name -> `Bound` (CasADi expressions or numbers).
+
+    ``wheel_torque_Nm`` is what the wheels get (the demand, or less at a trace miss);
+    ``ratio`` the CVT state the solver chose (lock: must be 1); the rate limit holds in the
+    engaged modes (module docstring). Names are stable: the NLP and the tests refer to them.
+    """
+    inf = math.inf
+    slip = engine_speed_rad_s - input_speed_rad_s
+    c = {
+        "cvt_residual": Bound(cvt_residual_Nm, 0.0, 0.0),
+        "engine_torque_max": Bound(engine_torque_Nm - max_torque_Nm, -inf, 0.0),
+        "engine_torque_min": Bound(engine_torque_Nm - motoring_torque_Nm, 0.0, inf),
+        "engine_speed_max": Bound(engine_speed_rad_s - max_speed_rad_s, -inf, 0.0),
+        "engine_speed_min": Bound(engine_speed_rad_s - idle_speed_rad_s, 0.0, inf),
+        "brake_torque_min": Bound(brake_torque_Nm, 0.0, inf),
+    }
+    if engaged:
+        driven = ca.if_else(wheel_torque_Nm > 0.0, 1.0, 0.0)
+        c["brake_torque_max"] = Bound(brake_torque_Nm + ca.fmin(wheel_torque_Nm, 0.0), -inf, 0.0)
+        c["clutch_slip"] = Bound(slip, 0.0, inf)
+        # the launch clutch slips only while it drives the wheels: no engine braking through it
+        c["clutch_slip_driving"] = Bound(slip - max_speed_rad_s * driven, -inf, 0.0)
+        c["clutch_loss"] = Bound(clutch_loss_W, 0.0, inf)
+        c["ratio_rate"] = Bound(ratio_rate_per_s, -ratio_rate_max_per_s, ratio_rate_max_per_s)
+        if traction_only:
+            c["output_torque_min"] = Bound(output_torque_Nm, 0.0, inf)
+    if lock:
+        c["lock_ratio"] = Bound(ratio - 1.0, 0.0, 0.0)
+    if loaded_cvt:
+        c["cvt_torque"] = Bound(cvt_torque_in_Nm, -rated_cvt_torque_Nm, rated_cvt_torque_Nm)
+    return c
+
+
+def violations(constraints: dict, values: dict, tolerance: float = TORQUE_TOLERANCE_Nm) -> dict:
+    """Per constraint name, a boolean array: where its numbers (``values[name]``: the
+    expression, lower and upper bound evaluated) lie outside the bounds by more than
+    ``tolerance``."""
+    out = {}
+    for name in constraints:
+        value, lower, upper = (np.asarray(v, dtype=float) for v in values[name])
+        out[name] = ~((value >= lower - tolerance) & (value <= upper + tolerance))
+    return out
+
+
+def engine_rule(torque_base_Nm, torque_zero_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s, pump_power_W,
+                pump_torque_per_W, max_torque_Nm, motoring_torque_Nm, braking, neutral, wheel_power_per_Nm,
+                wheel_power_demand_W, tolerance_Nm):
+    """The engine side of one candidate after a history (module docstring), as expressions.
+
+    ``torque_base_Nm``: engine torque for the full demand held steady (the torque through
+    the launch clutch plus the engine-driven pump at rest); ``torque_zero_Nm``: the same
+    with the transmission delivering nothing (equal to the base in neutral and wherever
+    the demand is zero). ``energy_*``: the engine's kinetic energy before and in the
+    interval; ``pump_power_W``: the pump's extra power for the ratio rate;
+    ``wheel_power_per_Nm``: wheel power per N m of engine torque near the demand (for the
+    energy short; the exact evaluation solves the transmission forwards instead);
+    ``braking``, ``neutral``: 0 or 1. ``tolerance_Nm``: how far a torque may exceed a limit
+    and still count as within it: 0 for the solvers that choose (the DP, the controllers),
+    `TORQUE_TOLERANCE_Nm` for the exact evaluation, so that whatever a solver accepted on
+    its screened numbers the evaluation accepts on its exact ones.
+
+    Returns (engine torque, category `FULL`/`BRAKES`/`SHORT`, power short in W, admissible
+    0/1, engine torque for the demand, and with nothing delivered, inertia and pump included).
+    """
+    inertia = (energy_J - energy_prev_J) / (dt_s * engine_speed_rad_s)
+    coupling = inertia + pump_torque_per_W * pump_power_W
+    need = torque_base_Nm + coupling
+    zero = torque_zero_Nm + coupling
+    engaged_braking = (braking > 0.5) * (neutral < 0.5)
+    traction = (wheel_power_demand_W > 0.0) * (braking < 0.5)
+    # braking: down to the motoring torque by the engine, the rest by the brakes
+    shared = engaged_braking * (need < motoring_torque_Nm)
+    # traction above the engine's maximum: the engine at its maximum, the wheels short
+    over = (neutral < 0.5) * traction * (need > max_torque_Nm + tolerance_Nm)
+    torque = ca.if_else(shared, motoring_torque_Nm, ca.if_else(over, max_torque_Nm, need))
+    category = ca.if_else(shared, BRAKES, ca.if_else(over + (neutral > 0.5) * traction, SHORT, FULL))
+    short = ca.if_else(over, (need - max_torque_Nm) * wheel_power_per_Nm,
+                       ca.if_else((neutral > 0.5) * traction, wheel_power_demand_W, 0.0))
+    within = (torque <= max_torque_Nm + tolerance_Nm) * (torque >= motoring_torque_Nm - tolerance_Nm)
+    # braking: the brakes can take enough; a miss: the engine still carries the transmission
+    enough = (ca.if_else(shared, zero >= motoring_torque_Nm - tolerance_Nm, 1.0)
+              * ca.if_else(over, zero <= max_torque_Nm + tolerance_Nm, 1.0))
+    return torque, category, short, within * enough, need, zero
+
+
+@functools.lru_cache(maxsize=1)
+def _rule_function() -> ca.Function:
+    """:func:`engine_rule` as a `casadi.Function` of scalars (no model constants in it: one
+    function, one compiled library, for every powertrain)."""
+    syms = [ca.SX.sym(name) for name in RULE_INPUTS]
+    return ca.Function("engine_rule", syms, [ca.SX(o) for o in engine_rule(*syms)], list(RULE_INPUTS),
+                       list(RULE_OUTPUTS))
+
+
+@functools.lru_cache(maxsize=1)
+def _rule_compiled():
+    return compiled(_rule_function(), background=True)
+
+
+def engine_rule_numbers(**inputs) -> dict:
+    """:func:`engine_rule` on arrays (keywords ``RULE_INPUTS``, broadcast; booleans as 0/1):
+    a dict of ``RULE_OUTPUTS`` arrays of the broadcast shape (``category`` a float, ``admissible``
+    a boolean array)."""
+    missing = set(RULE_INPUTS) - set(inputs)
+    if missing:
+        raise TypeError(f"engine_rule_numbers: missing inputs {sorted(missing)}")
+    arrays = np.broadcast_arrays(*(np.asarray(inputs[name], dtype=float) for name in RULE_INPUTS))
+    shape = arrays[0].shape
+    values = evaluate(_rule_compiled(), *(a.ravel() for a in arrays))
+    out = {name: v.reshape(shape) for name, v in zip(RULE_OUTPUTS, values)}
+    out["admissible"] = out["admissible"] > 0.5
+    return out
+
+
+def engine_rule_c_source() -> str:
+    """The C code CasADi generates for :func:`engine_rule` (a function ``engine_rule(arg,
+    res, iw, w, mem)`` of the ``RULE_INPUTS`` scalars), for the DP's sweep to include."""
+    gen = ca.CodeGenerator("engine_rule.c", {"with_header": False})
+    gen.add(_rule_function())
+    return gen.dump()

@@ -1,0 +1,169 @@
+"""The exact evaluation of a schedule: the one judge of every solver's and controller's result.
+
+A schedule is a mode, a CVT ratio and an engine speed (or a launch floor) per interval.
+Its exact numbers: the transmission solved backwards at the wheel demand to a tight
+tolerance (`models.candidate.steady`), the history the schedule itself makes (engine
+speed of the interval before, CVT state, `models.constraints` for the rules), the brake
+share and the trace miss settled by `models.constraints.engine_rule` and a forward solve
+of the transmission, and finally every number from `models.powertrain.point_function`
+with every constraint of the interval checked on them. A schedule that breaks a
+constraint is refused (`ModelInputError` naming the interval and the constraint); one
+that delivers less than the demand is a trace miss (`models.trace_miss`).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from models import constraints as rules
+from models import driveline, trace_miss
+from models.candidate import EXACT_TOLERANCE_Nm, engine_side, engine_speed_rad_s, pump_rate_power_W, steady
+from models.engine import kinetic_energy_J
+from models.errors import ModelInputError
+from models.powertrain import CONSTRAINT_NAMES, DRIVE_MODES, POINT_FIELDS, Powertrain, evaluate_points
+from models.units import rad_s_to_rpm
+from models.vehicle import WheelDemand
+
+__all__ = ["evaluate_schedule", "cvt_state"]
+
+
+def cvt_state(modes, ratios) -> np.ndarray:
+    """The CVT's state per interval: the overall ratio in drive/split, 1 in lock, NaN in
+    neutral (not tracked: `models.constraints`)."""
+    modes = np.asarray(modes, dtype=object)
+    ratios = np.asarray(ratios, dtype=float) + np.zeros(modes.shape)
+    return np.where(np.isin(modes, DRIVE_MODES), ratios, np.where(modes == "lock", 1.0, np.nan))
+
+
+def _ratio_rates(state, state_initial, dt) -> np.ndarray:
+    """``(s - s_prev)/dt`` between engaged intervals; 0 where either is neutral."""
+    prev = np.r_[state_initial, state[:-1]]
+    with np.errstate(invalid="ignore"):
+        rate = (state - prev) / dt
+    return np.where(np.isfinite(rate), rate, 0.0)
+
+
+def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, engine_speed_floors_rad_s=None,
+                      engine_speed_initial_rad_s=None, cvt_state_initial=None, allow_trace_miss=False,
+                      where: str = "", engine_speeds_rad_s=None, ratio_rate_max_per_s=None) -> pd.DataFrame:
+    """Exact per-interval numbers of a schedule, SI units, one row per interval: ``t_s, dt_s,
+    v_m_s, mode, engine_speed_floor_rad_s``, ``POINT_FIELDS``, ``wheel_torque_Nm``
+    (delivered), ``wheel_power_demand_W``, ``power_short_W``, ``trace_miss``, ``category``.
+
+    ``ratios``: the overall ratio of the drive mode's intervals (lock: 1; neutral: ignored).
+    Engine speeds: ``engine_speeds_rad_s`` (an optimiser's, >= the input speed engaged) or
+    launch floors ``engine_speed_floors_rad_s`` (default idle; engaged the launch clutch's
+    rule, neutral the floor itself). The engine idles and the CVT state is free before the
+    first interval unless ``engine_speed_initial_rad_s``/``cvt_state_initial`` say
+    otherwise. ``ratio_rate_max_per_s``: the ratio-rate limit (default: the pump model's).
+
+    Raises `models.trace_miss.TraceMissError` where the wheels get less than the demand
+    (unless ``allow_trace_miss``: then they get what arrives) and `ModelInputError` where the
+    schedule breaks a constraint.
+    """
+    e = pt.engine
+    n = len(demand.dt_s)
+    modes = np.asarray(modes, dtype=object).ravel()
+    if modes.size != n:
+        raise ModelInputError(f"{where}schedule: {modes.size} modes for {n} intervals")
+    unknown = sorted(set(modes) - set(pt.modes))
+    if unknown:
+        raise ModelInputError(f"{where}schedule: mode(s) {unknown} not in layout {pt.layout} ({', '.join(pt.modes)})")
+    drive = np.isin(modes, DRIVE_MODES)
+    ratios = np.full(n, np.nan) if ratios is None else np.asarray(ratios, dtype=float) + np.zeros(n)
+    lo, hi = pt.ratio_range(pt.drive_mode)
+    bad = np.flatnonzero(drive & ~((ratios >= lo - 1e-12) & (ratios <= hi + 1e-12)))
+    if bad.size:
+        k = int(bad[0])
+        raise ModelInputError(f"{where}schedule: ratio {ratios[k]:g} at t = {demand.t_start_s[k]:g} s outside the "
+                              f"{pt.drive_mode} range {lo:g} to {hi:g}")
+    state = cvt_state(modes, ratios)
+    r = np.where(drive, ratios, np.where(modes == "lock", 1.0, hi))
+    w_in = np.where(modes == "neutral", np.nan, r * pt.driveline.final_drive_ratio * demand.wheel_speed_rad_s)
+    if engine_speeds_rad_s is not None:
+        w_e = np.asarray(engine_speeds_rad_s, dtype=float) + np.zeros(n)
+        floors = w_e
+    else:
+        floors = (np.full(n, e.idle_speed_rad_s) if engine_speed_floors_rad_s is None
+                  else np.asarray(engine_speed_floors_rad_s, dtype=float) + np.zeros(n))
+        w_e = floors.copy()
+        engaged = modes != "neutral"
+        for m in set(modes[engaged]):
+            k = modes == m
+            w_e[k] = engine_speed_rad_s(pt, m, w_in[k], floors[k])
+    if not np.isfinite(w_e).all():
+        k = int(np.flatnonzero(~np.isfinite(w_e))[0])
+        raise ModelInputError(f"{where}schedule: engine speed at t = {demand.t_start_s[k]:g} s is not finite")
+    w_prev = np.r_[e.idle_speed_rad_s if engine_speed_initial_rad_s is None else engine_speed_initial_rad_s, w_e[:-1]]
+    energy_prev = np.asarray(kinetic_energy_J(w_prev, e), dtype=float)
+    rate = _ratio_rates(state, np.nan if cvt_state_initial is None else cvt_state_initial, demand.dt_s)
+    rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
+
+    columns = {f: np.full(n, np.nan) for f in POINT_FIELDS}
+    delivered = demand.wheel_torque_Nm.astype(float).copy()
+    category = np.zeros(n)
+    admissible = np.zeros(n, dtype=bool)
+    broken = np.full(n, "", dtype=object)
+    for m in dict.fromkeys(modes):
+        k = np.flatnonzero(modes == m)
+        c = steady(pt, m, demand.wheel_speed_rad_s[k], demand.wheel_torque_Nm[k], r[k], w_e[k], demand.dt_s[k],
+                   tolerance_Nm=EXACT_TOLERANCE_Nm)
+        side = engine_side(pt, m, c, energy_prev[k], pump_rate_power_W(pt, m, rate[k]), demand.dt_s[k],
+                           tolerance_Nm=rules.TORQUE_TOLERANCE_Nm)
+        cat = side["category"]
+        t_cvt = c["cvt_torque_in_Nm"].copy()
+        wheel = demand.wheel_torque_Nm[k].astype(float).copy()
+        brake = np.zeros(k.size)
+        if m == "neutral":
+            wheel = np.where(cat == rules.SHORT, 0.0, wheel)  # traction in neutral: nothing arrives
+        else:
+            t_out = c["output_torque_Nm"].copy()
+            # brakes sharing or a miss: the clutch torque that puts the engine at its limit
+            limit = np.where(cat == rules.BRAKES, c["motoring_torque_Nm"], c["max_torque_Nm"])
+            cut = (cat == rules.BRAKES) | (cat == rules.SHORT)
+            if cut.any():
+                target = c["clutch_torque_Nm"][cut] - (side["engine_torque_demand_Nm"][cut] - limit[cut])
+                t0, t1 = c["clutch_torque_zero_Nm"][cut], c["clutch_torque_Nm"][cut]
+                span = t1 - t0
+                frac = np.clip((target - t0) / np.where(span != 0.0, span, 1.0), 0.0, 1.0)
+                c0 = c["cvt_torque_zero_Nm"][cut]
+                t_out[cut], t_cvt[cut] = pt.transmission(m).forward_torques(
+                    c["input_speed_rad_s"][cut], target + c["pump_input_Nm"][cut], c["ratio"][cut],
+                    np.zeros(int(cut.sum())), frac * t_out[cut], c0 + frac * (t_cvt[cut] - c0))
+            at_wheel = np.asarray(driveline.wheel_torque_Nm(t_out, pt.driveline), dtype=float)
+            braking = demand.wheel_torque_Nm[k] < 0
+            brake = np.where(braking, np.maximum(at_wheel - demand.wheel_torque_Nm[k], 0.0), 0.0)
+            wheel = np.where(cat == rules.SHORT, at_wheel, wheel)
+        frame = evaluate_points(pt, m, wheel_speed_rad_s=demand.wheel_speed_rad_s[k], wheel_torque_Nm=wheel,
+                                ratio=r[k], cvt_torque_in_Nm=t_cvt, brake_torque_Nm=brake,
+                                engine_speed_prev_rad_s=w_prev[k], dt_s=demand.dt_s[k], ratio_rate_per_s=rate[k],
+                                engine_speed_rad_s=w_e[k], ratio_rate_max_per_s=rate_max)
+        for f in POINT_FIELDS:
+            columns[f][k] = frame[f].to_numpy()
+        delivered[k] = wheel
+        category[k] = cat
+        ok = side["admissible"].copy()
+        reasons = np.where(ok, "", "engine torque (the rule of models.constraints.engine_rule)").astype(object)
+        for name in CONSTRAINT_NAMES:
+            violated = frame[f"margin_{name}"].to_numpy() < -rules.TORQUE_TOLERANCE_Nm
+            ok &= ~violated
+            reasons = np.where(violated & (reasons == ""), name, reasons)
+        admissible[k] = ok
+        broken[k] = reasons
+    if not admissible.all():
+        k = int(np.flatnonzero(~admissible)[0])
+        raise ModelInputError(f"{where}schedule not admissible at t = {demand.t_start_s[k]:g} s (mode {modes[k]}, "
+                              f"ratio {r[k]:g}, engine {rad_s_to_rpm(w_e[k]):.0f} rpm: {broken[k]}) and at "
+                              f"{int((~admissible).sum()) - 1} more interval(s)")
+    frame = pd.DataFrame({"t_s": demand.t_start_s, "dt_s": demand.dt_s, "v_m_s": demand.v_m_s,
+                          "mode": modes.astype(str), "engine_speed_floor_rad_s": floors})
+    for f in POINT_FIELDS:
+        frame[f] = columns[f]
+    frame["wheel_torque_Nm"] = delivered
+    frame["wheel_power_demand_W"] = demand.wheel_power_W
+    frame["power_short_W"] = np.where(category == rules.SHORT, demand.wheel_power_W - frame["wheel_power_W"], 0.0)
+    frame["trace_miss"] = trace_miss.missed(frame["power_short_W"])
+    frame["category"] = category.astype(int)
+    if frame["trace_miss"].any() and not allow_trace_miss:
+        raise trace_miss.refusal(frame, where)
+    return frame

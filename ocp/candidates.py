@@ -1,0 +1,186 @@
+"""The candidate grid of the searching solvers: every state of the DP (and of the causal
+controllers) in every interval, with its history-free numbers.
+
+States, for every mode of the layout, on one flat vector:
+
+* drive/split: the CVT state on a uniform grid of the mode's ratio range (steps of at most
+  ``ratio_step``), engine at the launch clutch's speed with an idle floor; then the launch
+  ratio with the engine held at higher floors (a slipping launch clutch gives more torque
+  at standstill and low speed);
+* lock: ratio 1 (its grid index on the same grid);
+* neutral: the engine at speeds from idle upwards (it may spin down, or be revved, while
+  nothing is engaged); its CVT state is not tracked (`models.constraints`).
+
+Which states a grid offers is a choice of the search, not physics, and the same for every
+solver that uses it: the launch clutch slips only in the launch ratio (a lower ratio at the
+same engine speed gives less torque), a floor above idle only where it slips in traction,
+the lock never slips. Everything else, the engine-speed window, the clutch rules, the
+CVT's rating, is the interval's own constraint set (`models.candidate.steady`).
+
+`stage_data` evaluates a window of intervals at once (one vectorised transmission solve
+per mode, intervals of equal wheel speed, torque and length computed once), in the
+arrays the DP's C sweep reads.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from models.candidate import SCREEN_TOLERANCE_Nm, engine_speed_rad_s, pump_rate_power_W, steady
+from models.powertrain import DRIVE_MODES, Powertrain, ratio_grid
+from models.vehicle import WheelDemand
+
+__all__ = ["States", "states", "stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
+
+#: the per-interval, per-state arrays of `stage_data` that the DP's sweep reads
+STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "energy_J", "engine_speed_rad_s", "pump_torque_per_W",
+                "max_torque_Nm", "motoring_torque_Nm", "wheel_power_per_Nm", "fuel_base_kg_s",
+                "engine_torque_base_Nm")
+
+
+@dataclass(frozen=True, eq=False)
+class States:
+    """The flat state vector: per state its mode index, grid index (-1: neutral), ratio,
+    launch floor (neutral: the engine speed) and whether the ratio rate drives the pump."""
+
+    pt: Powertrain
+    mode_of: np.ndarray
+    grid_of: np.ndarray
+    ratio_of: np.ndarray
+    floor_of: np.ndarray
+    drive_of: np.ndarray
+    #: the CVT-state grid step (all grid indices are multiples of it from the lowest ratio)
+    grid_step: float
+
+    @property
+    def size(self) -> int:
+        return self.mode_of.size
+
+    def of_mode(self, m: int) -> np.ndarray:
+        return np.flatnonzero(self.mode_of == m)
+
+    @property
+    def idle_neutral(self) -> int:
+        """The state of an engine idling in neutral (before the cycle)."""
+        neutral = self.pt.modes.index("neutral")
+        s = self.of_mode(neutral)
+        return int(s[np.argmin(self.floor_of[s])])
+
+
+def states(pt: Powertrain, ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0,
+           neutral_speed_step_rad_s: float = 10.0) -> States:
+    """The state vector of a powertrain (module docstring)."""
+    e = pt.engine
+    grid = ratio_grid(pt, pt.drive_mode, ratio_step)
+    lo, hi = grid[0], grid[-1]
+    step = (hi - lo) / max(grid.size - 1, 1)
+    mode_of, grid_of, ratio_of, floor_of = [], [], [], []
+    for m, mode in enumerate(pt.modes):
+        if mode in DRIVE_MODES:
+            floors = np.arange(e.idle_speed_rad_s + launch_floor_step_rad_s, e.max_speed_rad_s, launch_floor_step_rad_s)
+            ratio = np.r_[grid, np.full(floors.size, hi)]
+            floor = np.r_[np.full(grid.size, e.idle_speed_rad_s), floors]
+            index = np.r_[np.arange(grid.size), np.full(floors.size, grid.size - 1)]
+        elif mode == "lock":
+            ratio, floor = np.array([1.0]), np.array([e.idle_speed_rad_s])
+            index = np.array([int(round((1.0 - lo) / step))])
+        else:  # neutral
+            floor = np.arange(e.idle_speed_rad_s, e.max_speed_rad_s + 1e-9, neutral_speed_step_rad_s)
+            ratio, index = np.full(floor.size, hi), np.full(floor.size, -1)
+        mode_of.append(np.full(ratio.size, m))
+        grid_of.append(index)
+        ratio_of.append(ratio)
+        floor_of.append(floor)
+    mode_of = np.concatenate(mode_of)
+    drive = np.isin(np.array(pt.modes, dtype=object)[mode_of], DRIVE_MODES)
+    return States(pt, mode_of, np.concatenate(grid_of).astype(np.int64), np.concatenate(ratio_of),
+                  np.concatenate(floor_of), drive, float(step))
+
+
+def _mode_cells(pt: Powertrain, st: States, m: int, demand: WheelDemand):
+    """(mode's states, per-cell inputs) for all intervals x the mode's states."""
+    mode = pt.modes[m]
+    s = st.of_mode(m)
+    n = len(demand.dt_s)
+    shape = (n, s.size)
+    w_w = np.broadcast_to(demand.wheel_speed_rad_s[:, None], shape)
+    r = np.broadcast_to(st.ratio_of[s][None, :], shape)
+    floor = np.broadcast_to(st.floor_of[s][None, :], shape)
+    if mode == "neutral":
+        return s, w_w, r, floor.copy()
+    w_in = r * pt.driveline.final_drive_ratio * w_w
+    return s, w_w, r, engine_speed_rad_s(pt, mode, w_in, floor)
+
+
+def _search_rules(pt: Powertrain, st: States, m: int, demand: WheelDemand, w_e, w_in) -> np.ndarray:
+    """The grid's choices (module docstring): which cells the search offers at all."""
+    mode = pt.modes[m]
+    e = pt.engine
+    s = st.of_mode(m)
+    n = len(demand.dt_s)
+    if mode == "neutral":
+        return np.ones((n, s.size), dtype=bool)
+    moving = (demand.wheel_speed_rad_s > 0)[:, None]
+    slipping = w_e > w_in * (1 + 1e-12) + 1e-12
+    launch_ratio = (st.grid_of[s] == st.grid_of[s].max())[None, :] & (mode in DRIVE_MODES)
+    raised = (st.floor_of[s] > e.idle_speed_rad_s * (1 + 1e-12))[None, :]
+    traction = (demand.wheel_torque_Nm > 0)[:, None]
+    return moving & (~slipping | launch_ratio) & (~raised | (slipping & traction))
+
+
+def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None) -> dict:
+    """Per interval x state (``[n, S]`` arrays, keys ``STAGE_FIELDS``, ``ok``, ``steady_ok``)
+    and per interval x mode ``can_go_on`` (the mode has a state that serves the demand in
+    full, held steady). ``held_modes`` (mode index per interval, optional): only that mode's
+    states are offered."""
+    key = np.stack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s], axis=1)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = np.asarray(inverse).ravel()
+    distinct = demand.take(first)
+    n, size = len(distinct.dt_s), st.size
+    out = {f: np.zeros((n, size)) for f in STAGE_FIELDS}
+    out["ok"] = np.zeros((n, size), dtype=bool)
+    out["steady_ok"] = np.zeros((n, size), dtype=bool)
+    for m, mode in enumerate(pt.modes):
+        s, w_w, r, w_e = _mode_cells(pt, st, m, distinct)
+        t_w = np.broadcast_to(distinct.wheel_torque_Nm[:, None], w_e.shape)
+        dt = np.broadcast_to(distinct.dt_s[:, None], w_e.shape)
+        w_in = w_e if mode == "neutral" else r * pt.driveline.final_drive_ratio * w_w
+        offered = _search_rules(pt, st, m, distinct, w_e, w_in)
+        i, j = np.nonzero(offered)
+        if i.size == 0:
+            continue
+        c = steady(pt, mode, w_w[i, j], t_w[i, j], r[i, j], w_e[i, j], dt[i, j], tolerance_Nm=SCREEN_TOLERANCE_Nm)
+        for f in STAGE_FIELDS:
+            out[f][i, s[j]] = c[f]
+        out["ok"][i, s[j]] = c["static_ok"]
+        out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
+    result = {name: v[inverse] for name, v in out.items()}
+    if held_modes is not None:
+        held = np.asarray(held_modes, dtype=int)
+        allowed = st.mode_of[None, :] == held[:, None]
+        result["ok"] = result["ok"] & allowed
+        result["steady_ok"] = result["steady_ok"] & allowed
+    result["can_go_on"] = np.stack([result["steady_ok"][:, st.of_mode(m)].any(axis=1)
+                                    for m in range(len(pt.modes))], axis=1)
+    return result
+
+
+def pump_power_table(pt: Powertrain, st: States, demand: WheelDemand, rate_max: float):
+    """(band per interval in grid steps, extra pump power of a move of 0..B steps per
+    interval ``[n, B + 1]``) for the drive mode."""
+    band = np.floor(rate_max * demand.dt_s / st.grid_step + 1e-9).astype(np.int64)
+    b = int(band.max()) if band.size else 0
+    steps = np.arange(b + 1)
+    rate = steps[None, :] * st.grid_step / demand.dt_s[:, None]
+    return band, pump_rate_power_W(pt, pt.drive_mode, rate)
+
+
+def serves_in_full(pt: Powertrain, demand: WheelDemand, mode: str) -> np.ndarray:
+    """Per interval, whether a one-candidate mode (lock) serves the demand in full held
+    steady (engaged without slipping, every constraint held, no trace miss)."""
+    st = states(pt)
+    m = pt.modes.index(mode)
+    data = stage_data(pt, st, demand)
+    return data["steady_ok"][:, st.of_mode(m)].any(axis=1)
