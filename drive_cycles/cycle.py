@@ -130,8 +130,11 @@ class DriveCycle:
         """The same trace, linearly interpolated on the uniform grid t0, t0 + dt_s, ..., t_end.
 
         The duration must be a whole multiple of `dt_s` (to 1e-9 relative), so that the
-        grid ends on the last sample; otherwise `CycleError`.
+        grid ends on the last sample; otherwise `CycleError`. For any trace (a shorter
+        last step where needed) use `drive_cycles.resample`, which this delegates to.
         """
+        from drive_cycles.logged import resample
+
         dt_s = float(dt_s)
         if not (np.isfinite(dt_s) and dt_s > 0):
             raise CycleError(f"cycle {self.name!r}: resampling step dt_s must be positive, got {dt_s}")
@@ -139,12 +142,11 @@ class DriveCycle:
         n = int(round(steps))
         if n < 1 or abs(steps - n) > 1e-9 * max(steps, 1.0):
             raise CycleError(f"cycle {self.name!r}: duration {self.duration_s:g} s is not a whole "
-                             f"multiple of dt_s = {dt_s:g} s; choose a step that divides it")
-        t = self.t_s[0] + dt_s * np.arange(n + 1)
-        t[-1] = self.t_s[-1]
-        metadata = {**self.metadata, "resampled_dt_s": dt_s}
-        return DriveCycle(self.name, t, np.interp(t, self.t_s, self.v_m_s),
-                          np.interp(t, self.t_s, self.grade_rad), metadata)
+                             f"multiple of dt_s = {dt_s:g} s; choose a step that divides it "
+                             f"(or use drive_cycles.resample, which keeps a shorter last step)")
+        out = resample(self, dt_s)
+        return DriveCycle(out.name, out.t_s, out.v_m_s, out.grade_rad,
+                          {**out.metadata, "resampled_dt_s": dt_s})
 
     def window(self, t_start_s: float, t_end_s: float) -> "DriveCycle":
         """The part of the cycle between two of its sample instants (e.g. an FTP-75 bag),
@@ -155,6 +157,8 @@ class DriveCycle:
                              f"and end on sample instants of the cycle")
         metadata = {k: v for k, v in self.metadata.items() if k not in ("phases", "weights", "weighting")}
         metadata["window_of"] = [self.name, float(t_start_s), float(t_end_s)]
+        if len(metadata.get("file_lines", ())) == len(self.t_s):  # the file line of each sample
+            metadata["file_lines"] = [line for line, k in zip(metadata["file_lines"], keep) if k]
         return DriveCycle(f"{self.name}[{t_start_s:g}:{t_end_s:g}]", self.t_s[keep], self.v_m_s[keep],
                           self.grade_rad[keep], metadata)
 

@@ -123,6 +123,15 @@ def _number(path, line, fields, column) -> float:
     return value
 
 
+def _short_step_hint(step_s: float) -> str:
+    """A note for an acceleration refused over a step under 1 s, where speed noise alone can
+    exceed the limit (0.3 km/h of noise at 10 Hz is about 1.2 m/s^2 rms of dv/dt)."""
+    if step_s >= 1.0:
+        return ""
+    return (f"; over this {step_s:.3g} s step, speed noise alone can do that: if the trace is a "
+            f"noisy logged one, read it with a higher limit and smooth it (docs/cycles.md)")
+
+
 def _rows(path, handle):
     """(line number, fields) of the non-blank, non-comment lines."""
     reader = csv.reader(handle)
@@ -136,6 +145,12 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
              metadata: dict | None = None) -> DriveCycle:
     """Read a drive cycle from CSV (time, speed with its unit, optional grade), checking
     every cell; `max_accel_m_s2` bounds |dv/dt| between samples (default 6 m/s^2).
+
+    Any strictly increasing sampling is accepted (1 Hz, 10 Hz, irregular, with gaps; the
+    time need not start at zero), and so are stops at the start and end: what a logged
+    trace is like is for `drive_cycles.describe` to report, and changing it is left to the
+    explicit steps of `drive_cycles.prepare`. ``metadata["file_lines"]`` holds the file
+    line of each sample, for later messages.
 
     Raises `CycleError` naming file, line and column for: a missing file, an empty file,
     missing or duplicated columns, a column with no or an unknown unit, empty, non-numeric
@@ -167,7 +182,7 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
         what = "no data rows" if not data else f"only one data row (line {data[0][0]})"
         raise CycleError(f"{path}: {what}; a cycle needs at least two samples {_LINE_NOTE}")
 
-    t_s, v_m_s, grade_rad = [], [], []
+    t_s, v_m_s, grade_rad, lines = [], [], [], []
     time, speed, grade = columns["time"], columns["speed"], columns.get("grade")
     previous_line = None
     for line, fields in data:
@@ -188,18 +203,21 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
                                  f"{fields[grade[0]].strip()} is 90 degrees or more {_LINE_NOTE}")
         if t_s and t <= t_s[-1]:
             problem = "repeats" if t == t_s[-1] else "is before"
-            raise CycleError(f"{_where(path, line, time[0] + 1, time[1])}: time {t:g} s {problem} "
-                             f"the previous sample's {t_s[-1]:g} s (line {previous_line}); time must "
+            raise CycleError(f"{_where(path, line, time[0] + 1, time[1])}: time {t:.15g} s {problem} "
+                             f"the previous sample's {t_s[-1]:.15g} s (line {previous_line}); time must "
                              f"increase strictly {_LINE_NOTE}")
         if t_s and abs(v - v_m_s[-1]) > max_accel_m_s2 * (t - t_s[-1]):
             accel = (v - v_m_s[-1]) / (t - t_s[-1])
             raise CycleError(f"{_where(path, line, speed[0] + 1, speed[1])}: acceleration "
                              f"{accel:.3g} m/s^2 from line {previous_line} exceeds the limit of "
-                             f"{max_accel_m_s2:g} m/s^2 (argument max_accel_m_s2) {_LINE_NOTE}")
+                             f"{max_accel_m_s2:g} m/s^2 (argument max_accel_m_s2)"
+                             f"{_short_step_hint(t - t_s[-1])} {_LINE_NOTE}")
         t_s.append(t)
         v_m_s.append(v)
         grade_rad.append(g)
+        lines.append(line)
         previous_line = line
 
-    info = {"file": str(path), "columns": {q: c[1] for q, c in columns.items()}, **(metadata or {})}
+    info = {"file": str(path), "columns": {q: c[1] for q, c in columns.items()}, "file_lines": lines,
+            **(metadata or {})}
     return DriveCycle(name or path.stem, t_s, v_m_s, grade_rad, info)

@@ -4,14 +4,19 @@ One row per cycle: duration, distance (trapezoidal integral of the trace), top a
 speed (distance / duration), idle fraction (share of time with interval mean speed
 below `drive_cycles.IDLE_SPEED_M_S` = 0.1 m/s), and the traction and braking energy at
 the wheels of the chosen vehicle (quasi-static step, `models.vehicle.wheel_demand`).
+With `--file`, the trace report (`drive_cycles.describe`) of the file as read follows
+the table, then what was done to it (`--resample`, `--smooth`, `--gaps`, ...);
+`--json` writes that report as JSON.
 """
 from __future__ import annotations
 
+import json
 import sys
 
 import pandas as pd
 
 import drive_cycles
+from cvpst.commands.trace_options import add_trace_options, apply_trace_options, describe_preprocessing
 from drive_cycles.reader import MAX_ACCEL_M_S2
 from models.vehicle import get_vehicle, wheel_demand
 
@@ -30,10 +35,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--file", metavar="PATH",
                         help="check this cycle file (t_s + v_kmh columns, see docs/cycles.md) "
                              "and report it instead of the shipped cycles")
+    parser.add_argument("--json", metavar="PATH|-",
+                        help="with --file: write the trace report as JSON to PATH, '-' for stdout")
     parser.add_argument("--dt-s", type=float, metavar="STEP",
-                        help="resample every cycle to this time step first (s)")
+                        help="resample every cycle to this time step first (s); it must divide "
+                             "the duration (--resample does not ask that)")
     parser.add_argument("--max-accel-m-s2", type=float, default=MAX_ACCEL_M_S2, metavar="A",
                         help=f"with --file: reject |dv/dt| above A (default {MAX_ACCEL_M_S2:g} m/s^2)")
+    add_trace_options(parser)
 
 
 def summary_row(cycle, vehicle) -> dict:
@@ -53,22 +62,51 @@ def summary_row(cycle, vehicle) -> dict:
     }
 
 
+def _usage_error(message: str) -> int:
+    print(f"cvpst cycles: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _write(target: str, text: str) -> None:
+    if target == "-":
+        sys.stdout.write(text)
+    else:
+        with open(target, "w", encoding="utf-8") as handle:
+            handle.write(text)
+
+
 def run(args) -> int:
+    if args.dt_s is not None and args.resample is not None:
+        return _usage_error("give --dt-s or --resample, not both")
+    if args.json is not None and not args.file:
+        return _usage_error("--json writes the trace report of a --file")
+    if args.json == "-" and args.csv == "-":
+        return _usage_error("--csv - and --json - cannot both write to stdout")
     vehicle = get_vehicle(args.vehicle)
     if args.file:
-        cycles = [drive_cycles.load_csv(args.file, max_accel_m_s2=args.max_accel_m_s2)]
+        loaded = [drive_cycles.load_csv(args.file, max_accel_m_s2=args.max_accel_m_s2)]
     else:
-        cycles = [drive_cycles.get(name) for name in drive_cycles.names()]
+        loaded = [drive_cycles.get(name) for name in drive_cycles.names()]
+    cycles = [piece for cycle in loaded for piece in apply_trace_options(args, cycle)]
     if args.dt_s is not None:
         cycles = [cycle.resample(args.dt_s) for cycle in cycles]
     table = pd.DataFrame([summary_row(cycle, vehicle) for cycle in cycles])
+    # stdout carries one machine-readable output when one goes there; the words go to stderr then
+    words = sys.stderr if "-" in (args.csv, args.json) else sys.stdout
 
-    if args.csv is None:
-        print(table.round(_DECIMALS).to_string(index=False))
-        return 0
+    target = args.csv
     try:
-        table.to_csv(sys.stdout if args.csv == "-" else args.csv, index=False, float_format="%.6g")
+        if args.csv is None:
+            print(table.round(_DECIMALS).to_string(index=False), file=words)
+        else:
+            table.to_csv(sys.stdout if args.csv == "-" else args.csv, index=False, float_format="%.6g")
+        if args.file:
+            report = drive_cycles.describe(loaded[0], args.max_gap_s or drive_cycles.DEFAULT_MAX_GAP_S)
+            print("\n" + report.to_text() + "\n" + describe_preprocessing(cycles), file=words)
+            if args.json is not None:
+                target = args.json
+                prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])} for c in cycles]
+                _write(args.json, json.dumps({**report.to_dict(), "prepared": prepared}, indent=2) + "\n")
     except OSError as exc:
-        print(f"cvpst cycles: error: cannot write {args.csv}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        return _usage_error(f"cannot write {target}: {exc.strerror or exc}")
     return 0
