@@ -116,8 +116,11 @@ class TraceReport:
     speed_noise_m_s: float | None
     #: The number of moving sample triples the noise estimate rests on.
     noise_triples: int
+    #: Time spanned by the idle samples (below `IDLE_SPEED_M_S`) before the car first moves,
+    #: and after it last moves.
     leading_stop_s: float
     trailing_stop_s: float
+    #: The largest |dv/dt| between consecutive samples.
     max_abs_acceleration_m_s2: float
 
     def to_dict(self) -> dict:
@@ -275,9 +278,9 @@ def _local_linear(t: np.ndarray, v: np.ndarray, half_s: float) -> np.ndarray:
 
 def smooth(cycle: DriveCycle, window_s: float) -> DriveCycle:
     """`cycle` with its speed low-pass filtered: at each sample, the local-linear
-    least-squares fit of the samples within +-window_s/2 of it (Cleveland 1979 with a
-    uniform kernel; Savitzky-Golay of order 1 on uniform samples, where it is the centred
-    moving average). It works on any sampling, reproduces a straight-line trace exactly,
+    least-squares fit of the samples within +-window_s/2 of it (local-linear regression
+    with a uniform kernel, Fan & Gijbels 1996, Ch. 3; on uniform samples Savitzky-Golay of
+    order 1, the centred moving average). It works on any sampling, reproduces a straight-line trace exactly,
     and leaves a stop whose window holds only zeros at exactly zero. Negative values
     (from a line fitted near a stop) are set to zero. The sample times, and so the first
     and last, are kept; the grade is kept as given.
@@ -343,8 +346,8 @@ def prepare(cycle: DriveCycle, *, resample_s: float | None = None, smooth_s: flo
 
     1. gaps (steps longer than `max_gap_s`): ``gaps="refuse"`` raises `CycleError` naming
        them (`refuse_gaps`), ``gaps="split"`` cuts the trace into pieces (`split_at_gaps`);
-       ``max_gap_s=None`` skips this step (the trace is taken as given, straight lines
-       across any long step);
+       ``max_gap_s=None`` (with ``gaps="refuse"``) skips this step: the trace is taken
+       as given, straight lines across any long step;
     2. `smooth` with a window of `smooth_s` seconds, if given (on each piece: never across a gap);
     3. `resample` to a step of `resample_s` seconds, if given (after smoothing, so the
        filter sees the samples as logged).
@@ -354,6 +357,8 @@ def prepare(cycle: DriveCycle, *, resample_s: float | None = None, smooth_s: flo
     """
     if gaps not in GAP_POLICIES:
         raise CycleError(f"{_where(cycle)}: gaps must be one of {', '.join(GAP_POLICIES)}, got {gaps!r}")
+    if max_gap_s is None and gaps == "split":
+        raise CycleError(f"{_where(cycle)}: gaps='split' needs a max_gap_s to split at")
     if max_gap_s is None:
         pieces = [cycle]
     elif gaps == "refuse":

@@ -105,7 +105,8 @@ def run(args) -> int:
             print("\n" + report.to_text() + "\n" + describe_preprocessing(cycles), file=words)
             if args.json is not None:
                 target = args.json
-                prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])} for c in cycles]
+                prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])}
+                            for c in cycles]
                 _write(args.json, json.dumps({**report.to_dict(), "prepared": prepared}, indent=2) + "\n")
     except OSError as exc:
         return _usage_error(f"cannot write {target}: {exc.strerror or exc}")

@@ -275,7 +275,8 @@ def test_prepare_refuses_gaps_by_default_and_skips_them_when_asked(tmp_path):
 
 @pytest.mark.parametrize("kwargs, needle", [({"gaps": "ignore"}, "gaps must be one of"),
                                             ({"resample_s": -1}, "dt_s"), ({"smooth_s": math.nan}, "window_s"),
-                                            ({"max_gap_s": 0}, "max_gap_s")])
+                                            ({"max_gap_s": 0}, "max_gap_s"),
+                                            ({"max_gap_s": None, "gaps": "split"}, "needs a max_gap_s")])
 def test_prepare_refuses_bad_arguments(kwargs, needle):
     with pytest.raises(CycleError, match=needle):
         prepare(drive_cycles.get("nedc"), **kwargs)
