@@ -24,8 +24,7 @@ from models import constraints as rules
 from models import engine as engine_model
 from models import launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
-from models.powertrain import (DRIVE_MODES, MARGIN_FIELDS, POINT_FIELDS, Powertrain, engine_limits_Nm, fuel_rate_kg_s,
-                               point_function)
+from models.powertrain import DRIVE_MODES, Powertrain, engine_limits_Nm, fuel_rate_kg_s
 
 __all__ = ["STATIC_CONSTRAINTS", "SCREEN_TOLERANCE_Nm", "EXACT_TOLERANCE_Nm", "steady", "engine_side",
            "pump_rate_power_W", "engine_speed_rad_s"]
@@ -57,6 +56,28 @@ def _pump_function(layout: str, mode: str, model_variant):
     return compiled(ca.Function("pump_numbers", [w_in, w_e, rate], [ca.SX(o) for o in outs]), background=True)
 
 
+@functools.lru_cache(maxsize=64)
+def _static_function(pt: Powertrain, mode: str):
+    """The margins of `STATIC_CONSTRAINTS` (`models.constraints.interval_constraints`, the
+    interval's own set) as a Function of a candidate's kinematics and torques: engine and
+    input speed, wheel torque, clutch torque, CVT torque, output torque, ratio."""
+    e = pt.engine
+    w_e, w_in, t_w, t_c, t_cvt, t_out, r = (ca.SX.sym(n) for n in ("w_e", "w_in", "t_w", "t_c", "t_cvt", "t_out",
+                                                                     "r"))
+    zero = ca.SX(0.0)
+    c = rules.interval_constraints(
+        engaged=mode != "neutral", lock=mode == "lock", loaded_cvt=mode in DRIVE_MODES,
+        traction_only=pt.traction_only, engine_speed_rad_s=w_e, input_speed_rad_s=w_in, engine_torque_Nm=zero,
+        max_torque_Nm=zero, motoring_torque_Nm=zero, idle_speed_rad_s=e.idle_speed_rad_s,
+        max_speed_rad_s=e.max_speed_rad_s, wheel_torque_Nm=t_w, brake_torque_Nm=zero, output_torque_Nm=t_out,
+        clutch_loss_W=launch_clutch.loss_W(t_c, w_e, w_in), cvt_residual_Nm=zero, cvt_torque_in_Nm=t_cvt,
+        rated_cvt_torque_Nm=pt.rated_cvt_torque_Nm, ratio=r, ratio_rate_per_s=zero, ratio_rate_max_per_s=1.0)
+    margins = [ca.fmin(c[n].expression - c[n].lower, c[n].upper - c[n].expression) if n in c else ca.SX(ca.inf)
+               for n in STATIC_CONSTRAINTS]
+    return compiled(ca.Function("static_margins", [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
+        ca.vertcat(*margins)[i], ca.inf) for i in range(len(margins))]), background=True)
+
+
 def _pump_numbers(pt: Powertrain, mode: str, w_in, w_e, rate):
     f = _pump_function(pt.layout, mode, pt.model_variant)
     return evaluate(f, w_in, w_e, rate)
@@ -80,27 +101,25 @@ def engine_speed_rad_s(pt: Powertrain, mode: str, input_speed_rad_s, floor_rad_s
 
 
 def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, engine_speed, dt_s,
-           tolerance_Nm: float = SCREEN_TOLERANCE_Nm, cvt_guess_Nm=None, zero_output: bool = True,
-           solve=None) -> dict:
+           tolerance_Nm: float = SCREEN_TOLERANCE_Nm, cvt_guess_Nm=None, cvt_guess_zero_Nm=None) -> dict:
     """The history-free numbers of candidates (1-D arrays of one length, one candidate each).
 
     ``ratio``: the CVT state (lock: 1; neutral: ignored); ``engine_speed``: the engine speed
     itself (engaged: at least the input speed; the caller applies the launch rule).
     Returns a dict of arrays: ``input_speed_rad_s``, ``output_torque_Nm`` (the demand at the
     transmission output), ``clutch_torque_Nm``/``cvt_torque_in_Nm`` (for the demand),
-    ``clutch_torque_zero_Nm``/``cvt_torque_zero_Nm`` (nothing delivered; engaged with
-    ``zero_output``, else the demand's), ``torque_base_Nm``/``torque_zero_Nm`` (engine torque
+    ``clutch_torque_zero_Nm``/``cvt_torque_zero_Nm`` (nothing delivered; in neutral the
+    demand's), ``torque_base_Nm``/``torque_zero_Nm`` (engine torque
     held steady), ``pump_torque_per_W``, ``max_torque_Nm``, ``motoring_torque_Nm``,
     ``energy_J``, ``wheel_power_per_Nm``, ``static_ok`` (every `STATIC_CONSTRAINTS` holds),
     ``fuel_base_kg_s`` (fuel held steady, brakes sharing by the rule), ``category_base``.
-    ``solve(tm, w_in, t_out, r, tolerance, guess)`` replaces the transmission's backward
-    solve (a grid passes a faster one with guesses).
+    ``cvt_guess_Nm``/``cvt_guess_zero_Nm``: starts of the CVT torque's Newton solves (NaN:
+    none), e.g. a grid's interpolation of its neighbours.
     """
     e, tm = pt.engine, pt.transmission(mode)
     w_w, t_w, r, w_e, dt = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (
         wheel_speed_rad_s, wheel_torque_Nm, ratio, engine_speed, dt_s)))
     n = w_w.size
-    solve = solve or (lambda tm_, w, t, rr, tol, guess: tm_.backward_torques(w, t, rr, np.zeros(w.size), tol, guess))
     braking = t_w < 0.0
     if mode == "neutral":
         w_in = w_e.copy()
@@ -114,14 +133,16 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
         t_out = np.asarray(driveline.output_torque_Nm(t_w, pt.driveline), dtype=float) + np.zeros(n)
         if pt.traction_only:
             t_out = np.maximum(t_out, 0.0)
-    t_in, t_cvt = solve(tm, w_in, t_out, r_used, tolerance_Nm, cvt_guess_Nm)
+    t_in, t_cvt = tm.backward_torques(w_in, t_out, r_used, np.zeros(n), tolerance_Nm, cvt_guess_Nm)
     pump_in, pump_e, per_w, _ = _pump_numbers(pt, mode, w_in, w_e, np.zeros(n))
     clutch = t_in - pump_in
     clutch0, cvt0 = clutch.copy(), t_cvt.copy()
-    if mode != "neutral" and zero_output:
+    if mode != "neutral":
         need = t_out != 0.0
         if need.any():
-            t0, c0 = solve(tm, w_in[need], np.zeros(int(need.sum())), r_used[need], tolerance_Nm, None)
+            guess = None if cvt_guess_zero_Nm is None else np.asarray(cvt_guess_zero_Nm, dtype=float)[need]
+            t0, c0 = tm.backward_torques(w_in[need], np.zeros(int(need.sum())), r_used[need],
+                                         np.zeros(int(need.sum())), tolerance_Nm, guess)
             clutch0[need], cvt0[need] = t0 - pump_in[need], c0
     t_max, t_mot = engine_limits_Nm(pt, w_e)
     energy = np.asarray(engine_model.kinetic_energy_J(w_e, e), dtype=float)
@@ -130,13 +151,11 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     traction = (p_w > 0) & (mode != "neutral")
     with np.errstate(divide="ignore", invalid="ignore"):
         per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
-    # the kinematic constraints, from the interval's own constraint set (steady, no brakes)
-    values = evaluate(point_function(pt, mode), w_w, t_w, r_used, t_cvt,
-                      np.zeros(n), w_e, dt, np.zeros(n), w_e, np.full(n, pt.max_ratio_rate_per_s))
-    margins = dict(zip(MARGIN_FIELDS, values[len(POINT_FIELDS):]))
+    # the kinematic constraints, from the interval's own constraint set
+    margins = evaluate(_static_function(pt, mode), w_e, w_in, t_w, clutch, t_cvt, t_out, r_used)
     static_ok = np.ones(n, dtype=bool)
-    for name in STATIC_CONSTRAINTS:
-        static_ok &= margins[f"margin_{name}"] >= -rules.TORQUE_TOLERANCE_Nm
+    for margin in margins:
+        static_ok &= margin >= -rules.TORQUE_TOLERANCE_Nm
     if mode in DRIVE_MODES:  # the CVT within its rating wherever the brake share puts it
         static_ok &= np.abs(cvt0) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm
     base = clutch + pump_e

@@ -57,6 +57,23 @@ class States:
     def size(self) -> int:
         return self.mode_of.size
 
+    @property
+    def grid_size(self) -> int:
+        """Grid indices 0..grid_size-1 (neutral's states have none)."""
+        return int(self.grid_of.max()) + 1
+
+    @property
+    def order(self) -> np.ndarray:
+        """The states sorted by grid index (neutral's first), stable."""
+        return np.argsort(self.grid_of, kind="stable")
+
+    @property
+    def first(self) -> np.ndarray:
+        """Where each grid index begins in `order`: grid g at [first[g + 1], first[g + 2]),
+        neutral's states at [first[0], first[1])."""
+        counts = np.bincount(self.grid_of + 1, minlength=self.grid_size + 1)
+        return np.r_[0, np.cumsum(counts)]
+
     def of_mode(self, m: int) -> np.ndarray:
         return np.flatnonzero(self.mode_of == m)
 
@@ -129,6 +146,40 @@ def _search_rules(pt: Powertrain, st: States, m: int, demand: WheelDemand, w_e, 
     return moving & (~slipping | launch_ratio) & (~raised | (slipping & traction))
 
 
+#: with many ratio states, solve every this many first; the others start from interpolation
+_COARSE = 8
+
+
+def _passes(st: States, s: np.ndarray, offered: np.ndarray) -> list:
+    """The cells of a mode in solving order: for the drive mode's ratio grid every
+    `_COARSE`-th state (and the last) first, then the others (guessed from those)."""
+    grid = st.grid_of[s]
+    if grid.size <= 2 * _COARSE or grid.min() < 0:
+        return [offered]
+    ratio_state = np.arange(s.size) < (grid.max() + 1)
+    coarse = ratio_state & ((grid % _COARSE == 0) | (grid == grid.max()))
+    return [offered & coarse[None, :], offered & ~coarse[None, :]]
+
+
+def _guess(solved: np.ndarray, st: States, s: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """CVT torques to start cells (i, s[j]) from: linear in the grid index between the
+    nearest solved ratio states of the row (launch floors: the launch ratio's)."""
+    grid = st.grid_of[s]
+    values = solved[:, s]
+    top = int(grid.max())
+    known = np.isfinite(values[:, : top + 1])
+    if not known.any():
+        return None
+    g = grid[j].astype(float)
+    cols = np.flatnonzero(known.any(axis=0))
+    left = cols[np.clip(np.searchsorted(cols, grid[j], side="right") - 1, 0, cols.size - 1)]
+    right = cols[np.clip(np.searchsorted(cols, grid[j], side="left"), 0, cols.size - 1)]
+    vl, vr = values[i, left], values[i, right]
+    u = np.where(right != left, (g - left) / np.where(right != left, right - left, 1.0), 0.0)
+    guess = np.where(np.isfinite(vl) & np.isfinite(vr), vl + u * (vr - vl), np.where(np.isfinite(vl), vl, vr))
+    return guess
+
+
 def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None) -> dict:
     """Per interval x state (``[n, S]`` arrays, keys ``STAGE_FIELDS``, ``ok``, ``steady_ok``)
     and per interval x mode ``can_go_on`` (the mode has a state that serves the demand in
@@ -140,6 +191,8 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None)
     distinct = demand.take(first)
     n, size = len(distinct.dt_s), st.size
     out = {f: np.zeros((n, size)) for f in STAGE_FIELDS}
+    out["cvt_torque_in_Nm"] = np.full((n, size), np.nan)
+    out["cvt_torque_zero_Nm"] = np.full((n, size), np.nan)
     out["ok"] = np.zeros((n, size), dtype=bool)
     out["steady_ok"] = np.zeros((n, size), dtype=bool)
     for m, mode in enumerate(pt.modes):
@@ -148,14 +201,22 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None)
         dt = np.broadcast_to(distinct.dt_s[:, None], w_e.shape)
         w_in = w_e if mode == "neutral" else r * pt.driveline.final_drive_ratio * w_w
         offered = _search_rules(pt, st, m, distinct, w_e, w_in)
-        i, j = np.nonzero(offered)
-        if i.size == 0:
-            continue
-        c = steady(pt, mode, w_w[i, j], t_w[i, j], r[i, j], w_e[i, j], dt[i, j], tolerance_Nm=SCREEN_TOLERANCE_Nm)
-        for f in STAGE_FIELDS:
-            out[f][i, s[j]] = c[f]
-        out["ok"][i, s[j]] = c["static_ok"]
-        out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
+        for passing in _passes(st, s, offered):
+            i, j = np.nonzero(passing)
+            if i.size == 0:
+                continue
+            guess, guess0 = (_guess(out[name], st, s, i, j) for name in ("cvt_torque_in_Nm", "cvt_torque_zero_Nm"))
+            c = steady(pt, mode, w_w[i, j], t_w[i, j], r[i, j], w_e[i, j], dt[i, j], tolerance_Nm=SCREEN_TOLERANCE_Nm,
+                       cvt_guess_Nm=guess, cvt_guess_zero_Nm=guess0)
+            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm"):
+                out[f][i, s[j]] = c[f]
+            out["ok"][i, s[j]] = c["static_ok"]
+            out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
+    # neutral in traction only where nothing engaged is admissible (it delivers nothing)
+    neutral = st.mode_of == pt.modes.index("neutral")
+    engaged_ok = out["ok"][:, ~neutral].any(axis=1)
+    traction = distinct.wheel_torque_Nm > 0
+    out["ok"][np.ix_(traction & engaged_ok, neutral)] = False
     result = {name: v[inverse] for name, v in out.items()}
     if held_modes is not None:
         held = np.asarray(held_modes, dtype=int)

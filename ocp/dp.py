@@ -58,7 +58,10 @@ class NoAdmissibleState(ValueError):
 def _kernel():
     """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
     arguments are passed by `_Sweep.run` in the order of the C signature."""
-    source = engine_rule_c_source() + "\n" + Path(__file__).with_name("dp_sweep.c").read_text()
+    # the generated rule as a static inline function of this library (so that the compiler
+    # inlines it into the sweep's loop; an exported function could be interposed)
+    source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n"
+              + Path(__file__).with_name("dp_sweep.c").read_text())
     sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
     sweep.restype = ctypes.c_long
     return sweep
@@ -139,6 +142,7 @@ class _Sweep:
         w0, dw, nw, t0, dtq, nt, table = self.table
         args = [long_(st.size), long_(len(part.dt_s)), long_(self.dwell), long_(len(self.pt.modes)),
                 array(st.mode_of, np.int64), array(st.grid_of, np.int64), array(st.drive_of, np.uint8),
+                long_(st.grid_size), array(st.order, np.int64), array(st.first, np.int64),
                 *(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8),
                 array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W),
                 array(data["can_go_on"], np.uint8), array(data["band"], np.int64), array(data["pump_power"]),
@@ -152,6 +156,49 @@ class _Sweep:
         if failed == -2:
             raise MemoryError("dynamic programming: out of memory in the sweep")
         return int(failed)
+
+
+class _ChunkStore:
+    """The chunks' stage data on disk between the forward sweep and the backward one (a
+    temporary folder, removed at the end); where it cannot be written, the backward sweep
+    computes them again (`get` returns None)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled, self._dir = enabled, None
+
+    def __enter__(self):
+        if self.enabled:
+            import tempfile
+
+            try:
+                self._dir = tempfile.TemporaryDirectory(prefix="cvpst-dp-")
+            except OSError:
+                self._dir = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._dir is not None:
+            self._dir.cleanup()
+        return False
+
+    def _path(self, number: int) -> Path:
+        return Path(self._dir.name, f"chunk{number}.npz")
+
+    def put(self, number: int, data: dict) -> None:
+        if self._dir is None:
+            return
+        arrays = {k: v for k, v in data.items() if isinstance(v, np.ndarray)}
+        try:
+            np.savez(self._path(number), **arrays)
+        except OSError:  # a full disk: the backward sweep recomputes this chunk
+            self._path(number).unlink(missing_ok=True)
+
+    def get(self, number: int) -> dict | None:
+        if self._dir is None or not self._path(number).exists():
+            return None
+        with np.load(self._path(number)) as stored:
+            data = {k: stored[k] for k in stored.files}
+        return data
 
 
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
@@ -187,33 +234,40 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     energy_prev = np.full(st.size, float(kinetic_energy_J(pt.engine.idle_speed_rad_s, pt.engine)))
     checkpoints, single = [], len(bounds) == 1
     back = data = None
-    for k0, k1 in bounds:
-        checkpoints.append((short_v.copy(), fuel_v.copy(), energy_prev.copy()))
-        data = sweep.data(k0, k1)
-        if single:
-            back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
-        failed = sweep.run(data, short_v, fuel_v, energy_prev, back)
-        if failed >= 0:
-            k = k0 + failed
-            raise NoAdmissibleState(k, f"dynamic programming: no admissible state at interval {k} "
-                                       f"(t = {demand.t_start_s[k]:g} s)")
-    best = np.lexsort((fuel_v.ravel(), short_v.ravel()))[0]
-    short_mJ, cost_g = int(short_v.ravel()[best]), float(fuel_v.ravel()[best])
-    state = np.empty(n, dtype=np.int64)
-    speed = np.empty(n)
-    cell = int(best)
-    for number in range(len(bounds) - 1, -1, -1):
-        k0, k1 = bounds[number]
-        if not single:
-            s0, f0, e0 = (a.copy() for a in checkpoints[number])
+    with _ChunkStore(enabled=not single) as store:
+        for number, (k0, k1) in enumerate(bounds):
+            checkpoints.append((short_v.copy(), fuel_v.copy(), energy_prev.copy()))
             data = sweep.data(k0, k1)
-            back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
-            sweep.run(data, s0, f0, e0, back)
-        for k in range(k1 - 1, k0 - 1, -1):
-            s = cell // dwell
-            state[k] = s
-            speed[k] = data["engine_speed_rad_s"][k - k0, s]
-            cell = int(back[k - k0].ravel()[cell])
+            if single:
+                back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
+            failed = sweep.run(data, short_v, fuel_v, energy_prev, back)
+            if failed >= 0:
+                k = k0 + failed
+                raise NoAdmissibleState(k, f"dynamic programming: no admissible state at interval {k} "
+                                           f"(t = {demand.t_start_s[k]:g} s)")
+            if not single:
+                store.put(number, data)
+        best = np.lexsort((fuel_v.ravel(), short_v.ravel()))[0]
+        short_mJ, cost_g = int(short_v.ravel()[best]), float(fuel_v.ravel()[best])
+        state = np.empty(n, dtype=np.int64)
+        speed = np.empty(n)
+        cell = int(best)
+        for number in range(len(bounds) - 1, -1, -1):
+            k0, k1 = bounds[number]
+            if not single:  # the chunk's back pointers, swept again from its start
+                s0, f0, e0 = (a.copy() for a in checkpoints[number])
+                data = store.get(number)
+                if data is None:
+                    data = sweep.data(k0, k1)
+                else:
+                    data["demand"] = demand.take(slice(k0, k1))
+                back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
+                sweep.run(data, s0, f0, e0, back)
+            for k in range(k1 - 1, k0 - 1, -1):
+                s = cell // dwell
+                state[k] = s
+                speed[k] = data["engine_speed_rad_s"][k - k0, s]
+                cell = int(back[k - k0].ravel()[cell])
     mode_idx = st.mode_of[state]
     return dict(modes=mode_idx, state=state, ratio=st.ratio_of[state], engine_speed_rad_s=speed,
                 cost_g=cost_g, short_J=short_mJ / 1e3, time_s=time.perf_counter() - t_begin,

@@ -6,9 +6,10 @@
    every move (inertia, pump, brake share, trace miss, torque window) is that function,
    not a copy of it. Called through ctypes, one chunk of intervals at a time.
 
-   States s = 0..S-1 (all modes): mode_of[s], grid_of[s] (index on the uniform CVT-state
-   grid; -1 in neutral, whose CVT state is not tracked), drive_of[s] (1 where the ratio
-   rate drives the pump). Per interval k of the chunk and state s ([K][S], C order):
+   States s = 0..S-1 (all modes): mode_of[s], grid_of[s] (index 0..G-1 on the uniform
+   CVT-state grid; -1 in neutral, whose CVT state is not tracked), drive_of[s] (1 where the
+   ratio rate drives the pump); order[] the states sorted by grid index, the states of grid
+   index g at order[first[g + 1] .. first[g + 2]) (neutral's at order[first[0] .. first[1])). Per interval k of the chunk and state s ([K][S], C order):
    torque_base/zero, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
    power per N m, steady fuel and steady engine torque, ok (the candidate is admissible
    at all). Per interval: dt, braking, wheel demand, can_go_on[k][m] (mode m can serve the
@@ -30,29 +31,48 @@
 #include <math.h>
 #include <stdlib.h>
 
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3") /* vectorised loops; still IEEE arithmetic in the order written */
+#endif
+
 #define SHORT_INF 0x3fffffffffffffffLL
 
-static double table_fuel(double w, double t, double w0, double dw, long nw, double t0, double dtq, long nt,
-                         const double *table) {
-  double x = (w - w0) / dw, y = (t - t0) / dtq, a, b;
-  long i, j;
+/* The bilinear fuel table at speed w: the two rows and the weight between them. */
+typedef struct {
+  const double *lower, *upper;
+  double weight;
+} table_rows;
+
+static inline table_rows rows_at(double w, double w0, double dw, long nw, long nt, const double *table) {
+  table_rows r;
+  double x = (w - w0) / dw;
+  long i;
   if (x < 0.0) x = 0.0;
   if (x > nw - 1.000001) x = nw - 1.000001;
-  if (y < 0.0) y = 0.0;
-  if (y > nt - 1.000001) y = nt - 1.000001;
   i = (long)x;
-  j = (long)y;
-  a = x - i;
-  b = y - j;
-  return (1.0 - a) * ((1.0 - b) * table[i * nt + j] + b * table[i * nt + j + 1])
-         + a * ((1.0 - b) * table[(i + 1) * nt + j] + b * table[(i + 1) * nt + j + 1]);
+  r.lower = table + i * nt;
+  r.upper = table + (i + 1) * nt;
+  r.weight = x - i;
+  return r;
 }
 
-static int better(long long s1, double f1, long long s2, double f2) {
+static inline double table_fuel(table_rows r, double t, double t0, double dtq, long nt) {
+  double y = (t - t0) / dtq, b;
+  long j;
+  if (y < 0.0) y = 0.0;
+  if (y > nt - 1.000001) y = nt - 1.000001;
+  j = (long)y;
+  b = y - j;
+  return (1.0 - r.weight) * ((1.0 - b) * r.lower[j] + b * r.lower[j + 1])
+         + r.weight * ((1.0 - b) * r.upper[j] + b * r.upper[j + 1]);
+}
+
+static inline int better(long long s1, double f1, long long s2, double f2) {
   return s1 < s2 || (s1 == s2 && f1 < f2);
 }
 
 long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *grid_of, const unsigned char *drive_of,
+              long G, const long *order, const long *first,
               const double *torque_base, const double *torque_zero, const double *energy, const double *w,
               const double *per_w, const double *t_max, const double *t_mot, const double *per_nm,
               const double *fuel_base, const double *torque_steady, const unsigned char *ok, const double *dt,
@@ -65,8 +85,10 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
   double *fuel_n = malloc(sizeof(double) * size);
   long long *move_s = malloc(sizeof(long long) * S);
   double *move_f = malloc(sizeof(double) * S);
+  long *nlive = malloc(sizeof(long) * S), *live = malloc(sizeof(long) * size);
+  long *valid = malloc(sizeof(long) * S);
   long failed = -1;
-  if (!short_n || !fuel_n || !move_s || !move_f) {
+  if (!short_n || !fuel_n || !move_s || !move_f || !nlive || !live || !valid) {
     failed = -2;
     goto done;
   }
@@ -80,58 +102,82 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
     }
     if (back)
       for (a = 0; a < size; ++a) back[k * size + a] = -1;
+    for (i = 0; i < S; ++i) { /* the cells reached in the interval before, per state */
+      nlive[i] = 0;
+      for (d = 0; d < D; ++d)
+        if (short_v[i * D + d] != SHORT_INF) live[i * D + nlive[i]++] = d;
+    }
     for (j = 0; j < S; ++j) {
-      long mj = mode_of[j], gj = grid_of[j];
-      double f_steady;
+      long mj = mode_of[j], gj = grid_of[j], q, nv = 0, v, t, p, segment;
+      double f_steady, arg_v[15], res_v[6];
+      table_rows fuel_rows;
+      const double *arg[15];
+      double *res[6];
       if (!ok[row + j]) continue;
-      f_steady = table_fuel(w[row + j], torque_steady[row + j], w0, dw, nw, t0, dtq, nt, table);
-      /* the cost of each move into j from every source state i */
-      for (i = 0; i < S; ++i) {
-        long gi = grid_of[i], steps = 0;
-        double arg_v[15], res_v[6], pump = 0.0;
-        const double *arg[15];
-        double *res[6];
-        long q;
-        move_s[i] = SHORT_INF;
-        if (gi >= 0 && gj >= 0) {
-          steps = gi > gj ? gi - gj : gj - gi;
-          if (steps > band[k]) continue;
-          if (drive_of[j]) pump = pump_power[k * (B + 1) + steps];
+      fuel_rows = rows_at(w[row + j], w0, dw, nw, nt, table);
+      f_steady = table_fuel(fuel_rows, torque_steady[row + j], t0, dtq, nt);
+      for (q = 0; q < 15; ++q) arg[q] = arg_v + q;
+      for (q = 0; q < 6; ++q) res[q] = res_v + q;
+      arg_v[0] = torque_base[row + j];
+      arg_v[1] = torque_zero[row + j];
+      arg_v[3] = energy[row + j];
+      arg_v[4] = w[row + j];
+      arg_v[5] = step_dt;
+      arg_v[7] = per_w[row + j];
+      arg_v[8] = t_max[row + j];
+      arg_v[9] = t_mot[row + j];
+      arg_v[10] = braking[k];
+      arg_v[11] = gj < 0 ? 1.0 : 0.0;
+      arg_v[12] = per_nm[row + j];
+      arg_v[13] = demand_W[k];
+      arg_v[14] = 0.0; /* a solver choosing: no tolerance */
+      /* the cost of each move into j from every source state i: neutral's (no CVT state)
+         and, into an engaged state, those within the ratio-rate band (positions in `order`) */
+      for (segment = 0; segment < 2; ++segment) {
+        long p_lo, p_hi;
+        if (gj < 0) {
+          if (segment) break;
+          p_lo = 0;
+          p_hi = S;
+        } else if (segment == 0) {
+          p_lo = first[0];
+          p_hi = first[1];
+        } else {
+          long lo = gj - band[k] < 0 ? 0 : gj - band[k], hi = gj + band[k] > G - 1 ? G - 1 : gj + band[k];
+          p_lo = first[lo + 1];
+          p_hi = first[hi + 2];
         }
-        arg_v[0] = torque_base[row + j];
-        arg_v[1] = torque_zero[row + j];
-        arg_v[2] = energy_prev[i];
-        arg_v[3] = energy[row + j];
-        arg_v[4] = w[row + j];
-        arg_v[5] = step_dt;
-        arg_v[6] = pump;
-        arg_v[7] = per_w[row + j];
-        arg_v[8] = t_max[row + j];
-        arg_v[9] = t_mot[row + j];
-        arg_v[10] = braking[k];
-        arg_v[11] = gj < 0 ? 1.0 : 0.0;
-        arg_v[12] = per_nm[row + j];
-        arg_v[13] = demand_W[k];
-        arg_v[14] = 0.0; /* a solver choosing: no tolerance */
-        for (q = 0; q < 15; ++q) arg[q] = arg_v + q;
-        for (q = 0; q < 6; ++q) res[q] = res_v + q;
-        engine_rule(arg, res, 0, 0, 0);
-        if (res_v[3] < 0.5) continue;
-        move_s[i] = llround(res_v[2] * step_dt * 1000.0);
-        move_f[i] = 1e3 * step_dt
-                    * (fuel_base[row + j]
-                       + (table_fuel(w[row + j], res_v[0], w0, dw, nw, t0, dtq, nt, table) - f_steady));
+        for (p = p_lo; p < p_hi; ++p) {
+          long gi, steps;
+          i = order[p];
+          if (!nlive[i]) continue;
+          gi = grid_of[i];
+          arg_v[6] = 0.0;
+          if (gi >= 0 && gj >= 0 && drive_of[j]) {
+            steps = gi > gj ? gi - gj : gj - gi;
+            arg_v[6] = pump_power[k * (B + 1) + steps];
+          }
+          arg_v[2] = energy_prev[i];
+          engine_rule(arg, res, 0, 0, 0);
+          if (res_v[3] < 0.5) continue;
+          valid[nv++] = i;
+          move_s[i] = (long long)(res_v[2] * step_dt * 1000.0 + 0.5); /* mJ, rounded (short >= 0) */
+          move_f[i] = 1e3 * step_dt
+                      * (fuel_base[row + j] + (table_fuel(fuel_rows, res_v[0], t0, dtq, nt) - f_steady));
+        }
       }
       /* staying in the mode advances the dwell counter; a switch resets it */
-      for (d = 0; d < D; ++d) {
-        long d_stay = d + 1 < D - 1 ? d + 1 : D - 1;
-        for (i = 0; i < S; ++i) {
-          long mi = mode_of[i], cell_from = i * D + d, cell_to;
-          long long s_total;
-          double f_total;
-          if (move_s[i] == SHORT_INF || short_v[cell_from] == SHORT_INF) continue;
+      for (v = 0; v < nv; ++v) {
+        long mi, cell_from, cell_to;
+        long long s_total;
+        double f_total;
+        i = valid[v];
+        mi = mode_of[i];
+        for (t = 0; t < nlive[i]; ++t) {
+          d = live[i * D + t];
+          cell_from = i * D + d;
           if (mi == mj) {
-            cell_to = j * D + d_stay;
+            cell_to = j * D + (d + 1 < D - 1 ? d + 1 : D - 1);
             f_total = fuel_v[cell_from] + move_f[i];
           } else {
             if (!(d == D - 1 || held[k * D + d] >= dwell_s - 1e-9 || !can_go_on[k * M + mi])) continue;
@@ -152,6 +198,23 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
       failed = k;
       goto done;
     }
+    /* a cell held longer has every move of one held shorter: where it is no worse, the
+       shorter one is dominated and dropped (the optimum's value is unchanged) */
+    for (j = 0; j < S; ++j) {
+      long long s_best = SHORT_INF;
+      double f_best = INFINITY;
+      for (d = D - 1; d >= 0; --d) {
+        a = j * D + d;
+        if (short_n[a] == SHORT_INF) continue;
+        if (!better(short_n[a], fuel_n[a], s_best, f_best)) {
+          short_n[a] = SHORT_INF;
+          fuel_n[a] = INFINITY;
+        } else {
+          s_best = short_n[a];
+          f_best = fuel_n[a];
+        }
+      }
+    }
     for (a = 0; a < size; ++a) {
       short_v[a] = short_n[a];
       fuel_v[a] = fuel_n[a];
@@ -163,5 +226,8 @@ done:
   free(fuel_n);
   free(move_s);
   free(move_f);
+  free(nlive);
+  free(live);
+  free(valid);
   return failed;
 }
