@@ -19,7 +19,7 @@ from models.layouts import LAYOUTS
 def pair(args):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from ocp import optimise
-    from ocp.baseline import simulate
+    from ocp.control.baseline import simulate
 
     cycle, layout = args
     miss = cycle == "us06"

@@ -34,10 +34,10 @@ clutch slip only while driving, the CVT's rated torque, lock at 1:1) are the sam
 constraints of :func:`interval_constraints`, evaluated on the candidates.
 
 Ratio-rate limit and CVT state: the rate ``(s - s_prev)/dt`` of the CVT's state ``s``
-(the overall ratio in drive/split, 1 in lock) is limited between engaged intervals. In
-neutral no torque flows through the CVT and its state is not tracked: the first engaged
-interval after neutral starts from wherever it needs (no rate, no pump rate work). A
-simplification: a stopped belt CVT cannot shift.
+(the overall ratio in drive/split, 1 in lock, the launch ratio in neutral, where the CVT
+is parked as in `models.layouts`) is limited in every interval: a CVT downshifts to its
+launch ratio before it parks, and shifts out of it at the same rate (the engine idles in
+neutral, the CVT parked, before the cycle).
 """
 from __future__ import annotations
 
@@ -87,8 +87,8 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     """The constraint set of one interval: name -> `Bound` (CasADi expressions or numbers).
 
     ``wheel_torque_Nm`` is what the wheels get (the demand, or less at a trace miss);
-    ``ratio`` the CVT state the solver chose (lock: must be 1); the rate limit holds in the
-    engaged modes (module docstring). Names are stable: the NLP and the tests refer to them.
+    ``ratio`` the CVT state the solver chose (lock: must be 1); ``ratio_rate_per_s`` the rate
+    of the CVT state (module docstring). Names are stable: the NLP and the tests refer to them.
     """
     inf = math.inf
     slip = engine_speed_rad_s - input_speed_rad_s
@@ -107,9 +107,9 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
         # the launch clutch slips only while it drives the wheels: no engine braking through it
         c["clutch_slip_driving"] = Bound(slip - max_speed_rad_s * driven, -inf, 0.0)
         c["clutch_loss"] = Bound(clutch_loss_W, 0.0, inf)
-        c["ratio_rate"] = Bound(ratio_rate_per_s, -ratio_rate_max_per_s, ratio_rate_max_per_s)
         if traction_only:
             c["output_torque_min"] = Bound(output_torque_Nm, 0.0, inf)
+    c["ratio_rate"] = Bound(ratio_rate_per_s, -ratio_rate_max_per_s, ratio_rate_max_per_s)
     if lock:
         c["lock_ratio"] = Bound(ratio - 1.0, 0.0, 0.0)
     if loaded_cvt:

@@ -27,20 +27,13 @@ from models.vehicle import WheelDemand
 __all__ = ["evaluate_schedule", "cvt_state"]
 
 
-def cvt_state(modes, ratios) -> np.ndarray:
-    """The CVT's state per interval: the overall ratio in drive/split, 1 in lock, NaN in
-    neutral (not tracked: `models.constraints`)."""
+def cvt_state(pt: Powertrain, modes, ratios) -> np.ndarray:
+    """The CVT's state per interval: the overall ratio in drive/split, 1 in lock, parked in
+    the launch ratio in neutral (`models.constraints`)."""
     modes = np.asarray(modes, dtype=object)
     ratios = np.asarray(ratios, dtype=float) + np.zeros(modes.shape)
-    return np.where(np.isin(modes, DRIVE_MODES), ratios, np.where(modes == "lock", 1.0, np.nan))
-
-
-def _ratio_rates(state, state_initial, dt) -> np.ndarray:
-    """``(s - s_prev)/dt`` between engaged intervals; 0 where either is neutral."""
-    prev = np.r_[state_initial, state[:-1]]
-    with np.errstate(invalid="ignore"):
-        rate = (state - prev) / dt
-    return np.where(np.isfinite(rate), rate, 0.0)
+    parked = pt.ratio_range(pt.drive_mode)[1]
+    return np.where(np.isin(modes, DRIVE_MODES), ratios, np.where(modes == "lock", 1.0, parked))
 
 
 def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, engine_speed_floors_rad_s=None,
@@ -53,9 +46,9 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     ``ratios``: the overall ratio of the drive mode's intervals (lock: 1; neutral: ignored).
     Engine speeds: ``engine_speeds_rad_s`` (an optimiser's, >= the input speed engaged) or
     launch floors ``engine_speed_floors_rad_s`` (default idle; engaged the launch clutch's
-    rule, neutral the floor itself). The engine idles and the CVT state is free before the
-    first interval unless ``engine_speed_initial_rad_s``/``cvt_state_initial`` say
-    otherwise. ``ratio_rate_max_per_s``: the ratio-rate limit (default: the pump model's).
+    rule, neutral the floor itself). Before the first interval the engine idles in neutral
+    with the CVT parked in the launch ratio unless ``engine_speed_initial_rad_s``/
+    ``cvt_state_initial`` say otherwise. ``ratio_rate_max_per_s``: the ratio-rate limit (default: the pump model's).
 
     Raises `models.trace_miss.TraceMissError` where the wheels get less than the demand
     (unless ``allow_trace_miss``: then they get what arrives) and `ModelInputError` where the
@@ -77,7 +70,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
         k = int(bad[0])
         raise ModelInputError(f"{where}schedule: ratio {ratios[k]:g} at t = {demand.t_start_s[k]:g} s outside the "
                               f"{pt.drive_mode} range {lo:g} to {hi:g}")
-    state = cvt_state(modes, ratios)
+    state = cvt_state(pt, modes, ratios)
     r = np.where(drive, ratios, np.where(modes == "lock", 1.0, hi))
     w_in = np.where(modes == "neutral", np.nan, r * pt.driveline.final_drive_ratio * demand.wheel_speed_rad_s)
     if engine_speeds_rad_s is not None:
@@ -96,7 +89,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
         raise ModelInputError(f"{where}schedule: engine speed at t = {demand.t_start_s[k]:g} s is not finite")
     w_prev = np.r_[e.idle_speed_rad_s if engine_speed_initial_rad_s is None else engine_speed_initial_rad_s, w_e[:-1]]
     energy_prev = np.asarray(kinetic_energy_J(w_prev, e), dtype=float)
-    rate = _ratio_rates(state, np.nan if cvt_state_initial is None else cvt_state_initial, demand.dt_s)
+    rate = np.diff(state, prepend=hi if cvt_state_initial is None else cvt_state_initial) / demand.dt_s
     rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
 
     columns = {f: np.full(n, np.nan) for f in POINT_FIELDS}

@@ -5,16 +5,14 @@ import dataclasses
 import time
 
 import numpy as np
-import pandas as pd
 
 import drive_cycles
 from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
 from models import trace_miss
-from models.evaluation import evaluate_schedule
 from models.powertrain import Powertrain, TraceMissError, as_powertrain
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
-from ocp import baseline
+from ocp.control import baseline
 from ocp.dp import evaluate_dp, solve_dp
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem

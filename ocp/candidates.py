@@ -9,7 +9,7 @@ States, for every mode of the layout, on one flat vector:
   at standstill and low speed);
 * lock: ratio 1 (its grid index on the same grid);
 * neutral: the engine at speeds from idle upwards (it may spin down, or be revved, while
-  nothing is engaged); its CVT state is not tracked (`models.constraints`).
+  nothing is engaged); the CVT parked in the launch ratio (`models.constraints`).
 
 Which states a grid offers is a choice of the search, not physics, and the same for every
 solver that uses it: the launch clutch slips only in the launch ratio (a lower ratio at the
@@ -41,8 +41,9 @@ STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "energy_J", "engine_speed_ra
 
 @dataclass(frozen=True, eq=False)
 class States:
-    """The flat state vector: per state its mode index, grid index (-1: neutral), ratio,
-    launch floor (neutral: the engine speed) and whether the ratio rate drives the pump."""
+    """The flat state vector: per state its mode index, index of its CVT state on the grid
+    (neutral: the launch ratio's), ratio, launch floor (neutral: the engine speed) and
+    whether the ratio rate drives the pump."""
 
     pt: Powertrain
     mode_of: np.ndarray
@@ -59,20 +60,22 @@ class States:
 
     @property
     def grid_size(self) -> int:
-        """Grid indices 0..grid_size-1 (neutral's states have none)."""
+        """Grid indices 0..grid_size-1."""
         return int(self.grid_of.max()) + 1
 
     @property
+    def neutral_of(self) -> np.ndarray:
+        return np.array(self.pt.modes, dtype=object)[self.mode_of] == "neutral"
+
+    @property
     def order(self) -> np.ndarray:
-        """The states sorted by grid index (neutral's first), stable."""
+        """The states sorted by grid index, stable."""
         return np.argsort(self.grid_of, kind="stable")
 
     @property
     def first(self) -> np.ndarray:
-        """Where each grid index begins in `order`: grid g at [first[g + 1], first[g + 2]),
-        neutral's states at [first[0], first[1])."""
-        counts = np.bincount(self.grid_of + 1, minlength=self.grid_size + 1)
-        return np.r_[0, np.cumsum(counts)]
+        """Where each grid index begins in `order`: grid g at [first[g], first[g + 1])."""
+        return np.r_[0, np.cumsum(np.bincount(self.grid_of, minlength=self.grid_size))]
 
     def of_mode(self, m: int) -> np.ndarray:
         return np.flatnonzero(self.mode_of == m)
@@ -104,7 +107,7 @@ def states(pt: Powertrain, ratio_step: float = 0.01, launch_floor_step_rad_s: fl
             index = np.array([int(round((1.0 - lo) / step))])
         else:  # neutral
             floor = np.arange(e.idle_speed_rad_s, e.max_speed_rad_s + 1e-9, neutral_speed_step_rad_s)
-            ratio, index = np.full(floor.size, hi), np.full(floor.size, -1)
+            ratio, index = np.full(floor.size, hi), np.full(floor.size, grid.size - 1)
         mode_of.append(np.full(ratio.size, m))
         grid_of.append(index)
         ratio_of.append(ratio)
@@ -180,11 +183,15 @@ def _guess(solved: np.ndarray, st: States, s: np.ndarray, i: np.ndarray, j: np.n
     return guess
 
 
-def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None) -> dict:
+def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
+               neutral_in_traction: bool = True) -> dict:
     """Per interval x state (``[n, S]`` arrays, keys ``STAGE_FIELDS``, ``ok``, ``steady_ok``)
     and per interval x mode ``can_go_on`` (the mode has a state that serves the demand in
     full, held steady). ``held_modes`` (mode index per interval, optional): only that mode's
-    states are offered."""
+    states are offered. ``neutral_in_traction``: offer neutral (which delivers nothing) in
+    traction too; else only where no engaged state is admissible at all (a smaller search,
+    which may find no way through an interval where every engaged state needs more than the
+    history allows: the DP then searches again with it)."""
     key = np.stack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s], axis=1)
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     inverse = np.asarray(inverse).ravel()
@@ -212,11 +219,11 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None)
                 out[f][i, s[j]] = c[f]
             out["ok"][i, s[j]] = c["static_ok"]
             out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
-    # neutral in traction only where nothing engaged is admissible (it delivers nothing)
-    neutral = st.mode_of == pt.modes.index("neutral")
-    engaged_ok = out["ok"][:, ~neutral].any(axis=1)
-    traction = distinct.wheel_torque_Nm > 0
-    out["ok"][np.ix_(traction & engaged_ok, neutral)] = False
+    if not neutral_in_traction:  # neutral in traction only where nothing engaged is admissible
+        neutral = st.mode_of == pt.modes.index("neutral")
+        engaged_ok = out["ok"][:, ~neutral].any(axis=1)
+        traction = distinct.wheel_torque_Nm > 0
+        out["ok"][np.ix_(traction & engaged_ok, neutral)] = False
     result = {name: v[inverse] for name, v in out.items()}
     if held_modes is not None:
         held = np.asarray(held_modes, dtype=int)

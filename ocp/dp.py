@@ -1,10 +1,10 @@
 """Dynamic programming over (mode, CVT state, engine speed): the global reference.
 
 State: the candidates of `ocp.candidates` (mode; CVT state on a uniform grid of steps of
-at most 0.01; launch floors; the engine's speed in neutral) and the time the mode has been
-held (for the minimum dwell time, in seconds whatever the sampling). A move from one
-interval to the next respects the ratio-rate limit between engaged states (neutral resets
-the CVT state) and the dwell time; a switch costs `mode_switch_cost_g`.
+at most 0.01; launch floors; the engine's speed in neutral, the CVT parked in the launch
+ratio) and the time the mode has been held (for the minimum dwell time, in seconds whatever
+the sampling). A move from one interval to the next respects the ratio-rate limit and the
+dwell time; a switch costs `mode_switch_cost_g`.
 
 Cost, lexicographic: first the energy the wheels do not get (the trace miss, in integer
 millijoules so that sums are exact), then fuel. Where the car can follow the trace the
@@ -110,8 +110,9 @@ def _chunk_length(st: States, dwell: int, n: int, budget: int) -> int:
 class _Sweep:
     """One chunk of intervals: its stage data and the kernel call."""
 
-    def __init__(self, pt, st, demand, settings, rate_max, dwell, held_modes):
+    def __init__(self, pt, st, demand, settings, rate_max, dwell, held_modes, neutral_in_traction):
         self.pt, self.st, self.demand, self.settings = pt, st, demand, settings
+        self.neutral_in_traction = neutral_in_traction
         self.rate_max, self.dwell, self.held_modes = rate_max, dwell, held_modes
         self.table = fuel_table(pt)
         self.candidates_time_s = 0.0
@@ -120,7 +121,7 @@ class _Sweep:
         t0 = time.perf_counter()
         part = self.demand.take(slice(k0, k1))
         held = None if self.held_modes is None else self.held_modes[k0:k1]
-        data = stage_data(self.pt, self.st, part, held)
+        data = stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
         data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
         data["held"] = _held(self.demand.t_start_s, k0, k1, self.dwell)
         data["demand"] = part
@@ -142,7 +143,8 @@ class _Sweep:
         w0, dw, nw, t0, dtq, nt, table = self.table
         args = [long_(st.size), long_(len(part.dt_s)), long_(self.dwell), long_(len(self.pt.modes)),
                 array(st.mode_of, np.int64), array(st.grid_of, np.int64), array(st.drive_of, np.uint8),
-                long_(st.grid_size), array(st.order, np.int64), array(st.first, np.int64),
+                array(st.neutral_of, np.uint8), long_(st.grid_size), array(st.order, np.int64),
+                array(st.first, np.int64),
                 *(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8),
                 array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W),
                 array(data["can_go_on"], np.uint8), array(data["band"], np.int64), array(data["pump_power"]),
@@ -204,6 +206,17 @@ class _ChunkStore:
 def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSettings(),
              ratio_step: float = 0.01, launch_floor_step_rad_s: float = 10.0, modes=None,
              memory_budget_bytes: int = MEMORY_BUDGET_BYTES) -> dict:
+    """The DP optimum (`_solve_dp`); neutral is offered in traction (where it delivers
+    nothing) only where no engaged state is admissible, and everywhere if that search finds
+    no way through."""
+    try:
+        return _solve_dp(pt, demand, settings, ratio_step, launch_floor_step_rad_s, modes, memory_budget_bytes, False)
+    except NoAdmissibleState:
+        return _solve_dp(pt, demand, settings, ratio_step, launch_floor_step_rad_s, modes, memory_budget_bytes, True)
+
+
+def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_step: float,
+              launch_floor_step_rad_s: float, modes, memory_budget_bytes: int, neutral_in_traction: bool) -> dict:
     """The DP optimum: per interval the mode index, ratio and engine speed, and the DP's
     own account (``cost_g`` fuel with switch costs, ``short_J`` the energy it misses).
 
@@ -222,7 +235,7 @@ def solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSet
     rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
                 else float(settings.ratio_rate_max_per_s))
     dwell = dwell_counters(demand.t_start_s, settings.min_dwell_s)
-    sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, held_modes)
+    sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, held_modes, neutral_in_traction)
     length = _chunk_length(st, dwell, n, memory_budget_bytes)
     bounds = [(k, min(n, k + length)) for k in range(0, n, length)]
     from models.engine import kinetic_energy_J

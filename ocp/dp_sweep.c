@@ -6,10 +6,10 @@
    every move (inertia, pump, brake share, trace miss, torque window) is that function,
    not a copy of it. Called through ctypes, one chunk of intervals at a time.
 
-   States s = 0..S-1 (all modes): mode_of[s], grid_of[s] (index 0..G-1 on the uniform
-   CVT-state grid; -1 in neutral, whose CVT state is not tracked), drive_of[s] (1 where the
-   ratio rate drives the pump); order[] the states sorted by grid index, the states of grid
-   index g at order[first[g + 1] .. first[g + 2]) (neutral's at order[first[0] .. first[1])). Per interval k of the chunk and state s ([K][S], C order):
+   States s = 0..S-1 (all modes): mode_of[s], grid_of[s] (index 0..G-1 of its CVT state on
+   the uniform grid; neutral's is the launch ratio, where the CVT is parked), drive_of[s] (1
+   where the ratio rate drives the pump), neutral_of[s]; order[] the states sorted by grid
+   index, those of grid index g at order[first[g] .. first[g + 1]). Per interval k of the chunk and state s ([K][S], C order):
    torque_base/zero, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
    power per N m, steady fuel and steady engine torque, ok (the candidate is admissible
    at all). Per interval: dt, braking, wheel demand, can_go_on[k][m] (mode m can serve the
@@ -72,7 +72,7 @@ static inline int better(long long s1, double f1, long long s2, double f2) {
 }
 
 long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *grid_of, const unsigned char *drive_of,
-              long G, const long *order, const long *first,
+              const unsigned char *neutral_of, long G, const long *order, const long *first,
               const double *torque_base, const double *torque_zero, const double *energy, const double *w,
               const double *per_w, const double *t_max, const double *t_mot, const double *per_nm,
               const double *fuel_base, const double *torque_steady, const unsigned char *ok, const double *dt,
@@ -108,7 +108,7 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
         if (short_v[i * D + d] != SHORT_INF) live[i * D + nlive[i]++] = d;
     }
     for (j = 0; j < S; ++j) {
-      long mj = mode_of[j], gj = grid_of[j], q, nv = 0, v, t, p, segment;
+      long mj = mode_of[j], gj = grid_of[j], q, nv = 0, v, t, p;
       double f_steady, arg_v[15], res_v[6];
       table_rows fuel_rows;
       const double *arg[15];
@@ -127,36 +127,21 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
       arg_v[8] = t_max[row + j];
       arg_v[9] = t_mot[row + j];
       arg_v[10] = braking[k];
-      arg_v[11] = gj < 0 ? 1.0 : 0.0;
+      arg_v[11] = neutral_of[j] ? 1.0 : 0.0;
       arg_v[12] = per_nm[row + j];
       arg_v[13] = demand_W[k];
       arg_v[14] = 0.0; /* a solver choosing: no tolerance */
-      /* the cost of each move into j from every source state i: neutral's (no CVT state)
-         and, into an engaged state, those within the ratio-rate band (positions in `order`) */
-      for (segment = 0; segment < 2; ++segment) {
-        long p_lo, p_hi;
-        if (gj < 0) {
-          if (segment) break;
-          p_lo = 0;
-          p_hi = S;
-        } else if (segment == 0) {
-          p_lo = first[0];
-          p_hi = first[1];
-        } else {
-          long lo = gj - band[k] < 0 ? 0 : gj - band[k], hi = gj + band[k] > G - 1 ? G - 1 : gj + band[k];
-          p_lo = first[lo + 1];
-          p_hi = first[hi + 2];
-        }
-        for (p = p_lo; p < p_hi; ++p) {
+      /* the cost of each move into j from every source state i within the ratio-rate band
+         (the states of grid indices gj - band .. gj + band: a slice of `order`) */
+      {
+        long lo = gj - band[k] < 0 ? 0 : gj - band[k], hi = gj + band[k] > G - 1 ? G - 1 : gj + band[k];
+        for (p = first[lo]; p < first[hi + 1]; ++p) {
           long gi, steps;
           i = order[p];
           if (!nlive[i]) continue;
           gi = grid_of[i];
-          arg_v[6] = 0.0;
-          if (gi >= 0 && gj >= 0 && drive_of[j]) {
-            steps = gi > gj ? gi - gj : gj - gi;
-            arg_v[6] = pump_power[k * (B + 1) + steps];
-          }
+          steps = gi > gj ? gi - gj : gj - gi;
+          arg_v[6] = drive_of[j] ? pump_power[k * (B + 1) + steps] : 0.0;
           arg_v[2] = energy_prev[i];
           engine_rule(arg, res, 0, 0, 0);
           if (res_v[3] < 0.5) continue;

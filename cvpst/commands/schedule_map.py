@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from ocp import SOLVERS
-from ocp.schedule_map import MapSettings, plot_policy, save_policy, train_policy
+from ocp.control.schedule_map import MapSettings, plot_policy, save_policy, train_policy
 
 HELP = ("build a causal schedule map (mode with hysteresis, engine-speed/ratio target over vehicle speed and wheel "
         "power demand) from the optimal solutions of training cycles")

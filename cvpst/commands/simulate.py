@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
-from ocp.baseline import POLICIES, simulate
+from ocp.control.baseline import POLICIES, simulate
 
 HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel, losses by component, files and figures"
 
@@ -34,7 +34,7 @@ def run(args) -> int:
 
 
 def _run_policy(args) -> int:
-    from ocp.schedule_map import PolicyError, load_policy, policy_gap, simulate_policy
+    from ocp.control.schedule_map import PolicyError, load_policy, policy_gap, simulate_policy
 
     if args.ratio_policy is not None:
         raise PolicyError("--policy and --ratio-policy exclude each other: the schedule map sets mode and ratio")

@@ -11,7 +11,7 @@ from cvpst.cli import main
 from drive_cycles import DriveCycle
 from models.powertrain import TraceMissError, powertrain
 from ocp import OCPSettings, optimise
-from ocp.baseline import simulate
+from ocp.control.baseline import simulate
 from ocp.optimise import OptimisationError
 
 

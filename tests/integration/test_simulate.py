@@ -10,7 +10,7 @@ import pytest
 
 import cvpst.cli as cli
 import drive_cycles
-from ocp.baseline import simulate
+from ocp.control.baseline import simulate
 from ocp.solution import CO2_PER_FUEL_KG_KG, FUEL_DENSITY_KG_L, SCHEDULE_COLUMNS
 from drive_cycles import DriveCycle
 from models.errors import ModelInputError

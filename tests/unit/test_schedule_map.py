@@ -15,7 +15,7 @@ from drive_cycles import DriveCycle
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, rpm_to_rad_s
 from ocp import Solution
-from ocp.schedule_map import (CSV_NAME, JSON_NAME, MapSettings, PolicyError, SchedulePolicy, fit_policy, load_policy,
+from ocp.control.schedule_map import (CSV_NAME, JSON_NAME, MapSettings, PolicyError, SchedulePolicy, fit_policy, load_policy,
                               policy_gap, save_policy, simulate_policy, train_policy)
 
 

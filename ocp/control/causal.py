@@ -1,0 +1,232 @@
+"""The causal loop every controller shares: interval by interval, what the car can do now.
+
+A controller knows the present interval's demand and the history it made itself, nothing
+of the future. At each interval the loop offers it every state of the candidate grid
+(`ocp.candidates`: the DP's states), judged by the same rules as every other solver
+(`models.constraints.engine_rule` through the stage arrays, the ratio-rate band from the
+CVT state it left, the dwell time of its mode), as an `Offer`; the controller's policy picks
+one. The schedule is then evaluated exactly (`models.evaluation.evaluate_schedule`).
+
+Planning the spin-up and the downshift (what keeps a causal controller on the trace): a
+policy names an engine-speed *target* for the interval and takes the admissible state
+nearest to it, so where the target rises faster than the engine's torque reserve allows,
+the engine climbs towards it as fast as the reserve (inertia fed forward by the rule) lets
+it, and never drops away from it for want of reserve (`fallback`). `reserve_target_rad_s`
+can keep a reserve (a fraction of the maximum torque free, the demand's trend
+extrapolated; off by default: every reserve costs fuel); `downshift_floor_rad_s` keeps the
+CVT, while decelerating, where it can still reach its launch ratio before the car is slow
+enough that it must park in neutral.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from models import constraints as rules
+from models.engine import kinetic_energy_J
+from models.powertrain import Powertrain
+from models.vehicle import WheelDemand
+from ocp.candidates import States, pump_power_table, stage_data, states
+
+__all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback"]
+
+#: the share of the ratio-rate limit a planned downshift to the launch ratio counts on (the
+#: rest is margin for a deceleration that grows)
+DOWNSHIFT_RATE_SHARE = 0.5
+#: intervals of stage data computed at once (for speed only: each decision reads its own
+#: interval's row and the history)
+CHUNK_INTERVALS = 2000
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """What every causal controller shares: its reserve and the problem's limits."""
+
+    #: fraction of the engine's maximum torque kept free at the target speed (for the
+    #: acceleration that may follow and the inertia of reaching it), -; every reserve costs
+    #: fuel at every instant (bench/README.md: 5 % costs 2 % on WLTC 3b)
+    reserve_fraction: float = 0.0
+    #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s
+    anticipation_s: float = 0.0
+    #: time constant of the trend's low-pass (speed noise of logged traces), s
+    trend_time_constant_s: float = 1.0
+    #: the ratio-rate limit, 1/s (None: the pump model's)
+    ratio_rate_max_per_s: float | None = None
+    #: shortest time a mode is held, s
+    min_dwell_s: float = 2.0
+
+    def __post_init__(self):
+        for name in ("reserve_fraction", "anticipation_s", "trend_time_constant_s", "min_dwell_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"ControllerSettings.{name}: expected a finite number >= 0, got {value!r}")
+        if not self.reserve_fraction < 1:
+            raise ValueError(f"ControllerSettings.reserve_fraction: must be below 1, got {self.reserve_fraction!r}")
+
+
+@dataclass
+class Offer:
+    """What the car can do at interval ``k`` after the history so far (arrays over states)."""
+
+    k: int
+    states: States
+    #: admissible after the history: rule, band, dwell, static constraints
+    allowed: np.ndarray
+    #: allowed and the wheels get the demand in full
+    full: np.ndarray
+    power_short_W: np.ndarray
+    engine_speed_rad_s: np.ndarray
+    #: steady numbers (held, no history): engine torque and its maximum, fuel
+    torque_base_Nm: np.ndarray
+    max_torque_Nm: np.ndarray
+    fuel_base_kg_s: np.ndarray
+    #: statically admissible and serving the demand in full when held
+    steady_ok: np.ndarray
+    engaged: np.ndarray
+    v_m_s: float
+    #: the interval's acceleration demand (its own, not the next one's), m/s^2
+    a_m_s2: float
+    wheel_power_W: float
+    #: the demand's trend (low-passed, rising only), W/s
+    trend_W_s: float
+    dt_s: float
+    #: wheel power per N m of engine torque near the demand (steady)
+    wheel_power_per_Nm: np.ndarray
+    #: the history: previous state, its mode index and engine speed, time held in the mode
+    previous: int
+    previous_mode: int
+    previous_speed_rad_s: float
+    held_s: float
+
+
+def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
+    """The state of ``pool`` whose engine speed is nearest the target (ties: the lower
+    steady fuel, then the lower index); None for an empty pool."""
+    if not pool.any():
+        return None
+    distance = np.where(pool, np.abs(offer.engine_speed_rad_s - target_rad_s), np.inf)
+    tie = pool & (distance <= distance.min() + 1e-6)
+    return int(np.argmin(np.where(tie, offer.fuel_base_kg_s, np.inf)))
+
+
+def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
+    """The lowest engine speed at which the demand, raised by its trend over
+    ``anticipation_s``, leaves ``reserve_fraction`` of the maximum torque free (held
+    steady, engaged); the highest engaged speed where none does."""
+    candidates = offer.steady_ok & offer.engaged
+    if not candidates.any():
+        return float(np.min(offer.engine_speed_rad_s[offer.allowed])) if offer.allowed.any() else 0.0
+    rise = offer.trend_W_s * settings.anticipation_s
+    w = offer.engine_speed_rad_s
+    # the demand's rise as engine torque at each candidate (wheel power per engine N m)
+    extra = rise / np.maximum(offer.wheel_power_per_Nm, 1e-9)
+    spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
+    ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
+    if ok.any():
+        return float(np.min(w[ok]))
+    return float(np.max(w[candidates]))
+
+
+def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
+    """While decelerating: the engine speed of the lowest ratio from which the CVT, shifting
+    at its rate limit, still reaches its launch ratio before the car slows to the speed at
+    which the launch ratio turns the input at idle (where it must park in neutral), at the
+    present deceleration; 0 while not decelerating."""
+    if offer.a_m_s2 >= 0.0 or offer.v_m_s <= 0.0:
+        return 0.0
+    pt = offer.states.pt
+    rate_max_per_s = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
+                      else settings.ratio_rate_max_per_s)
+    hi = pt.ratio_range(pt.drive_mode)[1]
+    w_out = pt.driveline.final_drive_ratio * offer.v_m_s / pt.vehicle.wheel_radius_m
+    # below this the launch ratio turns the input too slowly to hold the clutch closed
+    w_closed = pt.engine.idle_speed_rad_s + 0.5 * pt.clutch.blend_width_rad_s
+    v_park = w_closed * pt.vehicle.wheel_radius_m / (pt.driveline.final_drive_ratio * hi)
+    time_left = max(offer.v_m_s - v_park, 0.0) / -offer.a_m_s2
+    ratio = hi - DOWNSHIFT_RATE_SHARE * rate_max_per_s * time_left
+    return max(ratio, 0.0) * w_out
+
+
+def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: ControllerSettings = ControllerSettings(),
+               st: States | None = None) -> dict:
+    """Drive the demand causally: ``choose(offer) -> state index`` at every interval.
+
+    Returns the schedule: ``modes`` (names), ``ratio``, ``engine_speed_rad_s``, ``state`` per
+    interval, and ``time_s``. Where ``choose`` returns a state that is not allowed, a
+    `ValueError` names the interval (a controller's error, never the car's)."""
+    t0 = time.perf_counter()
+    st = st or states(pt)
+    n = len(demand.dt_s)
+    rate_max = pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None else settings.ratio_rate_max_per_s
+    neutral = np.array(pt.modes, dtype=object)[st.mode_of] == "neutral"
+    engaged = ~neutral
+    state = np.empty(n, dtype=np.int64)
+    speed = np.empty(n)
+    previous, previous_mode, held = st.idle_neutral, pt.modes.index("neutral"), math.inf
+    energy_prev = float(kinetic_energy_J(pt.engine.idle_speed_rad_s, pt.engine))
+    trend, power_prev, speed_prev = 0.0, 0.0, pt.engine.idle_speed_rad_s
+    for k0 in range(0, n, CHUNK_INTERVALS):
+        k1 = min(n, k0 + CHUNK_INTERVALS)
+        part = demand.take(slice(k0, k1))
+        data = stage_data(pt, st, part)
+        band, pump_table = pump_power_table(pt, st, part, rate_max)
+        for r in range(k1 - k0):
+            k = k0 + r
+            dt = float(part.dt_s[r])
+            g_prev = st.grid_of[previous]
+            steps = np.abs(st.grid_of - g_prev)
+            coupled = (st.grid_of >= 0) & (g_prev >= 0)
+            in_band = ~coupled | (steps <= band[r])
+            pump = np.where(coupled & st.drive_of & in_band, pump_table[r, np.minimum(steps, band[r])], 0.0)
+            side = rules.engine_rule_numbers(
+                torque_base_Nm=data["torque_base_Nm"][r], torque_zero_Nm=data["torque_zero_Nm"][r],
+                energy_prev_J=energy_prev, energy_J=data["energy_J"][r], engine_speed_rad_s=np.maximum(
+                    data["engine_speed_rad_s"][r], 1e-9), dt_s=dt, pump_power_W=pump,
+                pump_torque_per_W=data["pump_torque_per_W"][r], max_torque_Nm=data["max_torque_Nm"][r],
+                motoring_torque_Nm=data["motoring_torque_Nm"][r], braking=float(part.wheel_torque_Nm[r] < 0),
+                neutral=neutral.astype(float), wheel_power_per_Nm=data["wheel_power_per_Nm"][r],
+                wheel_power_demand_W=float(part.wheel_power_W[r]), tolerance_Nm=0.0)
+            switching = st.mode_of != previous_mode
+            may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode]
+            allowed = data["ok"][r] & in_band & side["admissible"] & (~switching | may_switch)
+            full = allowed & (side["category"] != rules.SHORT)
+            p_w = float(part.wheel_power_W[r])
+            rate = max(0.0, (p_w - power_prev) / dt)
+            alpha = dt / (settings.trend_time_constant_s + dt) if settings.trend_time_constant_s > 0 else 1.0
+            trend = (1 - alpha) * trend + alpha * rate
+            offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
+                          data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
+                          data["steady_ok"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
+                          data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held)
+            j = int(choose(offer))
+            if not allowed[j]:
+                raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "
+                                 "which is not allowed there")
+            mode = int(st.mode_of[j])
+            held = held + dt if mode == previous_mode else dt
+            state[k], speed[k] = j, data["engine_speed_rad_s"][r, j]
+            previous, previous_mode, speed_prev = j, mode, speed[k]
+            energy_prev = float(data["energy_J"][r, j])
+            power_prev = p_w
+    modes = np.array(pt.modes, dtype=object)[st.mode_of[state]]
+    return {"modes": modes, "ratio": st.ratio_of[state], "engine_speed_rad_s": speed, "state": state,
+            "time_s": time.perf_counter() - t0}
+
+
+def fallback(offer: Offer, target_rad_s: float) -> int:
+    """Where nothing engaged serves the demand in full: neutral where it is allowed in
+    full (spinning down as far as it can), else the state nearest the target (the way back
+    to the demand: climbing costs energy now and saves more after), ties to the least short."""
+    pool = offer.full
+    if pool.any():
+        w = np.where(pool, offer.engine_speed_rad_s, np.inf)
+        return int(np.argmin(np.where(pool & (w <= w.min() + 1e-6), offer.fuel_base_kg_s, np.inf)))
+    allowed = offer.allowed
+    if not allowed.any():
+        raise ValueError(f"no state is allowed at interval {offer.k}")
+    distance = np.where(allowed, np.abs(offer.engine_speed_rad_s - target_rad_s), np.inf)
+    tie = allowed & (distance <= distance.min() + 1e-6)
+    return int(np.argmin(np.where(tie, offer.power_short_W, np.inf)))
