@@ -58,7 +58,7 @@ def run(args) -> int:
     if args.file:
         cycles = [drive_cycles.load_csv(args.file, max_accel_m_s2=args.max_accel_m_s2)]
     else:
-        cycles = [drive_cycles.get(name) for name in drive_cycles.names()]
+        cycles = [drive_cycles.get(name) for name in drive_cycles.names(extra=True)]
     if args.dt_s is not None:
         cycles = [cycle.resample(args.dt_s) for cycle in cycles]
     table = pd.DataFrame([summary_row(cycle, vehicle) for cycle in cycles])

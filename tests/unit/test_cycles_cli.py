@@ -19,8 +19,9 @@ def only_cycles(monkeypatch):
 def test_csv_to_stdout(capsys):
     assert cli.main(["cycles", "--csv", "-"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
-    assert [r["name"] for r in rows] == ["nedc", "wltc_class1", "wltc_class2", "wltc_class3a",
-                                         "wltc_class3b", "udds", "ftp75", "hwfet", "us06"]
+    assert [r["name"] for r in rows][:9] == ["nedc", "wltc_class1", "wltc_class2", "wltc_class3a",
+                                             "wltc_class3b", "udds", "ftp75", "hwfet", "us06"]
+    assert [r["name"] for r in rows][9:] == ["nycc", "sc03", "hudds"], "then every other shipped cycle"
     assert set(COLUMNS) <= set(rows[0])
     udds = next(r for r in rows if r["name"] == "udds")
     assert float(udds["duration_s"]) == 1369 and float(udds["distance_km"]) == pytest.approx(11.99, rel=0.005)
@@ -36,7 +37,7 @@ def test_table(capsys):
 def test_csv_to_file_and_resampling(tmp_path):
     target = tmp_path / "cycles.csv"
     assert cli.main(["cycles", "--dt-s", "0.5", "--csv", str(target)]) == 0
-    assert len(list(csv.DictReader(io.StringIO(target.read_text())))) == 9
+    assert len(list(csv.DictReader(io.StringIO(target.read_text())))) == 12
 
 
 def test_user_file(tmp_path, capsys):
