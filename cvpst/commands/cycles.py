@@ -86,7 +86,7 @@ def run(args) -> int:
     if args.file:
         loaded = [drive_cycles.load_csv(args.file, max_accel_m_s2=args.max_accel_m_s2)]
     else:
-        loaded = [drive_cycles.get(name) for name in drive_cycles.names()]
+        loaded = [drive_cycles.get(name) for name in drive_cycles.names(extra=True)]
     cycles = [piece for cycle in loaded for piece in apply_trace_options(args, cycle)]
     if args.dt_s is not None:
         cycles = [cycle.resample(args.dt_s) for cycle in cycles]
