@@ -2,7 +2,8 @@
 
     import drive_cycles
     cycle = drive_cycles.get("WLTC3b")        # DriveCycle, SI units
-    drive_cycles.names()                       # canonical names of the shipped cycles
+    drive_cycles.names()                       # the nine regulatory cycles of the default studies
+    drive_cycles.all_names()                   # every shipped cycle (+ NYCC, SC03, HUDDS)
     mine = drive_cycles.load_csv("trip.csv")   # t_s + v_kmh (or v_m_s, v_mph, ...) columns
     drive_cycles.describe(mine)                # TraceReport: sampling, gaps, noise, stops
     drive_cycles.prepare(mine, smooth_s=2, resample_s=1, gaps="split")   # explicit, recorded
@@ -18,12 +19,12 @@ from drive_cycles.logged import (
 )
 from drive_cycles.nedc import nedc, nedc_breakpoints
 from drive_cycles.reader import MAX_ACCEL_M_S2, accepted_headers, load_csv
-from drive_cycles.registry import canonical_name, get, manifest, names
+from drive_cycles.registry import all_names, canonical_name, get, manifest, names
 from drive_cycles.variants import jittered, noisy, resampled, test_set
 
 __all__ = [
     "CycleError", "DEFAULT_MAX_GAP_S", "DriveCycle", "IDLE_SPEED_M_S", "MAX_ACCEL_M_S2",
-    "TimeGap", "TraceReport", "accepted_headers", "canonical_name", "describe", "get", "jittered",
+    "TimeGap", "TraceReport", "accepted_headers", "all_names", "canonical_name", "describe", "get", "jittered",
     "load_csv", "manifest", "names", "nedc", "nedc_breakpoints", "noisy", "prepare", "refuse_gaps",
     "resample", "resampled", "smooth", "speed_noise_m_s", "split_at_gaps", "test_set", "time_gaps",
 ]
