@@ -24,7 +24,7 @@ from models import constraints as rules
 from models import engine as engine_model
 from models import launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
-from models.powertrain import DRIVE_MODES, Powertrain, engine_limits_Nm, fuel_rate_kg_s
+from models.powertrain import DRIVE_MODES, Powertrain, engine_limits_Nm, fuel_rate_kg_s, input_speed_rad_s
 
 __all__ = ["STATIC_CONSTRAINTS", "SCREEN_TOLERANCE_Nm", "EXACT_TOLERANCE_Nm", "steady", "engine_side",
            "pump_rate_power_W", "engine_speed_rad_s"]
@@ -127,7 +127,7 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
         t_out = np.zeros(n)
     else:
         r_used = np.ones(n) if mode == "lock" else r
-        w_in = r_used * pt.driveline.final_drive_ratio * w_w
+        w_in = np.asarray(input_speed_rad_s(pt, w_w, r_used), dtype=float)
         from models import driveline
 
         t_out = np.asarray(driveline.output_torque_Nm(t_w, pt.driveline), dtype=float) + np.zeros(n)
@@ -151,8 +151,12 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     traction = (p_w > 0) & (mode != "neutral")
     with np.errstate(divide="ignore", invalid="ignore"):
         per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
-    # the kinematic constraints, from the interval's own constraint set
-    margins = evaluate(_static_function(pt, mode), w_e, w_in, t_w, clutch, t_cvt, t_out, r_used)
+    # the kinematic constraints, from the interval's own constraint set; the CVT's torque
+    # where the engine at its maximum torque (held steady) limits what it transmits
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.clip((t_max - pump_e - clutch0) / np.where(span > 1e-9, span, 1.0), 0.0, 1.0)
+    t_cvt_held = np.where(traction & (span > 1e-9), cvt0 + reach * (t_cvt - cvt0), t_cvt)
+    margins = evaluate(_static_function(pt, mode), w_e, w_in, t_w, clutch, t_cvt_held, t_out, r_used)
     static_ok = np.ones(n, dtype=bool)
     for margin in margins:
         static_ok &= margin >= -rules.TORQUE_TOLERANCE_Nm

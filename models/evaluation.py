@@ -20,7 +20,8 @@ from models import driveline, trace_miss
 from models.candidate import EXACT_TOLERANCE_Nm, engine_side, engine_speed_rad_s, pump_rate_power_W, steady
 from models.engine import kinetic_energy_J
 from models.errors import ModelInputError
-from models.powertrain import CONSTRAINT_NAMES, DRIVE_MODES, POINT_FIELDS, Powertrain, evaluate_points
+from models.powertrain import (CONSTRAINT_NAMES, DRIVE_MODES, POINT_FIELDS, Powertrain, evaluate_points,
+                               input_speed_rad_s)
 from models.units import rad_s_to_rpm
 from models.vehicle import WheelDemand
 
@@ -46,8 +47,8 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     ``ratios``: the overall ratio of the drive mode's intervals (lock: 1; neutral: ignored).
     Engine speeds: ``engine_speeds_rad_s`` (an optimiser's, >= the input speed engaged) or
     launch floors ``engine_speed_floors_rad_s`` (default idle; engaged the launch clutch's
-    rule, neutral the floor itself). Before the first interval the engine idles in neutral
-    with the CVT parked in the launch ratio unless ``engine_speed_initial_rad_s``/
+    rule, neutral the floor itself). Before the first interval the engine idles (in neutral)
+    and the CVT is where the first interval needs it, unless ``engine_speed_initial_rad_s``/
     ``cvt_state_initial`` say otherwise. ``ratio_rate_max_per_s``: the ratio-rate limit (default: the pump model's).
 
     Raises `models.trace_miss.TraceMissError` where the wheels get less than the demand
@@ -72,7 +73,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
                               f"{pt.drive_mode} range {lo:g} to {hi:g}")
     state = cvt_state(pt, modes, ratios)
     r = np.where(drive, ratios, np.where(modes == "lock", 1.0, hi))
-    w_in = np.where(modes == "neutral", np.nan, r * pt.driveline.final_drive_ratio * demand.wheel_speed_rad_s)
+    w_in = np.where(modes == "neutral", np.nan, input_speed_rad_s(pt, demand.wheel_speed_rad_s, r))
     if engine_speeds_rad_s is not None:
         w_e = np.asarray(engine_speeds_rad_s, dtype=float) + np.zeros(n)
         floors = w_e
@@ -89,7 +90,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
         raise ModelInputError(f"{where}schedule: engine speed at t = {demand.t_start_s[k]:g} s is not finite")
     w_prev = np.r_[e.idle_speed_rad_s if engine_speed_initial_rad_s is None else engine_speed_initial_rad_s, w_e[:-1]]
     energy_prev = np.asarray(kinetic_energy_J(w_prev, e), dtype=float)
-    rate = np.diff(state, prepend=hi if cvt_state_initial is None else cvt_state_initial) / demand.dt_s
+    rate = np.diff(state, prepend=state[0] if cvt_state_initial is None else cvt_state_initial) / demand.dt_s
     rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
 
     columns = {f: np.full(n, np.nan) for f in POINT_FIELDS}

@@ -61,7 +61,7 @@ from models.vehicle import REFERENCE_VEHICLE, VehicleParameters, get_vehicle
 __all__ = [
     "LOSS_COMPONENTS", "POINT_FIELDS", "POINT_INPUTS", "MARGIN_FIELDS", "CONSTRAINT_NAMES", "TraceMissError",
     "Powertrain", "powertrain", "as_powertrain", "PowertrainPoint", "inertia_power_W", "point", "point_function",
-    "evaluate_points", "fuel_rate_kg_s", "engine_limits_Nm", "ratio_grid", "DRIVE_MODES",
+    "evaluate_points", "fuel_rate_kg_s", "engine_limits_Nm", "ratio_grid", "DRIVE_MODES", "input_speed_rad_s",
 ]
 
 #: every loss of the chain: the transmission's components, then launch clutch and final drive
@@ -165,6 +165,12 @@ def as_powertrain(layout: str | Powertrain, model="default", vehicle: str | Vehi
 
 # --- the expressions ------------------------------------------------------------------
 
+def input_speed_rad_s(pt: Powertrain, wheel_speed_rad_s, ratio):
+    """The transmission input speed ``r * (i_fd * omega_w)`` of an engaged mode (lock: r = 1),
+    in the very arithmetic of :func:`point` (numbers from anywhere compare exactly)."""
+    return ratio * driveline.output_speed_rad_s(wheel_speed_rad_s, pt.driveline)
+
+
 def inertia_power_W(speed_start_rad_s, speed_end_rad_s, dt_s, p: EngineParameters):
     """``(E_end - E_start) / dt`` with ``E = J w**2 / 2`` (`models.engine.kinetic_energy_J`):
     ``J w_mean (w_end - w_start)/dt``, the engine inertia power over a step."""
@@ -235,7 +241,7 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
         brake = brake_torque_Nm + zero
         delivered = wheel_torque_Nm + brake
         r = 1.0 + zero if mode == "lock" else ratio
-        w_in = r * w_out
+        w_in = input_speed_rad_s(pt, wheel_speed_rad_s, r)
         w_e = (launch_clutch.launch_engine_speed_rad_s(w_in, e.idle_speed_rad_s, pt.clutch)
                if engine_speed_rad_s is None else engine_speed_rad_s)
         t_out = driveline.output_torque_Nm(delivered, pt.driveline)
@@ -338,7 +344,7 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
             inputs["engine_speed_rad_s"] = pt.engine.idle_speed_rad_s
         else:
             r = 1.0 if mode == "lock" else np.asarray(inputs["ratio"], dtype=float)
-            w_in = r * pt.driveline.final_drive_ratio * np.asarray(inputs["wheel_speed_rad_s"], dtype=float)
+            w_in = input_speed_rad_s(pt, np.asarray(inputs["wheel_speed_rad_s"], dtype=float), r)
             inputs["engine_speed_rad_s"] = launch_clutch.launch_engine_speed_rad_s(
                 w_in, pt.engine.idle_speed_rad_s + 0.0 * w_in, pt.clutch)
     if inputs["engine_speed_prev_rad_s"] is None:

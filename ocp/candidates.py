@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.candidate import SCREEN_TOLERANCE_Nm, engine_speed_rad_s, pump_rate_power_W, steady
-from models.powertrain import DRIVE_MODES, Powertrain, ratio_grid
+from models.powertrain import DRIVE_MODES, Powertrain, input_speed_rad_s, ratio_grid
 from models.vehicle import WheelDemand
 
 __all__ = ["States", "states", "stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
@@ -129,7 +129,7 @@ def _mode_cells(pt: Powertrain, st: States, m: int, demand: WheelDemand):
     floor = np.broadcast_to(st.floor_of[s][None, :], shape)
     if mode == "neutral":
         return s, w_w, r, floor.copy()
-    w_in = r * pt.driveline.final_drive_ratio * w_w
+    w_in = input_speed_rad_s(pt, w_w, r)
     return s, w_w, r, engine_speed_rad_s(pt, mode, w_in, floor)
 
 
@@ -206,7 +206,7 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
         s, w_w, r, w_e = _mode_cells(pt, st, m, distinct)
         t_w = np.broadcast_to(distinct.wheel_torque_Nm[:, None], w_e.shape)
         dt = np.broadcast_to(distinct.dt_s[:, None], w_e.shape)
-        w_in = w_e if mode == "neutral" else r * pt.driveline.final_drive_ratio * w_w
+        w_in = w_e if mode == "neutral" else input_speed_rad_s(pt, w_w, r)
         offered = _search_rules(pt, st, m, distinct, w_e, w_in)
         for passing in _passes(st, s, offered):
             i, j = np.nonzero(passing)

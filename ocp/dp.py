@@ -123,6 +123,9 @@ class _Sweep:
         held = None if self.held_modes is None else self.held_modes[k0:k1]
         data = stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
         data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
+        if k0 == 0:  # before the cycle the CVT is where the first interval needs it
+            data["band"][0] = self.st.grid_size
+            data["pump_power"][0] = 0.0
         data["held"] = _held(self.demand.t_start_s, k0, k1, self.dwell)
         data["demand"] = part
         self.candidates_time_s += time.perf_counter() - t0

@@ -141,7 +141,7 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
           if (!nlive[i]) continue;
           gi = grid_of[i];
           steps = gi > gj ? gi - gj : gj - gi;
-          arg_v[6] = drive_of[j] ? pump_power[k * (B + 1) + steps] : 0.0;
+          arg_v[6] = drive_of[j] ? pump_power[k * (B + 1) + (steps < B ? steps : B)] : 0.0;
           arg_v[2] = energy_prev[i];
           engine_rule(arg, res, 0, 0, 0);
           if (res_v[3] < 0.5) continue;

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from models.evaluation import evaluate_schedule
-from models.powertrain import POINT_FIELDS, Powertrain, evaluate_points
+from models.powertrain import POINT_FIELDS, Powertrain, evaluate_points, input_speed_rad_s
 from models.transmission import SolverError
 from models.vehicle import WheelDemand
 from ocp.dp import NoAdmissibleState, evaluate_dp, solve_dp
@@ -80,7 +80,7 @@ def nlp_schedule(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, x:
     ratio = np.clip(x[0], lo, hi)
     ratio = np.where(names == "lock", 1.0, ratio)
     w_e = x[1] * SPEED_NOMINAL_RAD_S
-    w_in = np.where(names == "lock", 1.0, ratio) * pt.driveline.final_drive_ratio * demand.wheel_speed_rad_s
+    w_in = input_speed_rad_s(pt, demand.wheel_speed_rad_s, np.where(names == "lock", 1.0, ratio))
     floor = np.where(names == "neutral", e.idle_speed_rad_s, np.maximum(w_in, e.idle_speed_rad_s))
     return names, ratio, np.clip(w_e, floor, e.max_speed_rad_s)
 

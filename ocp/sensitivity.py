@@ -37,7 +37,7 @@ import pandas as pd
 import drive_cycles
 from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
 from ocp import design as D
-from ocp.api import dp_following
+from ocp.api import dp_schedule
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, problem
 from ocp.settings import OCPSettings
@@ -72,8 +72,8 @@ def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | No
     pt = d.powertrain
     original = wheel_demand(cycle, pt.vehicle)
     if like is None:
-        dp, demand, miss = dp_following(pt, cycle, original, settings, allow_trace_miss)
-        modes, x0 = dp["modes"], dp_start(pt, demand, settings, dp)
+        dp, frame, demand, miss = dp_schedule(pt, cycle, original, settings, allow_trace_miss)
+        modes, x0 = dp["modes"], dp_start(pt, demand, settings, dp, frame)
     else:
         miss, modes, x0 = like.miss, like.modes, like.kkt["x0"]
         # the road load of this design, the torque held where the car could not follow

@@ -178,9 +178,11 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             dt = float(part.dt_s[r])
             g_prev = st.grid_of[previous]
             steps = np.abs(st.grid_of - g_prev)
-            coupled = (st.grid_of >= 0) & (g_prev >= 0)
-            in_band = ~coupled | (steps <= band[r])
-            pump = np.where(coupled & st.drive_of & in_band, pump_table[r, np.minimum(steps, band[r])], 0.0)
+            if k == 0:  # before the cycle the CVT is where the first interval needs it
+                in_band, pump = np.ones(st.size, dtype=bool), np.zeros(st.size)
+            else:
+                in_band = steps <= band[r]
+                pump = np.where(st.drive_of & in_band, pump_table[r, np.minimum(steps, band[r])], 0.0)
             side = rules.engine_rule_numbers(
                 torque_base_Nm=data["torque_base_Nm"][r], torque_zero_Nm=data["torque_zero_Nm"][r],
                 energy_prev_J=energy_prev, energy_J=data["energy_J"][r], engine_speed_rad_s=np.maximum(
@@ -218,13 +220,14 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
 
 def fallback(offer: Offer, target_rad_s: float) -> int:
     """Where nothing engaged serves the demand in full: neutral where it is allowed in
-    full (spinning down as far as it can), else the state nearest the target (the way back
-    to the demand: climbing costs energy now and saves more after), ties to the least short."""
+    full (spinning down as far as it can), else an engaged state (it delivers some of the
+    demand; neutral none) nearest the target (the way back to the demand: climbing costs
+    energy now and saves more after), ties to the least short."""
     pool = offer.full
     if pool.any():
         w = np.where(pool, offer.engine_speed_rad_s, np.inf)
         return int(np.argmin(np.where(pool & (w <= w.min() + 1e-6), offer.fuel_base_kg_s, np.inf)))
-    allowed = offer.allowed
+    allowed = offer.allowed & offer.engaged if (offer.allowed & offer.engaged).any() else offer.allowed
     if not allowed.any():
         raise ValueError(f"no state is allowed at interval {offer.k}")
     distance = np.where(allowed, np.abs(offer.engine_speed_rad_s - target_rad_s), np.inf)

@@ -111,22 +111,22 @@ def test_trace_miss_is_refused_unless_allowed():
     assert s["trace_miss"]["count"] > 0 and s["trace_miss"]["energy_short_J"] > 0
 
 
-def test_an_interval_the_dp_cannot_serve_is_a_reported_miss_or_a_clear_error():
-    """Half-second launch: the causal probe misses t = 0 only and follows t = 0.5 s by
-    releasing the engine's inertia energy, which the DP's steady candidates cannot do."""
-    from ocp.api import followable_demand, solve_dp_following
-    from ocp.dp import NoAdmissibleState
-    from models.vehicle import wheel_demand
-
+def test_a_launch_beyond_the_car_is_missed_as_little_as_possible_and_reported():
+    """A half-second launch at 2.8 m/s^2: the DP's schedule misses the least energy, the
+    refusal names each interval's time, speed, demand and what that schedule delivers, and
+    with misses allowed the frame reports the same schedule's miss, its balance closed."""
     cycle = DriveCycle.from_kmh("half_second_launch", np.arange(6) * 0.5, [0, 5, 10, 12, 8, 0])
+    with pytest.raises(TraceMissError, match=r"t = 0 s at [0-9.]+ km/h: demand [0-9.]+ kW, available") as refused:
+        optimise(cycle, "cvpst", "dp")
+    misses = refused.value.misses
+    assert (misses.available_W < misses.demand_W).all() and (misses.short_J > 0).all()
     s = optimise(cycle, "cvpst", "dp", allow_trace_miss=True).summary
-    assert s["success"] and s["trace_miss"]["count"] == 2  # the probe's miss and the DP's
+    assert s["success"] and s["trace_miss"]["count"] == len(misses)
+    assert s["trace_miss"]["energy_short_J"] == pytest.approx(misses.short_J.sum(), rel=1e-9)
     assert abs(s["energy_balance_residual_J"]) <= 1e-3 * s["energy_J"]["engine_work_positive"]
-    pt = powertrain("cvpst")
-    followed, miss, _ = followable_demand(pt, cycle, wheel_demand(cycle, pt.vehicle), True)
-    assert miss.tolist() == [True, False, False, False, False]
-    with pytest.raises(NoAdmissibleState, match=r"t = 0.5 s.*though a causal policy follows"):
-        solve_dp_following(pt, followed, OCPSettings(), miss, allow_trace_miss=False)
+    # the DP's own account of the short (linear in the engine torque) is close to the exact one
+    assert s["dp_short_J"] == pytest.approx(s["trace_miss"]["energy_short_J"], rel=0.05)
+
 
 def test_a_solver_failure_keeps_the_last_iterate():
     with pytest.raises(OptimisationError) as info:

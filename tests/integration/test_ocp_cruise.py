@@ -1,14 +1,14 @@
 """The NLP on a constant-speed cruise: it picks the best steady ratio and mode.
 
 The reference is independent of the NLP: a scan of every steady candidate (mode, ratio
-on a 0.01 grid) evaluated by `models.powertrain.evaluate_candidates` (vectorised Newton on
-the same model functions), the best being the analytic optimum of a cruise.
+on a 0.01 grid) evaluated by `ocp.candidates.stage_data` (vectorised Newton on the same
+model functions), the best being the analytic optimum of a cruise.
 """
 import numpy as np
 import pytest
 
 from drive_cycles import DriveCycle
-from models.powertrain import evaluate_candidates, powertrain
+from models.powertrain import powertrain
 from models.vehicle import wheel_demand
 from ocp.optimise import solve_nlp
 from ocp.settings import OCPSettings
@@ -20,12 +20,16 @@ def cruise(v_kmh, seconds=30):
 
 
 def steady_best(pt, demand, k):
+    from ocp.candidates import stage_data, states
+
+    st = states(pt)
+    data = stage_data(pt, st, demand.take(slice(k, k + 1)))
     best = {}
-    for mode in pt.modes:
-        c = evaluate_candidates(pt, demand, mode)
-        fuel = np.where(c["feasible"][k], c["fuel_rate_kg_s"][k], np.inf)
+    for m, mode in enumerate(pt.modes):
+        s = st.of_mode(m)
+        fuel = np.where(data["steady_ok"][0, s], data["fuel_base_kg_s"][0, s], np.inf)
         j = int(np.argmin(fuel))
-        best[mode] = (fuel[j], c["ratio"][k, j])
+        best[mode] = (fuel[j], st.ratio_of[s][j])
     return best
 
 

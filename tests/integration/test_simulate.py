@@ -96,7 +96,9 @@ def test_us06_misses_the_trace_and_names_the_times():
     check_rows(table)
     missed = table[table.trace_miss]
     assert (missed.wheel_power_W < missed.wheel_power_demand_W).all()
-    assert np.allclose(missed.engine_torque_Nm, missed.engine_max_torque_Nm, atol=1e-7)
+    engaged = missed[missed["mode"] != "neutral"]  # engaged: the engine at its maximum; neutral: nothing arrives
+    assert len(engaged) and np.allclose(engaged.engine_torque_Nm, engaged.engine_max_torque_Nm, atol=1e-7)
+    assert (missed.wheel_power_W[missed["mode"] == "neutral"] == 0).all()
 
 
 @pytest.mark.parametrize("layout", LAYOUT_NAMES)

@@ -10,9 +10,10 @@ from models import engine as engine_model
 from models.driveline import DrivelineParameters
 from models.layouts import LAYOUTS, drive_ratio_range
 from models.parameters import DEFAULT
-from models.powertrain import (LOSS_COMPONENTS, POINT_FIELDS, CandidateGrid, TraceMissError,
-                               evaluate_candidates, evaluate_points, evaluate_schedule, inertia_power_W, point,
-                               point_function, powertrain, pump_torque_change_Nm)
+from models.candidate import pump_rate_power_W
+from models.evaluation import evaluate_schedule
+from models.powertrain import (CONSTRAINT_NAMES, LOSS_COMPONENTS, POINT_FIELDS, POINT_INPUTS, TraceMissError,
+                               evaluate_points, inertia_power_W, point, point_function, powertrain)
 from models.transmission import model as transmission_model
 from models.vehicle import wheel_demand
 
@@ -42,7 +43,7 @@ def test_energy_identity_holds_symbolically(layout, mode):
     """P_e = P_w + P_brake + P_J + sum(losses) for any values, converged CVT torque or not."""
     pt = powertrain(layout)
     syms = [ca.SX.sym(n) for n in ("w_w", "t_w", "r", "t_cvt", "t_b", "w_prev", "dt", "rate", "w_e")]
-    p = point(pt, mode, *syms)
+    p = point(pt, mode, *syms, ratio_rate_max_per_s=1.0)
     residual = p.engine_power_W - (p.wheel_power_W + p.brake_power_W + p.engine_inertia_power_W
                                    + sum(p.losses_W.values()))
     f = ca.Function("r", syms, [residual, p.engine_power_W])
@@ -53,14 +54,17 @@ def test_energy_identity_holds_symbolically(layout, mode):
         r, power = (float(v) for v in f(*rng.uniform(lo, hi)))
         assert abs(r) <= 1e-9 * max(1.0, abs(power))
     assert set(p.losses_W) == set(LOSS_COMPONENTS)
-    assert {"cvt_residual", "engine_torque_max", "engine_torque_min", "engine_speed_max"} <= set(p.constraints)
+    assert {"cvt_residual", "engine_torque_max", "engine_torque_min", "engine_speed_max", "ratio_rate"} <= set(
+        p.constraints) <= set(CONSTRAINT_NAMES)
+    assert ("clutch_slip_driving" in p.constraints) == (mode != "neutral")
+    assert ("lock_ratio" in p.constraints) == (mode == "lock")
 
 
 def test_point_function_is_the_point_expression():
     pt = powertrain("modified_cvpst")
     args = dict(wheel_speed_rad_s=30.0, wheel_torque_Nm=200.0, ratio=1.6, cvt_torque_in_Nm=20.0,
                 brake_torque_Nm=0.0, engine_speed_prev_rad_s=140.0, dt_s=1.0, ratio_rate_per_s=0.1,
-                engine_speed_rad_s=None)
+                engine_speed_rad_s=None, ratio_rate_max_per_s=1.0)
     syms = {k: ca.SX.sym(k) for k in args if k != "engine_speed_rad_s"}
     p = point(pt, "split", **syms)
     f = ca.Function("f", list(syms.values()), [p.fuel_rate_kg_s, p.engine_torque_Nm])
@@ -69,7 +73,8 @@ def test_point_function_is_the_point_expression():
     frame = evaluate_points(pt, "split", **{**args, "engine_speed_rad_s": w_e})
     assert frame.fuel_rate_kg_s[0] == pytest.approx(fuel, rel=1e-12)
     assert frame.engine_torque_Nm[0] == pytest.approx(torque, rel=1e-12)
-    assert point_function(pt, "split").n_out() == len(POINT_FIELDS)
+    assert point_function(pt, "split").n_out() == len(POINT_FIELDS) + len(CONSTRAINT_NAMES)
+    assert point_function(pt, "split").n_in() == len(POINT_INPUTS)
 
 
 @pytest.mark.parametrize("layout, mode", [m for m in MODES if m[1] != "neutral"] + [("cvpst", "neutral")])
@@ -98,9 +103,11 @@ def test_pump_ratio_rate_term_is_additive():
     rate = np.array([-1.0, -0.3, 0.0, 0.4, 1.0])
     moving = tm.solve_backward(w, t_out, r, rate).torque_in_Nm.to_numpy()
     steady = tm.solve_backward(w, t_out, r, 0.0).torque_in_Nm.to_numpy()
-    np.testing.assert_allclose(moving - steady, pump_torque_change_Nm(powertrain("cvpst"), "split", w, rate),
-                               atol=1e-9)
-    assert np.all(pump_torque_change_Nm(powertrain("cvpst"), "split", w, rate)[rate != 0] > 0)
+    from models import pump
+
+    extra = pump_rate_power_W(powertrain("cvpst"), "split", rate) * np.asarray(pump.torque_per_W(w, tm.params.pump))
+    np.testing.assert_allclose(moving - steady, extra, atol=1e-9)
+    assert np.all(extra[rate != 0] > 0)
 
 
 def test_inertia_power_telescopes():
@@ -109,102 +116,6 @@ def test_inertia_power_telescopes():
     dt = np.array([1.0, 0.5, 2.0, 1.0])
     energy = np.sum(inertia_power_W(w[:-1], w[1:], dt, e) * dt)
     assert energy == pytest.approx(0.5 * e.inertia_kg_m2 * (w[-1] ** 2 - w[0] ** 2), rel=1e-12)
-
-
-@pytest.mark.parametrize("layout", list(LAYOUTS))
-def test_candidates_close_the_energy_balance_and_respect_the_limits(layout):
-    pt = powertrain(layout)
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    lay = LAYOUTS[layout]
-    out = evaluate_candidates(pt, demand, lay.drive_mode, np.linspace(*drive_ratio_range(layout, DEFAULT), 12))
-    ok = out["feasible"]
-    assert ok.any()
-    values = {k: v[ok] for k, v in out.items() if k in POINT_FIELDS}
-    assert np.all(balance_residual(values) <= 1e-9)
-    assert np.all(values["engine_torque_Nm"] <= values["max_torque_Nm"] + 1e-7)
-    assert np.all(values["engine_torque_Nm"] >= values["motoring_torque_Nm"] - 1e-7)
-    assert np.all(np.abs(values["cvt_residual_Nm"]) <= 1e-7)
-    assert np.all(values["brake_power_W"] >= 0)
-    assert np.all(values["loss_launch_clutch_W"] >= 0)
-    assert np.all(values["engine_speed_rad_s"] >= pt.engine.idle_speed_rad_s - 1e-9)
-    # brakes only on a braking demand, and never more than it
-    t_w = np.broadcast_to(demand.wheel_torque_Nm[:, None], ok.shape)[ok]
-    assert np.all(values["brake_torque_Nm"][t_w >= 0] == 0)
-    assert np.all(values["brake_torque_Nm"] <= np.maximum(-t_w, 0) + 1e-9)
-    # an engaged mode never at standstill
-    assert not ok[demand.wheel_speed_rad_s == 0].any()
-
-
-def test_braking_shares_engine_and_friction_brakes():
-    """Hard braking: engine at its motoring torque (fuel cut), the brakes take the rest;
-    gentle braking: the engine alone, no brakes."""
-    pt = powertrain("cvpst")
-    v = [60.0, 60.0, 52.0, 44.0, 43.1, 42.2]  # km/h: hard braking, then a gentle slowdown
-    demand = wheel_demand(DriveCycle.from_kmh("brake", np.arange(6.0), v), pt.vehicle)
-    out = evaluate_candidates(pt, demand, "split", [1.0, 1.5])
-    hard, gentle = 1, 3
-    assert demand.wheel_torque_Nm[hard] < demand.wheel_torque_Nm[gentle] < 0
-    assert out["feasible"][hard].all() and out["feasible"][gentle].all()
-    np.testing.assert_allclose(out["engine_torque_Nm"][hard], out["motoring_torque_Nm"][hard], atol=1e-7)
-    assert np.all(out["brake_power_W"][hard] > 0)
-    e = pt.engine  # fuel cut: at most the smoothing's eps ln 2 of fuel mep (docs/engine.md)
-    cut = e.fuel_cutoff_smoothing_Pa * np.log(2) * e.displacement_m3 * out["engine_speed_rad_s"][hard] / (
-        4 * np.pi * e.fuel_lower_heating_value_J_kg)
-    assert np.all(out["fuel_rate_kg_s"][hard] <= cut * (1 + 1e-9))
-    assert np.all(out["brake_power_W"][gentle] == 0)
-    assert np.all(out["engine_torque_Nm"][gentle] > out["motoring_torque_Nm"][gentle])
-
-
-def test_neutral_at_standstill_and_braking_below_idle():
-    pt = powertrain("cvpst")
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    drive = CandidateGrid(pt, demand, "split")
-    neutral = CandidateGrid(pt, demand, "neutral")
-    standstill = demand.wheel_speed_rad_s == 0
-    assert not drive.admissible[standstill].any() and neutral.admissible[standstill].all()
-    # braking where the input would turn below idle in every ratio: only neutral
-    low = (demand.wheel_torque_Nm < 0) & (demand.wheel_speed_rad_s * pt.driveline.final_drive_ratio * 3.0
-                                          < pt.engine.idle_speed_rad_s)
-    assert low.any() and not drive.admissible[low].any() and neutral.admissible[low].all()
-    # in traction, neutral is never admissible
-    assert not neutral.admissible[demand.wheel_torque_Nm > 0].any()
-
-
-def test_launch_clutch_slips_only_in_the_launch_ratio_and_below_idle():
-    pt = powertrain("shaft_cvt")
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    grid = CandidateGrid(pt, demand, "drive", [0.4, 1.0, 2.5])
-    slipping = grid.admissible & (grid.engine_speed_rad_s > grid.input_speed_rad_s)
-    assert slipping.any()
-    assert not slipping[:, :2].any()  # only at 2.5, the launch ratio
-    w_in = grid.input_speed_rad_s[slipping]
-    assert np.all(w_in < pt.engine.idle_speed_rad_s + pt.clutch.blend_width_rad_s / 2)
-
-
-@pytest.mark.parametrize("layout", list(LAYOUTS))
-def test_the_engine_driven_pump_turns_at_engine_speed_while_the_clutch_slips(layout):
-    """Launch candidates (clutch slipping, input below idle): the pump absorbs its torque at
-    the engine's speed, not at the input's, and the energy balance still closes."""
-    from models import layouts, pump
-
-    pt = powertrain(layout)
-    mode = layouts.layout(layout).drive_mode
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    r_max = pt.ratio_range(mode)[1]
-    c = evaluate_candidates(pt, demand, mode, ratios=[r_max], engine_speed_floors_rad_s=[130.0])
-    slip = c["feasible"][:, 0] & (c["slip_speed_rad_s"][:, 0] > 1.0)
-    assert slip.any()
-    params = pt.transmission(mode).params
-    duty = layouts.pump_duty(layout, mode, params)
-    w_e, w_in = c["engine_speed_rad_s"][slip, 0], c["input_speed_rad_s"][slip, 0]
-    at_engine = np.array([float(pump.torque_Nm(w, duty, params.pump)) * w for w in w_e])
-    at_input = np.array([float(pump.torque_Nm(w, duty, params.pump)) * w for w in w_in])
-    np.testing.assert_allclose(c["loss_pump_W"][slip, 0], at_engine, rtol=1e-12)
-    if duty != "none":
-        # below full-power speed the pump's power follows its speed
-        assert np.all(at_engine >= at_input * (1 - 1e-12)) and np.any(at_engine > 1.5 * at_input)
-    values = {k: v[slip, 0] for k, v in c.items() if k in POINT_FIELDS}
-    assert np.all(balance_residual(values) < 1e-9)
 
 
 def test_schedule_with_a_trace_miss():
@@ -225,28 +136,6 @@ def test_schedule_with_a_trace_miss():
     assert (missed.power_short_W > 0).all()
     np.testing.assert_allclose(missed.engine_torque_Nm, missed.max_torque_Nm, atol=1e-7)
     assert np.all(balance_residual(frame) <= 1e-9)
-
-
-def test_lossy_final_drive_enters_the_balance():
-    pt = powertrain("direct_drive_cvpst", driveline_=DrivelineParameters(2.9, 0.97))
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    out = evaluate_candidates(pt, demand, "lock")
-    ok = out["feasible"]
-    values = {k: v[ok] for k, v in out.items() if k in POINT_FIELDS}
-    assert np.all(balance_residual(values) <= 1e-9)
-    assert np.all(values["loss_final_drive_W"] >= -1e-9) and values["loss_final_drive_W"].max() > 0
-
-
-def test_traction_only_model_brakes_with_the_friction_brakes_alone():
-    pt = powertrain("cvpst", "fox2003")
-    assert pt.traction_only
-    demand = wheel_demand(ramp_cycle(), pt.vehicle)
-    out = evaluate_candidates(pt, demand, "split", [1.0, 1.5, 2.0])
-    braking = (demand.wheel_torque_Nm < 0)[:, None] & out["feasible"]
-    assert braking.any()
-    np.testing.assert_allclose(out["brake_power_W"][braking],
-                               -np.broadcast_to(demand.wheel_power_W[:, None], braking.shape)[braking], rtol=1e-12)
-    assert np.all(out["output_torque_Nm"][braking] == 0)
 
 
 def test_schedule_with_given_engine_speeds_slips_the_clutch_anywhere_in_traction():
