@@ -71,7 +71,8 @@ def _static_function(pt: Powertrain, mode: str):
         max_torque_Nm=zero, motoring_torque_Nm=zero, idle_speed_rad_s=e.idle_speed_rad_s,
         max_speed_rad_s=e.max_speed_rad_s, wheel_torque_Nm=t_w, brake_torque_Nm=zero, output_torque_Nm=t_out,
         clutch_loss_W=launch_clutch.loss_W(t_c, w_e, w_in), cvt_residual_Nm=zero, cvt_torque_in_Nm=t_cvt,
-        rated_cvt_torque_Nm=pt.rated_cvt_torque_Nm, ratio=r, ratio_rate_per_s=zero, ratio_rate_max_per_s=1.0)
+        rated_cvt_torque_Nm=pt.rated_cvt_torque_Nm, ratio=r, ratio_rate_per_s=zero, ratio_rate_max_per_s=1.0,
+        parked_ratio=pt.ratio_range("neutral")[0])
     margins = [ca.fmin(c[n].expression - c[n].lower, c[n].upper - c[n].expression) if n in c else ca.SX(ca.inf)
                for n in STATIC_CONSTRAINTS]
     return compiled(ca.Function("static_margins", [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(

@@ -83,12 +83,12 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
                          input_speed_rad_s, engine_torque_Nm, max_torque_Nm, motoring_torque_Nm, idle_speed_rad_s,
                          max_speed_rad_s, wheel_torque_Nm, brake_torque_Nm, output_torque_Nm, clutch_loss_W,
                          cvt_residual_Nm, cvt_torque_in_Nm, rated_cvt_torque_Nm, ratio, ratio_rate_per_s,
-                         ratio_rate_max_per_s) -> dict:
+                         ratio_rate_max_per_s, parked_ratio) -> dict:
     """The constraint set of one interval: name -> `Bound` (CasADi expressions or numbers).
 
     ``wheel_torque_Nm`` is what the wheels get (the demand, or less at a trace miss);
-    ``ratio`` the CVT state the solver chose (lock: must be 1); ``ratio_rate_per_s`` the rate
-    of the CVT state (module docstring). Names are stable: the NLP and the tests refer to them.
+    ``ratio`` the CVT state the solver chose (lock: must be 1; neutral: ``parked_ratio``, the
+    launch ratio); ``ratio_rate_per_s`` the rate of the CVT state (module docstring). Names are stable: the NLP and the tests refer to them.
     """
     inf = math.inf
     slip = engine_speed_rad_s - input_speed_rad_s
@@ -112,6 +112,8 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     c["ratio_rate"] = Bound(ratio_rate_per_s, -ratio_rate_max_per_s, ratio_rate_max_per_s)
     if lock:
         c["lock_ratio"] = Bound(ratio - 1.0, 0.0, 0.0)
+    if not engaged:
+        c["neutral_ratio"] = Bound(ratio - parked_ratio, 0.0, 0.0)
     if loaded_cvt:
         c["cvt_torque"] = Bound(cvt_torque_in_Nm, -rated_cvt_torque_Nm, rated_cvt_torque_Nm)
     return c

@@ -129,7 +129,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
             brake = np.where(braking, np.maximum(at_wheel - demand.wheel_torque_Nm[k], 0.0), 0.0)
             wheel = np.where(cat == rules.SHORT, at_wheel, wheel)
         frame = evaluate_points(pt, m, wheel_speed_rad_s=demand.wheel_speed_rad_s[k], wheel_torque_Nm=wheel,
-                                ratio=r[k], cvt_torque_in_Nm=t_cvt, brake_torque_Nm=brake,
+                                ratio=state[k], cvt_torque_in_Nm=t_cvt, brake_torque_Nm=brake,
                                 engine_speed_prev_rad_s=w_prev[k], dt_s=demand.dt_s[k], ratio_rate_per_s=rate[k],
                                 engine_speed_rad_s=w_e[k], ratio_rate_max_per_s=rate_max)
         for f in POINT_FIELDS:

@@ -272,7 +272,8 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
         output_torque_Nm=t_out, clutch_loss_W=loss_clutch, cvt_residual_Nm=bp.cvt_residual_Nm,
         cvt_torque_in_Nm=cvt_torque_in_Nm, rated_cvt_torque_Nm=tm.params.cvt.rated_torque_Nm, ratio=ratio,
         ratio_rate_per_s=ratio_rate_per_s,
-        ratio_rate_max_per_s=pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else ratio_rate_max_per_s)
+        ratio_rate_max_per_s=pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else ratio_rate_max_per_s,
+        parked_ratio=pt.ratio_range("neutral")[0])
     return PowertrainPoint(
         mode, wheel_speed_rad_s, wheel_torque_Nm, wheel_torque_Nm * wheel_speed_rad_s, brake,
         brake * wheel_speed_rad_s, w_out, t_out, w_in, t_in, r, bp.cvt_ratio, cvt_torque_in_Nm,
@@ -295,7 +296,7 @@ POINT_FIELDS = ("wheel_power_W", "brake_torque_Nm", "brake_power_W", "output_spe
 #: every constraint of `models.constraints.interval_constraints` (a mode may lack some)
 CONSTRAINT_NAMES = ("cvt_residual", "engine_torque_max", "engine_torque_min", "engine_speed_max",
                     "engine_speed_min", "brake_torque_min", "brake_torque_max", "clutch_slip", "clutch_slip_driving",
-                    "clutch_loss", "ratio_rate", "output_torque_min", "lock_ratio", "cvt_torque")
+                    "clutch_loss", "ratio_rate", "output_torque_min", "lock_ratio", "neutral_ratio", "cvt_torque")
 #: the constraints' margins after POINT_FIELDS: min(value - lower, upper - value), negative
 #: where violated, +inf for a constraint the mode does not have
 MARGIN_FIELDS = tuple(f"margin_{c}" for c in CONSTRAINT_NAMES)

@@ -34,6 +34,7 @@ import numpy as np
 
 from models import layouts
 from models.compiled import compiled
+from models.constraints import Bound
 from models.powertrain import Powertrain, point
 from models.vehicle import WheelDemand
 from ocp.candidates import serves_in_full
@@ -143,31 +144,34 @@ class CycleProblem:
         weights = [p[N_DATA + m] if idx.fixed else x[idx.weight(m)] for m in range(len(modes))]
         a_neutral = weights[modes.index("neutral")]
         fuel = torque_excess = torque_reserve = clutch = cvt_hi = cvt_lo = residual = 0.0
-        residuals = []
+        residuals, sets = [], {}
         for m, mode in enumerate(modes):
             j = idx.cvt(m)
             t_cvt = x[j] * CVT_TORQUE_NOMINAL_NM if j is not None else ca.SX(0.0)
             if idx.fixed:  # the other modes (weight 0) at a harmless torque: finite, derivative-free
                 t_cvt = weights[m] * t_cvt + (1.0 - weights[m]) * IDLE_CVT_TORQUE_NM
-            q = point(pt, mode, wheel_speed, wheel_torque, r, t_cvt, t_b, w_prev, dt, rate, w_e)
+            q = point(pt, mode, wheel_speed, wheel_torque, r, t_cvt, t_b, w_prev, dt, rate, w_e, rate_max)
+            c = sets[mode] = q.constraints  # the interval's constraint set: every row below is from it
             a = weights[m]
             if j is not None:  # (an unloaded CVT's residual is its torque, 0 here)
-                residuals.append(q.cvt_residual_Nm / TORQUE_SCALE_NM)
-            residual += a * q.cvt_residual_Nm / TORQUE_SCALE_NM
+                residuals.append(c["cvt_residual"].expression / TORQUE_SCALE_NM)
+            residual += a * c["cvt_residual"].expression / TORQUE_SCALE_NM
             fuel += a * q.fuel_rate_kg_s
-            torque_excess += a * (q.engine_torque_Nm - q.max_torque_Nm)
-            torque_reserve += a * (q.engine_torque_Nm - q.motoring_torque_Nm)
-            cvt_hi += a * (t_cvt - rated_cvt_torque)
-            cvt_lo += a * (t_cvt + rated_cvt_torque)
+            torque_excess += a * (c["engine_torque_max"].expression - c["engine_torque_max"].upper)
+            torque_reserve += a * (c["engine_torque_min"].expression - c["engine_torque_min"].lower)
+            rating = c.get("cvt_torque", Bound(t_cvt, -rated_cvt_torque, rated_cvt_torque))
+            cvt_hi += a * (rating.expression - rating.upper)
+            cvt_lo += a * (rating.expression - rating.lower)
             if mode != "neutral":
-                clutch += a * (w_e - q.input_speed_rad_s)
+                clutch += a * c["clutch_slip"].expression
+        rate_row = sets[modes[0]]["ratio_rate"]
         fuel_g = 1e3 * fuel * dt
         inf = math.inf
         if idx.fixed:
             # the switch costs are constant (added in `solve`); the CVT torque within its rating
             # and lock's ratio 1 are bounds (`bounds`); the clutch's upper bound is data (`solve`)
             g = [residual, torque_excess / TORQUE_SCALE_NM, torque_reserve / TORQUE_SCALE_NM,
-                 clutch / SPEED_NOMINAL_RAD_S, rate / rate_max]
+                 clutch / SPEED_NOMINAL_RAD_S, rate_row.expression / rate_row.upper]
             self.g_lb, self.g_ub = np.array([0.0, -inf, 0.0, 0.0, -1.0]), np.array([0.0, 0.0, inf, inf, 1.0])
             return fuel_g, ca.vertcat(*g), fuel_g
         switches = sum(ca.sqrt((x[idx.weight(m)] - x_prev[idx.weight(m)]) ** 2 + self.settings.switch_smoothing ** 2)
@@ -183,15 +187,19 @@ class CycleProblem:
             # the launch clutch may slip only while driving (T_in > 0, so its loss is >= 0);
             # when braking the engine turns with the input or the mode is neutral
             (clutch - (slip_allowed + a_neutral) * pt.engine.max_speed_rad_s) / SPEED_NOMINAL_RAD_S,
-            rate / rate_max,
+            rate_row.expression / rate_row.upper,
         ]
         lb = [0.0] * len(residuals) + [0.0, -inf, 0.0, -inf, 0.0, 0.0, -inf, -1.0]
         ub = [0.0] * len(residuals) + [0.0, 0.0, inf, 0.0, inf, inf, 0.0, 1.0]
-        if "lock" in modes:  # lock only at 1:1: r <= 1 + (r_max - 1)(1 - a_lock), linear
+        if "lock" in modes:  # lock only at 1:1: r - 1 <= (r_max - 1)(1 - a_lock), linear
             a_lock = weights[modes.index("lock")]
-            g.append(r - 1.0 - (ratio_max - 1.0) * (1.0 - a_lock))
+            g.append(sets["lock"]["lock_ratio"].expression - (ratio_max - 1.0) * (1.0 - a_lock))
             lb.append(-inf)
             ub.append(0.0)
+        # neutral parks the CVT in the launch ratio: r - r_max >= -(r_max - r_min)(1 - a_neutral)
+        g.append(sets["neutral"]["neutral_ratio"].expression + (ratio_max - self.ratio_min) * (1.0 - a_neutral))
+        lb.append(0.0)
+        ub.append(inf)
         self.g_lb, self.g_ub = np.array(lb), np.array(ub)
         return cost, ca.vertcat(*g), fuel_g
 
@@ -325,6 +333,8 @@ class CycleProblem:
                     lo[3, on] = floor
                 if mode == "lock":
                     hi[0, on] = 1.0  # lock only at 1:1
+                if mode == "neutral":
+                    lo[0, on] = self.ratio_max  # the CVT parked in the launch ratio
             return lo, hi
         allowed = self.available_modes(demand)
         for m, mode in enumerate(modes):
@@ -342,19 +352,22 @@ class CycleProblem:
     def available_modes(self, demand: WheelDemand) -> np.ndarray:
         """(modes x n) 1 where a mode can serve the interval, else 0.
 
-        Neutral only where the wheel torque is <= 0 (the brakes take it). While braking
-        the clutch must not slip, so a driving mode needs its input at idle speed or
-        above within its ratio range. Lock (ratio 1) where its one candidate is feasible:
-        the engine's torque suffices without torque multiplication.
+        While braking the clutch must not slip, so a driving mode needs its input at idle
+        speed or above within its ratio range. Neutral (the brakes take the demand, the CVT
+        parked in the launch ratio) only while braking where not even the launch ratio keeps
+        the clutch closed, and at standstill: where it is needed, as for the causal
+        controllers (at speed the engine brakes with its fuel cut for less). Lock (ratio 1)
+        where its one candidate serves the demand held steady.
         """
         modes = self.idx.modes
         w_out = demand.wheel_speed_rad_s * self.pt.driveline.final_drive_ratio
         braking = demand.wheel_torque_Nm <= 0.0
         idle = self.pt.engine.idle_speed_rad_s
+        closed = idle + 0.5 * self.pt.clutch.blend_width_rad_s  # the launch clutch closed above it
         out = np.ones((len(modes), self.n))
         for m, mode in enumerate(modes):
             if mode == "neutral":
-                out[m] = braking
+                out[m] = braking & (w_out * self.ratio_max <= closed)
             elif mode == "lock":  # one candidate per interval: whether it serves the demand held steady
                 out[m] = serves_in_full(self.pt, demand, "lock")
             else:
