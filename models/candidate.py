@@ -38,6 +38,9 @@ STATIC_CONSTRAINTS = ("engine_speed_max", "engine_speed_min", "clutch_slip", "cl
 SCREEN_TOLERANCE_Nm = 1e-8
 #: residual tolerance of the exact evaluation's solves, N m
 EXACT_TOLERANCE_Nm = 1e-10
+#: the share of the CVT's rated torque that the candidates let it take where a demand asks
+#: more (their cap is a linear estimate; the exact CVT torque is checked against the rating)
+CAP_SHARE = 0.995
 
 
 @functools.lru_cache(maxsize=64)
@@ -152,12 +155,18 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     traction = (p_w > 0) & (mode != "neutral")
     with np.errstate(divide="ignore", invalid="ignore"):
         per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
-    # the kinematic constraints, from the interval's own constraint set; the CVT's torque
-    # where the engine at its maximum torque (held steady) limits what it transmits
+    # the most the transmission may take: the clutch torque at which the CVT reaches its
+    # rating (linear between nothing delivered and the demand; `CAP_SHARE` of it, since the
+    # exact CVT torque there is checked against the rating itself)
+    rated = pt.rated_cvt_torque_Nm * CAP_SHARE
+    over_rating = traction & (np.abs(t_cvt) > rated) & (np.abs(t_cvt) > np.abs(cvt0))
     with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.clip((t_max - pump_e - clutch0) / np.where(span > 1e-9, span, 1.0), 0.0, 1.0)
-    t_cvt_held = np.where(traction & (span > 1e-9), cvt0 + reach * (t_cvt - cvt0), t_cvt)
-    margins = evaluate(_static_function(pt, mode), w_e, w_in, t_w, clutch, t_cvt_held, t_out, r_used)
+        share = (rated - np.abs(cvt0)) / np.where(over_rating, np.abs(t_cvt) - np.abs(cvt0), 1.0)
+    cap = np.where(over_rating, clutch0 + np.clip(share, 0.0, 1.0) * span, np.inf)
+    # the kinematic constraints, from the interval's own constraint set (the CVT's torque at
+    # what it transmits: the demand, or the cap)
+    t_cvt_taken = np.where(over_rating, np.sign(t_cvt) * rated, t_cvt)
+    margins = evaluate(_static_function(pt, mode), w_e, w_in, t_w, clutch, t_cvt_taken, t_out, r_used)
     static_ok = np.ones(n, dtype=bool)
     for margin in margins:
         static_ok &= margin >= -rules.TORQUE_TOLERANCE_Nm
@@ -165,7 +174,7 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
         static_ok &= np.abs(cvt0) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm
     base = clutch + pump_e
     zero = clutch0 + pump_e
-    out = {"input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
+    out = {"torque_cap_Nm": cap + pump_e, "input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
            "clutch_torque_zero_Nm": clutch0, "cvt_torque_zero_Nm": cvt0, "torque_base_Nm": base,
            "torque_zero_Nm": zero, "pump_torque_per_W": per_w, "pump_input_Nm": pump_in, "pump_engine_Nm": pump_e,
            "max_torque_Nm": t_max, "motoring_torque_Nm": t_mot, "energy_J": energy, "wheel_power_per_Nm": per_nm,
@@ -186,7 +195,8 @@ def engine_side(pt: Powertrain, mode: str, candidates: dict, energy_prev_J, pump
     (broadcast against the candidates); ``tolerance_Nm`` as there (0: a solver choosing)."""
     c = candidates
     return rules.engine_rule_numbers(
-        torque_base_Nm=c["torque_base_Nm"], torque_zero_Nm=c["torque_zero_Nm"], energy_prev_J=energy_prev_J,
+        torque_base_Nm=c["torque_base_Nm"], torque_zero_Nm=c["torque_zero_Nm"], torque_cap_Nm=c["torque_cap_Nm"],
+        energy_prev_J=energy_prev_J,
         energy_J=c["energy_J"], engine_speed_rad_s=c["engine_speed_rad_s"], dt_s=dt_s, pump_power_W=pump_power_W,
         pump_torque_per_W=c["pump_torque_per_W"], max_torque_Nm=c["max_torque_Nm"],
         motoring_torque_Nm=c["motoring_torque_Nm"], braking=c["braking"], neutral=float(mode == "neutral"),

@@ -21,10 +21,10 @@ written here once, in two forms of the same rules:
     motoring torque (fuel cut), the friction brakes take the rest; not admissible if even
     with all the braking on the brakes the engine would fall below its motoring torque
     (it cannot release its inertia energy that fast);
-  - **trace miss** (traction demand): above the engine's maximum torque the engine runs
-    at its maximum and the wheels get less (the energy short); not admissible if the
-    engine could not even carry the transmission with nothing delivered. In neutral a
-    traction demand is all short;
+  - **trace miss** (traction demand): above the engine's maximum torque, or above what the
+    transmission may take within its CVT's rated torque, the engine runs at that limit and
+    the wheels get less (the energy short); not admissible if the engine could not even
+    carry the transmission with nothing delivered. In neutral a traction demand is all short;
   - otherwise the engine torque must lie within its motoring and maximum torque.
 
 The DP's C sweep includes this function's generated C code (:func:`engine_rule_c_source`),
@@ -51,7 +51,7 @@ import numpy as np
 from models.compiled import compiled, evaluate
 
 __all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "FULL", "BRAKES", "SHORT",
-           "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_c_source", "violations"]
+           "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_c_source"]
 
 #: tolerance of the exact evaluation's checks on torques (N m) and on every other
 #: constraint in its own unit (rad/s, 1/s): the screening solves of the candidates are
@@ -63,8 +63,9 @@ TORQUE_TOLERANCE_Nm = 1e-6
 FULL, BRAKES, SHORT = 1.0, 2.0, 3.0
 
 #: inputs of :func:`engine_rule`, in order
-RULE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "energy_prev_J", "energy_J", "engine_speed_rad_s", "dt_s",
-               "pump_power_W", "pump_torque_per_W", "max_torque_Nm", "motoring_torque_Nm", "braking",
+RULE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "energy_prev_J", "energy_J",
+               "engine_speed_rad_s", "dt_s", "pump_power_W", "pump_torque_per_W", "max_torque_Nm",
+               "motoring_torque_Nm", "braking",
                "neutral", "wheel_power_per_Nm", "wheel_power_demand_W", "tolerance_Nm")
 #: outputs of :func:`engine_rule`, in order
 RULE_OUTPUTS = ("engine_torque_Nm", "category", "power_short_W", "admissible", "engine_torque_demand_Nm",
@@ -119,20 +120,9 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     return c
 
 
-def violations(constraints: dict, values: dict, tolerance: float = TORQUE_TOLERANCE_Nm) -> dict:
-    """Per constraint name, a boolean array: where its numbers (``values[name]``: the
-    expression, lower and upper bound evaluated) lie outside the bounds by more than
-    ``tolerance``."""
-    out = {}
-    for name in constraints:
-        value, lower, upper = (np.asarray(v, dtype=float) for v in values[name])
-        out[name] = ~((value >= lower - tolerance) & (value <= upper + tolerance))
-    return out
-
-
-def engine_rule(torque_base_Nm, torque_zero_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s, pump_power_W,
-                pump_torque_per_W, max_torque_Nm, motoring_torque_Nm, braking, neutral, wheel_power_per_Nm,
-                wheel_power_demand_W, tolerance_Nm):
+def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s,
+                pump_power_W, pump_torque_per_W, max_torque_Nm, motoring_torque_Nm, braking, neutral,
+                wheel_power_per_Nm, wheel_power_demand_W, tolerance_Nm):
     """The engine side of one candidate after a history (module docstring), as expressions.
 
     ``torque_base_Nm``: engine torque for the full demand held steady (the torque through
@@ -159,15 +149,17 @@ def engine_rule(torque_base_Nm, torque_zero_Nm, energy_prev_J, energy_J, engine_
     # braking: down to the motoring torque by the engine, the rest by the brakes
     shared = engaged_braking * (need < motoring_torque_Nm)
     # traction above the engine's maximum: the engine at its maximum, the wheels short
-    over = (neutral < 0.5) * traction * (need > max_torque_Nm + tolerance_Nm)
-    torque = ca.if_else(shared, motoring_torque_Nm, ca.if_else(over, max_torque_Nm, need))
+    # traction above what the engine or the transmission may take: at that limit, the wheels short
+    limit = ca.fmin(max_torque_Nm, torque_cap_Nm + coupling)
+    over = (neutral < 0.5) * traction * (need > limit + tolerance_Nm)
+    torque = ca.if_else(shared, motoring_torque_Nm, ca.if_else(over, limit, need))
     category = ca.if_else(shared, BRAKES, ca.if_else(over + (neutral > 0.5) * traction, SHORT, FULL))
-    short = ca.if_else(over, (need - max_torque_Nm) * wheel_power_per_Nm,
+    short = ca.if_else(over, (need - limit) * wheel_power_per_Nm,
                        ca.if_else((neutral > 0.5) * traction, wheel_power_demand_W, 0.0))
     within = (torque <= max_torque_Nm + tolerance_Nm) * (torque >= motoring_torque_Nm - tolerance_Nm)
     # braking: the brakes can take enough; a miss: the engine still carries the transmission
     enough = (ca.if_else(shared, zero >= motoring_torque_Nm - tolerance_Nm, 1.0)
-              * ca.if_else(over, zero <= max_torque_Nm + tolerance_Nm, 1.0))
+              * ca.if_else(over, zero <= limit + tolerance_Nm, 1.0))
     return torque, category, short, within * enough, need, zero
 
 

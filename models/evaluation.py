@@ -112,11 +112,11 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
             wheel = np.where(cat == rules.SHORT, 0.0, wheel)  # traction in neutral: nothing arrives
         else:
             t_out = c["output_torque_Nm"].copy()
-            # brakes sharing or a miss: the clutch torque that puts the engine at its limit
-            limit = np.where(cat == rules.BRAKES, c["motoring_torque_Nm"], c["max_torque_Nm"])
+            # brakes sharing or a miss: the clutch torque that puts the engine at the rule's torque
             cut = (cat == rules.BRAKES) | (cat == rules.SHORT)
             if cut.any():
-                target = c["clutch_torque_Nm"][cut] - (side["engine_torque_demand_Nm"][cut] - limit[cut])
+                target = c["clutch_torque_Nm"][cut] - (side["engine_torque_demand_Nm"][cut]
+                                                       - side["engine_torque_Nm"][cut])
                 t0, t1 = c["clutch_torque_zero_Nm"][cut], c["clutch_torque_Nm"][cut]
                 span = t1 - t0
                 frac = np.clip((target - t0) / np.where(span != 0.0, span, 1.0), 0.0, 1.0)
@@ -137,11 +137,13 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
         delivered[k] = wheel
         category[k] = cat
         ok = side["admissible"].copy()
-        reasons = np.where(ok, "", "engine torque (the rule of models.constraints.engine_rule)").astype(object)
-        for name in CONSTRAINT_NAMES:
+        reasons = np.full(k.size, "", dtype=object)
+        for name in CONSTRAINT_NAMES:  # a broken constraint named first, then the engine rule
             violated = frame[f"margin_{name}"].to_numpy() < -rules.TORQUE_TOLERANCE_Nm
             ok &= ~violated
             reasons = np.where(violated & (reasons == ""), name, reasons)
+        reasons = np.where(~ok & (reasons == ""), "the engine torque after the history (inertia, pump, brake share: "
+                           "models.constraints.engine_rule)", reasons)
         admissible[k] = ok
         broken[k] = reasons
     if not admissible.all():

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from models.compiled import library
-from models.constraints import RULE_INPUTS, engine_rule_c_source
+from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.vehicle import WheelDemand
 from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
@@ -59,9 +59,13 @@ def _kernel():
     """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
     arguments are passed by `_Sweep.run` in the order of the C signature."""
     # the generated rule as a static inline function of this library (so that the compiler
-    # inlines it into the sweep's loop; an exported function could be interposed)
-    source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n"
-              + Path(__file__).with_name("dp_sweep.c").read_text())
+    # inlines it into the sweep's loop; an exported function could be interposed), and the
+    # positions of its arguments by name
+    names = [f"#define RULE_{name.upper()} {i}" for i, name in enumerate(RULE_INPUTS)]
+    names += [f"#define RULE_OUT_{name.upper()} {i}" for i, name in enumerate(RULE_OUTPUTS)]
+    names += [f"#define RULE_N_IN {len(RULE_INPUTS)}", f"#define RULE_N_OUT {len(RULE_OUTPUTS)}"]
+    source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n" + "\n".join(names)
+              + "\n" + Path(__file__).with_name("dp_sweep.c").read_text())
     sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
     sweep.restype = ctypes.c_long
     return sweep
@@ -300,14 +304,3 @@ def evaluate_dp(pt: Powertrain, demand: WheelDemand, dp: dict, settings: OCPSett
     names = np.array(pt.modes, dtype=object)[dp["modes"]]
     return evaluate_schedule(pt, demand, names, dp["ratio"], engine_speeds_rad_s=dp["engine_speed_rad_s"],
                              allow_trace_miss=True, where=where, ratio_rate_max_per_s=settings.ratio_rate_max_per_s)
-
-
-def _check_rule_signature():  # the sweep passes the rule's inputs in this order
-    expected = ("torque_base_Nm", "torque_zero_Nm", "energy_prev_J", "energy_J", "engine_speed_rad_s", "dt_s",
-                "pump_power_W", "pump_torque_per_W", "max_torque_Nm", "motoring_torque_Nm", "braking", "neutral",
-                "wheel_power_per_Nm", "wheel_power_demand_W", "tolerance_Nm")
-    if RULE_INPUTS != expected:
-        raise RuntimeError(f"ocp/dp_sweep.c passes the engine rule's inputs as {expected}, the rule has {RULE_INPUTS}")
-
-
-_check_rule_signature()

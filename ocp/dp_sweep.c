@@ -2,7 +2,8 @@
 
    Compiled once by models.compiled.library (cc -O2, no fast-math, no FMA contraction:
    the arithmetic is done in the order written) together with the C code CasADi generates
-   for models.constraints.engine_rule, which this file includes first: the engine side of
+   for models.constraints.engine_rule, which ocp/dp.py puts before this file with the
+   positions of its inputs and outputs (RULE_<NAME>, RULE_OUT_<NAME>): the engine side of
    every move (inertia, pump, brake share, trace miss, torque window) is that function,
    not a copy of it. Called through ctypes, one chunk of intervals at a time.
 
@@ -10,7 +11,7 @@
    the uniform grid; neutral's is the launch ratio, where the CVT is parked), drive_of[s] (1
    where the ratio rate drives the pump), neutral_of[s]; order[] the states sorted by grid
    index, those of grid index g at order[first[g] .. first[g + 1]). Per interval k of the chunk and state s ([K][S], C order):
-   torque_base/zero, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
+   torque_base/zero/cap, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
    power per N m, steady fuel and steady engine torque, ok (the candidate is admissible
    at all). Per interval: dt, braking, wheel demand, can_go_on[k][m] (mode m can serve the
    interval in full: its dwell may be cut short), band[k] (grid steps the state may move),
@@ -73,7 +74,8 @@ static inline int better(long long s1, double f1, long long s2, double f2) {
 
 long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *grid_of, const unsigned char *drive_of,
               const unsigned char *neutral_of, long G, const long *order, const long *first,
-              const double *torque_base, const double *torque_zero, const double *energy, const double *w,
+              const double *torque_base, const double *torque_zero, const double *torque_cap, const double *energy,
+              const double *w,
               const double *per_w, const double *t_max, const double *t_mot, const double *per_nm,
               const double *fuel_base, const double *torque_steady, const unsigned char *ok, const double *dt,
               const unsigned char *braking, const double *demand_W, const unsigned char *can_go_on, const long *band,
@@ -109,28 +111,29 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
     }
     for (j = 0; j < S; ++j) {
       long mj = mode_of[j], gj = grid_of[j], q, nv = 0, v, t, p;
-      double f_steady, arg_v[15], res_v[6];
+      double f_steady, arg_v[RULE_N_IN], res_v[RULE_N_OUT];
       table_rows fuel_rows;
-      const double *arg[15];
-      double *res[6];
+      const double *arg[RULE_N_IN];
+      double *res[RULE_N_OUT];
       if (!ok[row + j]) continue;
       fuel_rows = rows_at(w[row + j], w0, dw, nw, nt, table);
       f_steady = table_fuel(fuel_rows, torque_steady[row + j], t0, dtq, nt);
-      for (q = 0; q < 15; ++q) arg[q] = arg_v + q;
-      for (q = 0; q < 6; ++q) res[q] = res_v + q;
-      arg_v[0] = torque_base[row + j];
-      arg_v[1] = torque_zero[row + j];
-      arg_v[3] = energy[row + j];
-      arg_v[4] = w[row + j];
-      arg_v[5] = step_dt;
-      arg_v[7] = per_w[row + j];
-      arg_v[8] = t_max[row + j];
-      arg_v[9] = t_mot[row + j];
-      arg_v[10] = braking[k];
-      arg_v[11] = neutral_of[j] ? 1.0 : 0.0;
-      arg_v[12] = per_nm[row + j];
-      arg_v[13] = demand_W[k];
-      arg_v[14] = 0.0; /* a solver choosing: no tolerance */
+      for (q = 0; q < RULE_N_IN; ++q) arg[q] = arg_v + q;
+      for (q = 0; q < RULE_N_OUT; ++q) res[q] = res_v + q;
+      arg_v[RULE_TORQUE_BASE_NM] = torque_base[row + j];
+      arg_v[RULE_TORQUE_ZERO_NM] = torque_zero[row + j];
+      arg_v[RULE_TORQUE_CAP_NM] = torque_cap[row + j];
+      arg_v[RULE_ENERGY_J] = energy[row + j];
+      arg_v[RULE_ENGINE_SPEED_RAD_S] = w[row + j];
+      arg_v[RULE_DT_S] = step_dt;
+      arg_v[RULE_PUMP_TORQUE_PER_W] = per_w[row + j];
+      arg_v[RULE_MAX_TORQUE_NM] = t_max[row + j];
+      arg_v[RULE_MOTORING_TORQUE_NM] = t_mot[row + j];
+      arg_v[RULE_BRAKING] = braking[k];
+      arg_v[RULE_NEUTRAL] = neutral_of[j] ? 1.0 : 0.0;
+      arg_v[RULE_WHEEL_POWER_PER_NM] = per_nm[row + j];
+      arg_v[RULE_WHEEL_POWER_DEMAND_W] = demand_W[k];
+      arg_v[RULE_TOLERANCE_NM] = 0.0; /* a solver choosing: no tolerance */
       /* the cost of each move into j from every source state i within the ratio-rate band
          (the states of grid indices gj - band .. gj + band: a slice of `order`) */
       {
@@ -141,14 +144,16 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
           if (!nlive[i]) continue;
           gi = grid_of[i];
           steps = gi > gj ? gi - gj : gj - gi;
-          arg_v[6] = drive_of[j] ? pump_power[k * (B + 1) + (steps < B ? steps : B)] : 0.0;
-          arg_v[2] = energy_prev[i];
+          arg_v[RULE_PUMP_POWER_W] = drive_of[j] ? pump_power[k * (B + 1) + (steps < B ? steps : B)] : 0.0;
+          arg_v[RULE_ENERGY_PREV_J] = energy_prev[i];
           engine_rule(arg, res, 0, 0, 0);
-          if (res_v[3] < 0.5) continue;
+          if (res_v[RULE_OUT_ADMISSIBLE] < 0.5) continue;
           valid[nv++] = i;
-          move_s[i] = (long long)(res_v[2] * step_dt * 1000.0 + 0.5); /* mJ, rounded (short >= 0) */
+          /* mJ, rounded (short >= 0) */
+          move_s[i] = (long long)(res_v[RULE_OUT_POWER_SHORT_W] * step_dt * 1000.0 + 0.5);
           move_f[i] = 1e3 * step_dt
-                      * (fuel_base[row + j] + (table_fuel(fuel_rows, res_v[0], t0, dtq, nt) - f_steady));
+                      * (fuel_base[row + j]
+                         + (table_fuel(fuel_rows, res_v[RULE_OUT_ENGINE_TORQUE_NM], t0, dtq, nt) - f_steady));
         }
       }
       /* staying in the mode advances the dwell counter; a switch resets it */

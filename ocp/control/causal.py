@@ -185,6 +185,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                 pump = np.where(st.drive_of & in_band, pump_table[r, np.minimum(steps, band[r])], 0.0)
             side = rules.engine_rule_numbers(
                 torque_base_Nm=data["torque_base_Nm"][r], torque_zero_Nm=data["torque_zero_Nm"][r],
+                torque_cap_Nm=data["torque_cap_Nm"][r],
                 energy_prev_J=energy_prev, energy_J=data["energy_J"][r], engine_speed_rad_s=np.maximum(
                     data["engine_speed_rad_s"][r], 1e-9), dt_s=dt, pump_power_W=pump,
                 pump_torque_per_W=data["pump_torque_per_W"][r], max_torque_Nm=data["max_torque_Nm"][r],
