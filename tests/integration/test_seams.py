@@ -1,0 +1,107 @@
+"""The seams: every solver's and controller's schedule through the one exact evaluation.
+
+`models.evaluation.evaluate_schedule` refuses a schedule that breaks any rule of the chain
+(`ModelInputError`); the DP, the NLP, the causal baselines and the schedule map must never
+hand it one, on the shipped cycles and on resampled, noisy and jittered variants of them.
+The DP's cost must be the exact fuel of its schedule, and where the car misses the trace,
+"available" must be what the best anticipating schedule delivers.
+"""
+import numpy as np
+import pytest
+
+import drive_cycles
+from drive_cycles import variants
+from models.layouts import LAYOUTS
+from models.powertrain import powertrain
+from models.vehicle import wheel_demand
+from ocp import OCPSettings, optimise
+from ocp.control import baseline
+from ocp.control.schedule_map import controller as map_controller
+from ocp.control.schedule_map import fit_policy
+from ocp.delivery import max_delivery
+from ocp.dp import evaluate_dp, solve_dp
+from ocp.solution import Solution
+
+LAYOUT_NAMES = list(LAYOUTS)
+
+
+def variant(cycle, kind):
+    return {"1s": lambda c: c, "0.5s": lambda c: variants.resampled(c, 0.5), "0.2s": lambda c: variants.resampled(c, 0.2),
+            "noise": variants.noisy, "jitter": variants.jittered}[kind](cycle)
+
+
+def fuel_g(frame):
+    return float((frame.fuel_rate_kg_s * frame.dt_s).sum() * 1e3)
+
+
+def check_every_solver(layout, cycle, nlp=True):
+    """Each solver's schedule, evaluated exactly (misses allowed: reported, not refused)."""
+    pt = powertrain(layout)
+    demand = wheel_demand(cycle, pt.vehicle)
+    settings = OCPSettings()
+    dp = solve_dp(pt, demand, settings)
+    frame = evaluate_dp(pt, demand, dp, settings)  # would raise ModelInputError on a broken rule
+    modes = frame["mode"].to_numpy()
+    exact = fuel_g(frame) + settings.mode_switch_cost_g * int((modes[1:] != modes[:-1]).sum())
+    assert dp["cost_g"] == pytest.approx(exact, rel=1e-5, abs=1e-3)  # the fuel table (ocp.dp): 1e-5 or 1 mg
+    short = float((frame.power_short_W * frame.dt_s).sum())
+    assert dp["short_J"] == pytest.approx(short, rel=0.05, abs=1.0)
+    for policy in baseline.POLICIES:
+        baseline.drive(pt, demand, policy, allow_trace_miss=True)
+    optimum = Solution(frame, {"layout": layout, "cycle": cycle.name, "model": "default", "vehicle": "reference",
+                               "solver": "dp"}, pt.engine)
+    map_controller.drive(pt, demand, fit_policy([optimum], layout), allow_trace_miss=True)
+    if nlp:
+        optimise(cycle, layout, "nlp", allow_trace_miss=True)  # its exact evaluation would refuse a broken rule
+
+
+@pytest.mark.parametrize("layout", LAYOUT_NAMES)
+@pytest.mark.parametrize("kind", ["1s", "0.5s", "0.2s", "noise", "jitter"])
+def test_every_schedule_passes_the_exact_evaluation(layout, kind):
+    urban = drive_cycles.get("wltc_class3b").window(0, 200)
+    check_every_solver(layout, variant(urban, kind), nlp=kind in ("1s", "jitter"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout", LAYOUT_NAMES)
+@pytest.mark.parametrize("name", drive_cycles.names(extra=True))
+@pytest.mark.parametrize("kind", ["1s", "0.5s", "0.2s", "noise", "jitter"])
+def test_every_schedule_passes_the_exact_evaluation_on_every_shipped_cycle(layout, name, kind):
+    check_every_solver(layout, variant(drive_cycles.get(name), kind), nlp=kind == "1s")
+
+
+def test_us06_available_is_what_the_best_anticipating_schedule_delivers():
+    """Around every miss of the DP's schedule on US06 (common CVPST), an NLP that maximises
+    the delivered energy over the window (the DP's modes, every constraint of the interval,
+    no end condition: an upper bound) delivers at most 1 % more than the DP's schedule; the
+    refusal lists what that schedule delivers."""
+    pt = powertrain("cvpst")
+    cycle = drive_cycles.get("us06")
+    demand = wheel_demand(cycle, pt.vehicle)
+    dp = solve_dp(pt, demand)
+    frame = evaluate_dp(pt, demand, dp)
+    miss = np.flatnonzero(frame.trace_miss.to_numpy())
+    assert miss.size > 0
+    with pytest.raises(Exception) as refused:
+        optimise(cycle, "cvpst", "dp")
+    listed = refused.value.misses
+    np.testing.assert_allclose(listed.available_W, frame.wheel_power_W.to_numpy()[miss])
+    hi = pt.ratio_range("split")[1]
+    state = np.where(frame["mode"] == "neutral", hi, frame.ratio)
+    clusters = []
+    for k in miss:
+        if clusters and k - clusters[-1][-1] <= 10:
+            clusters[-1].append(k)
+        else:
+            clusters.append([k])
+    guess = {"ratio": frame.ratio.to_numpy(), "engine_speed_rad_s": frame.engine_speed_rad_s.to_numpy(),
+             "cvt_torque_in_Nm": frame.cvt_torque_in_Nm.to_numpy()}
+    for cluster in clusters:
+        k0, k1 = max(1, cluster[0] - 10), min(len(demand.dt_s), cluster[-1] + 5)
+        best = max_delivery(pt, demand, frame["mode"].to_numpy(), k0, k1, float(frame.engine_speed_rad_s[k0 - 1]),
+                            float(state[k0 - 1]), guess=guess)
+        assert best["success"]
+        traction = demand.wheel_torque_Nm[k0:k1] > 0
+        delivered = float(np.sum((frame.wheel_power_W * frame.dt_s).to_numpy()[k0:k1][traction]))
+        assert best["delivered_J"] <= best["demand_J"] * (1 + 1e-9)
+        assert delivered >= 0.99 * best["delivered_J"], (k0, k1, delivered, best["delivered_J"])
