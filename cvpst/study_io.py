@@ -61,12 +61,12 @@ def as_list(value, everything: list[str]) -> list:
 
 def resolve_cycles(cycles, cycle_files, who: str, error: type[Exception]) -> list[DriveCycle]:
     """Shipped cycles by name (or `DriveCycle` objects; None or ``"all"``: every shipped
-    cycle, or none when ``cycle_files`` are given), then the cycle files; their file names
-    (`safe_name`) unique, else ``error``."""
+    cycle, or none when ``cycle_files`` are given), then the cycle files (paths, or cycles
+    read and prepared already); their file names (`safe_name`) unique, else ``error``."""
     if cycles is None and cycle_files:
         cycles = []
     resolved = [c if isinstance(c, DriveCycle) else drive_cycles.get(c) for c in as_list(cycles, drive_cycles.names())]
-    resolved += [drive_cycles.load_csv(path) for path in (cycle_files or ())]
+    resolved += [path if isinstance(path, DriveCycle) else drive_cycles.load_csv(path) for path in (cycle_files or ())]
     seen = {}
     for c in resolved:
         name = safe_name(c.name)

@@ -17,7 +17,7 @@ from ocp.dp import evaluate_dp, solve_dp
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem
 from ocp.settings import OCPSettings
-from ocp.solution import Solution
+from ocp.solution import Solution, cycle_meta
 
 #: solvers of `optimise`: the NLP (with the mixed-integer treatment of `OCPSettings.integer`)
 #: and dynamic programming over (mode, ratio)
@@ -95,7 +95,8 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
     original = wheel_demand(cycle, pt.vehicle)
     meta = {"layout": layout, "cycle": cycle.name, "model": model,
             "vehicle": vehicle_name(pt.vehicle),
-            "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings)}
+            "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings),
+            **cycle_meta(cycle)}
     dp, frame, demand, miss = dp_schedule(pt, cycle, original, settings, allow_trace_miss)
     meta.update(dp_time_s=dp["time_s"], dp_cost_g=dp["cost_g"], dp_short_J=dp["short_J"],
                 dp_ratio_step=dp["ratio_grid_step"], dp_chunks=dp["chunks"])

@@ -223,6 +223,17 @@ class Solution:
         return paths
 
 
+def cycle_meta(cycle) -> dict:
+    """What a summary records of the cycle a solution drove: its digest, file and the
+    preprocessing applied to it (`drive_cycles.prepare`: never silent)."""
+    meta = getattr(cycle, "metadata", None) or {}
+    out = {"cycle_sha256": getattr(cycle, "trace_sha256", None),
+           "cycle_preprocessing": list(meta.get("preprocessing", []))}
+    if "file" in meta:
+        out["cycle_file"] = meta["file"]
+    return out
+
+
 def _per_100km(value, distance_km):
     return value / distance_km * 100.0 if distance_km > 0 else math.nan
 

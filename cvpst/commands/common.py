@@ -7,6 +7,8 @@ import sys
 import numpy as np
 import pandas as pd
 
+from cvpst.commands.trace_options import add_trace_options, apply_trace_options
+
 
 def number_list(text: str) -> np.ndarray:
     """`1,2,3` or `start:stop:step` (stop included) -> array; `--torque-nm=-60,0,60` works."""
@@ -54,8 +56,10 @@ def add_solution_arguments(p) -> None:
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="where the demand exceeds the powertrain, deliver what it can and report the miss "
                         "(default: refuse, listing the intervals, exit status 2)")
-    p.add_argument("--out", metavar="DIR", help="write summary.json, timeseries.csv, schedule.csv and PNG figures here")
+    p.add_argument("--out", metavar="DIR", help="write summary.json, timeseries.csv, schedule.csv and PNG figures here "
+                                               "(one folder per piece of a trace split at its gaps)")
     p.add_argument("--no-plots", action="store_true", help="with --out: skip the PNG figures")
+    add_trace_options(p)
 
 
 def add_study_arguments(p, cycles_default: str, layouts_default: str, layouts_note: str = "") -> None:
@@ -75,16 +79,74 @@ def add_study_arguments(p, cycles_default: str, layouts_default: str, layouts_no
     p.add_argument("--layouts", metavar="LIST", default=layouts_default,
                    help=f"comma-separated layouts or 'all' (default: {layouts_default}{layouts_note}; "
                         f"{', '.join(LAYOUTS)})")
+    add_trace_options(p)
+
+
+def cycles_from_args(args) -> list:
+    """The shipped cycle named by --cycle, or the validated --cycle-file, prepared as the trace
+    options say (`drive_cycles.prepare`): a list, more than one where split at its gaps."""
+    import drive_cycles
+
+    cycle = drive_cycles.get(args.cycle) if args.cycle else drive_cycles.load_csv(args.cycle_file)
+    return prepared(args, cycle)
+
+
+def prepared(args, cycle) -> list:
+    """``cycle`` through the trace options; a note on stderr for every long step while
+    moving that no option handles (the trace is taken as a straight line across it)."""
+    import drive_cycles
+
+    pieces = apply_trace_options(args, cycle)
+    if args.gaps is None and args.max_gap_s is None:
+        for piece in pieces:
+            for gap in drive_cycles.time_gaps(piece, drive_cycles.DEFAULT_MAX_GAP_S):
+                k = int(np.searchsorted(piece.t_s, gap.start_s))
+                if max(piece.v_m_s[k], piece.v_m_s[min(k + 1, piece.v_m_s.size - 1)]) > drive_cycles.IDLE_SPEED_M_S:
+                    print(f"cvpst: note: {piece.name}: a {gap.length_s:g} s step while moving at t = "
+                          f"{gap.start_s:g} s, taken as a straight line (--gaps refuse|split to handle it)",
+                          file=sys.stderr)
+    return pieces
+
+
+def study_cycles(args) -> tuple[list, list]:
+    """(shipped cycles, cycle files) of a study's --cycles/--cycle-file, each prepared as the
+    trace options say (``None`` for --cycles where none was asked: the study's default)."""
+    import drive_cycles
+    from cvpst.study_io import as_list
+
+    files = [piece for path in args.cycle_file for piece in prepared(args, drive_cycles.load_csv(path))]
+    options = any(getattr(args, name) is not None for name in ("resample", "smooth", "max_gap_s", "gaps"))
+    if not options or (args.cycles is None and args.cycle_file):
+        return args.cycles, files
+    names = as_list(args.cycles, drive_cycles.names())
+    return [piece for name in names for piece in prepared(args, drive_cycles.get(name))], files
 
 
 def cycle_from_args(args):
-    """The shipped cycle named by --cycle, or the validated --cycle-file."""
-    import drive_cycles
+    """The one cycle of --cycle/--cycle-file (prepared); a trace split into several pieces is
+    refused here, naming them."""
+    from models.errors import ModelInputError
 
-    return drive_cycles.get(args.cycle) if args.cycle else drive_cycles.load_csv(args.cycle_file)
+    pieces = cycles_from_args(args)
+    if len(pieces) > 1:
+        raise ModelInputError(f"the trace was split into {len(pieces)} pieces ({', '.join(p.name for p in pieces)}); "
+                              "this command takes one: use --gaps refuse, or a larger --max-gap-s")
+    return pieces[0]
 
 
-def report_solution(solution, args) -> None:
+def piece_folder(out, cycle, pieces: int):
+    """The output folder of a cycle: ``out`` itself, or ``out/<piece name>`` where a trace
+    split at its gaps gives several pieces."""
+    from pathlib import Path
+
+    from cvpst.study_io import safe_name
+
+    if not out or pieces == 1:
+        return out
+    return str(Path(out) / safe_name(cycle.name))
+
+
+def report_solution(solution, args, out=None) -> None:
     """Print a solution's summary (fuel, energies, losses, trace miss) and write --out files."""
     from models.powertrain import LOSS_COMPONENTS
 
@@ -104,9 +166,10 @@ def report_solution(solution, args) -> None:
     if miss["count"]:
         print(f"  trace miss at {miss['count']} interval(s), {miss['energy_short_J'] / 1e3:.1f} kJ short "
               f"(first at t = {miss['list'][0]['t_s']:g} s)")
-    if args.out:
-        paths = solution.save(args.out)
+    out = args.out if out is None else out
+    if out:
+        paths = solution.save(out)
         if not args.no_plots:
-            paths += solution.plot(args.out)
+            paths += solution.plot(out)
         for path in paths:
             print(path)

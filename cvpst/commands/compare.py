@@ -42,10 +42,12 @@ def print_table(table) -> None:
 
 
 def run(args) -> int:
+    from cvpst.commands.common import study_cycles
     from cvpst.compare import compare
 
-    table = compare(args.cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
-                    cycle_files=args.cycle_file, vehicle=args.vehicle,
+    cycles, cycle_files = study_cycles(args)
+    table = compare(cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
+                    cycle_files=cycle_files, vehicle=args.vehicle,
                     allow_trace_miss=True if args.allow_trace_miss else None, retry_failed=args.retry_failed,
                     trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps)
     print_table(table)

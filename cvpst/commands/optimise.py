@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
+from cvpst.commands.common import add_solution_arguments, cycles_from_args, piece_folder, report_solution
 from ocp import SOLVERS, OCPSettings, optimise
 from ocp.optimise import OptimisationError
 
@@ -36,21 +36,23 @@ def run(args) -> int:
     settings = OCPSettings(ratio_rate_max_per_s=args.ratio_rate_max, mode_switch_cost_g=args.mode_switch_cost_g,
                            min_dwell_s=args.min_dwell_s, integer=args.integer, print_level=5 if args.verbose else 0,
                            max_iterations=args.max_iterations, jit=args.jit)
-    try:
-        solution = optimise(cycle_from_args(args), args.layout, args.solver, args.model, args.vehicle, settings,
-                            args.allow_trace_miss)
-    except OptimisationError as exc:
-        print(f"cvpst optimise: {exc}", file=sys.stderr)
-        if args.out and exc.last_iterate is not None:
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            exc.last_iterate.to_csv(out / "last_iterate.csv", index=False)
-            print(f"cvpst optimise: the last iterate is in {out / 'last_iterate.csv'}", file=sys.stderr)
-        return 3
-    report_solution(solution, args)
-    s = solution.summary
-    if s.get("solver") == "nlp":
-        gap = f", rounding gap {s['rounding_gap_percent']:.2f} %" if "rounding_gap_percent" in s else ""
-        print(f"  NLP: {s['iterations']} IPOPT iterations, build {s['build_time_s']:.2f} s, IPOPT "
-              f"{s['ipopt_time_s']:.2f} s (functions {s['function_evaluation_time_s']:.2f} s){gap}")
+    pieces = cycles_from_args(args)
+    for cycle in pieces:
+        out = piece_folder(args.out, cycle, len(pieces))
+        try:
+            solution = optimise(cycle, args.layout, args.solver, args.model, args.vehicle, settings,
+                                args.allow_trace_miss)
+        except OptimisationError as exc:
+            print(f"cvpst optimise: {exc}", file=sys.stderr)
+            if out and exc.last_iterate is not None:
+                Path(out).mkdir(parents=True, exist_ok=True)
+                exc.last_iterate.to_csv(Path(out) / "last_iterate.csv", index=False)
+                print(f"cvpst optimise: the last iterate is in {Path(out) / 'last_iterate.csv'}", file=sys.stderr)
+            return 3
+        report_solution(solution, args, out)
+        s = solution.summary
+        if s.get("solver") == "nlp":
+            gap = f", rounding gap {s['rounding_gap_percent']:.2f} %" if "rounding_gap_percent" in s else ""
+            print(f"  NLP: {s['iterations']} IPOPT iterations, build {s['build_time_s']:.2f} s, IPOPT "
+                  f"{s['ipopt_time_s']:.2f} s (functions {s['function_evaluation_time_s']:.2f} s){gap}")
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
+from cvpst.commands.common import add_solution_arguments, cycle_from_args, cycles_from_args, piece_folder, report_solution
 from ocp.control.baseline import POLICIES, simulate
 
 HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel, losses by component, files and figures"
@@ -26,9 +26,11 @@ def run(args) -> int:
         if args.no_gap:
             from models.errors import ModelInputError
             raise ModelInputError("--no-gap goes with --policy")
-        solution = simulate(cycle_from_args(args), args.layout, args.ratio_policy or "min_engine_speed", args.model,
-                            args.vehicle, args.allow_trace_miss)
-        report_solution(solution, args)
+        pieces = cycles_from_args(args)
+        for cycle in pieces:
+            solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model, args.vehicle,
+                                args.allow_trace_miss)
+            report_solution(solution, args, piece_folder(args.out, cycle, len(pieces)))
         return 0
     return _run_policy(args)
 

@@ -74,9 +74,12 @@ def run(args) -> int:
         write_results(args.out, figures=not args.no_figures)
         table = results_table(args.out)
     else:
+        from cvpst.commands.common import study_cycles
+
         params = parse_params(args.param)
-        table = sweep(params, args.cycles, args.layouts, args.out, scheduler=args.scheduler, workers=args.workers,
-                      samples=args.samples, seed=args.seed, solver=args.solver, cycle_files=args.cycle_file,
+        cycles, cycle_files = study_cycles(args)
+        table = sweep(params, cycles, args.layouts, args.out, scheduler=args.scheduler, workers=args.workers,
+                      samples=args.samples, seed=args.seed, solver=args.solver, cycle_files=cycle_files,
                       model=args.model, vehicle=args.vehicle, allow_trace_miss=args.allow_trace_miss,
                       retry_failed=args.retry_failed, progress_bar=not args.no_progress, figures=not args.no_figures)
     swept = list(sweep_info(args.out)["parameters"])

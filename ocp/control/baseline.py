@@ -33,7 +33,7 @@ from models.powertrain import Powertrain, as_powertrain
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
                                 reserve_target_rad_s, run_causal)
-from ocp.solution import Solution
+from ocp.solution import Solution, cycle_meta
 
 __all__ = ["POLICIES", "simulate", "drive", "policy"]
 
@@ -91,5 +91,5 @@ def simulate(cycle, layout: str | Powertrain, ratio_policy: str = "min_engine_sp
             "model": pt.model_name, "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
-            "solve_time_s": time.perf_counter() - t0}
+            "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}
     return Solution(frame, meta, pt.engine)

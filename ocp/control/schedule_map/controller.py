@@ -17,7 +17,7 @@ from ocp.api import optimise
 from ocp.control.causal import ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest, run_causal
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
-from ocp.solution import Solution
+from ocp.solution import Solution, cycle_meta
 
 __all__ = ["chooser", "drive", "simulate_policy", "policy_gap", "check_policy"]
 
@@ -95,7 +95,7 @@ def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_N
             "vehicle": vehicle_name(pt.vehicle), "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
             "policy_training_cycles": [t.get("cycle") for t in policy.training],
-            "policy_training_solver": policy.solver, "solve_time_s": time.perf_counter() - t0}
+            "policy_training_solver": policy.solver, "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}
     if wheel_torque_Nm is not None:
         meta["demand"] = "followed by the optimum"
     return Solution(frame, meta, pt.engine)
