@@ -1,7 +1,7 @@
 """Does the optimum beat the causal baseline? Every layout x every shipped cycle.
 
 Run by hand: `python bench/bench_baseline.py [--layouts L,..] [--cycles C,..] [--jobs 2]`.
-NLP with the DP's modes (`ocp.optimise`, solver "nlp") against `ocp.baseline.simulate`
+NLP with the DP's modes (`ocp.optimise`, solver "nlp") against `ocp.control.baseline.simulate`
 (min_engine_speed); US06 with the trace miss allowed (both follow as closely as they can;
 the NLP follows 3 % below what the baseline delivered on missed intervals, so its fuel
 there is not comparable one to one: the miss energy is printed too).

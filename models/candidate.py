@@ -105,7 +105,8 @@ def engine_speed_rad_s(pt: Powertrain, mode: str, input_speed_rad_s, floor_rad_s
 
 
 def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, engine_speed, dt_s,
-           tolerance_Nm: float = SCREEN_TOLERANCE_Nm, cvt_guess_Nm=None, cvt_guess_zero_Nm=None) -> dict:
+           tolerance_Nm: float = SCREEN_TOLERANCE_Nm, cvt_guess_Nm=None, cvt_guess_zero_Nm=None,
+           exact: bool = False) -> dict:
     """The history-free numbers of candidates (1-D arrays of one length, one candidate each).
 
     ``ratio``: the CVT state (lock: 1; neutral: ignored); ``engine_speed``: the engine speed
@@ -118,7 +119,9 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     ``energy_J``, ``wheel_power_per_Nm``, ``static_ok`` (every `STATIC_CONSTRAINTS` holds),
     ``fuel_base_kg_s`` (fuel held steady, brakes sharing by the rule), ``category_base``.
     ``cvt_guess_Nm``/``cvt_guess_zero_Nm``: starts of the CVT torque's Newton solves (NaN:
-    none), e.g. a grid's interpolation of its neighbours.
+    none), e.g. a grid's interpolation of its neighbours. ``exact``: the cap where the CVT
+    reaches its rating solved for (the exact evaluation); else a linear estimate a little
+    inside it (`CAP_SHARE`, the grids).
     """
     e, tm = pt.engine, pt.transmission(mode)
     w_w, t_w, r, w_e, dt = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (
@@ -156,13 +159,20 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     with np.errstate(divide="ignore", invalid="ignore"):
         per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
     # the most the transmission may take: the clutch torque at which the CVT reaches its
-    # rating (linear between nothing delivered and the demand; `CAP_SHARE` of it, since the
-    # exact CVT torque there is checked against the rating itself)
-    rated = pt.rated_cvt_torque_Nm * CAP_SHARE
+    # rating (a linear estimate between nothing delivered and the demand, `CAP_SHARE` of the
+    # rating; or, exact, solved for at the rating itself)
+    rated = pt.rated_cvt_torque_Nm * (1.0 if exact else CAP_SHARE)
     over_rating = traction & (np.abs(t_cvt) > rated) & (np.abs(t_cvt) > np.abs(cvt0))
     with np.errstate(divide="ignore", invalid="ignore"):
         share = (rated - np.abs(cvt0)) / np.where(over_rating, np.abs(t_cvt) - np.abs(cvt0), 1.0)
     cap = np.where(over_rating, clutch0 + np.clip(share, 0.0, 1.0) * span, np.inf)
+    if exact and over_rating.any():
+        i = np.flatnonzero(over_rating)
+        held = np.sign(t_cvt[i]) * rated
+        t_out_cap = tm.output_torque_at_cvt_torque(w_in[i], held, r_used[i], np.zeros(i.size),
+                                                   np.clip(share[i], 0.0, 1.0) * t_out[i])
+        t_in_cap = tm.backward_torques(w_in[i], t_out_cap, r_used[i], np.zeros(i.size), tolerance_Nm, held)[0]
+        cap[i] = np.where(np.isfinite(t_in_cap), t_in_cap - pump_in[i], cap[i])
     # the kinematic constraints, from the interval's own constraint set (the CVT's torque at
     # what it transmits: the demand, or the cap)
     t_cvt_taken = np.where(over_rating, np.sign(t_cvt) * rated, t_cvt)

@@ -101,7 +101,7 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     for m in dict.fromkeys(modes):
         k = np.flatnonzero(modes == m)
         c = steady(pt, m, demand.wheel_speed_rad_s[k], demand.wheel_torque_Nm[k], r[k], w_e[k], demand.dt_s[k],
-                   tolerance_Nm=EXACT_TOLERANCE_Nm)
+                   tolerance_Nm=EXACT_TOLERANCE_Nm, exact=True)
         side = engine_side(pt, m, c, energy_prev[k], pump_rate_power_W(pt, m, rate[k]), demand.dt_s[k],
                            tolerance_Nm=rules.TORQUE_TOLERANCE_Nm)
         cat = side["category"]

@@ -236,6 +236,26 @@ class TransmissionModel:
             t_out[bad], t_cvt[bad] = self._bisect_forward(w[bad], t_in[bad], r[bad], rate[bad])
         return t_out, t_cvt
 
+    def output_torque_at_cvt_torque(self, w, t_cvt, r, rate, t_out_guess):
+        """The output torque at which the CVT carries ``t_cvt`` (e.g. its rated torque):
+        Newton on the CVT residual in the output torque, the CVT torque held (1-D arrays of
+        one length); NaN where it does not converge."""
+        t_out = np.array(t_out_guess, dtype=float) + np.zeros(w.size)
+        done = np.zeros(w.size, dtype=bool)
+        active = np.arange(w.size)
+        for _ in range(MAX_NEWTON_STEPS):
+            _, res, _, _, slope, _ = evaluate(self._numeric["forward"], w[active], t_out[active], r[active],
+                                              rate[active], t_cvt[active])
+            ok = np.abs(res) <= FORWARD_TOLERANCE_Nm
+            done[active[ok]] = True
+            keep = ~ok & np.isfinite(res) & (np.abs(slope) > 1e-12)
+            idx = active[keep]
+            t_out[idx] -= res[keep] / slope[keep]
+            active = idx
+            if active.size == 0:
+                break
+        return np.where(done, t_out, np.nan)
+
     def _bisect_forward(self, w, t_in, r, rate):
         """(T_out, T_cvt) for an input torque by bisection on T_in(T_out), which rises monotonically."""
         big = 10.0 * self.params.cvt.rated_torque_Nm * r

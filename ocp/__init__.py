@@ -1,6 +1,6 @@
 """Optimal control of the CVT ratio and clutch modes over drive cycles.
 
-`optimise(cycle, layout, solver="nlp"|"dp")` returns a `Solution`; `ocp.baseline.simulate`
+`optimise(cycle, layout, solver="nlp"|"dp")` returns a `Solution`; `ocp.control.baseline.simulate`
 drives a cycle with a causal ratio policy. The problem is declared in `ocp.problem`,
 its mixed-integer treatment in `ocp.integer`, the DP reference in `ocp.dp`.
 """

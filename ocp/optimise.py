@@ -72,17 +72,20 @@ def iterate_table(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, r
 
 def nlp_schedule(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, x: np.ndarray):
     """(mode names, ratios, engine speeds) of a fixed-mode NLP solution (scaled decision
-    matrix ``x``), projected onto the bounds that IPOPT meets only to its tolerance (engine
-    speed within idle..max and not below the input speed engaged; lock at 1)."""
+    matrix ``x``), projected onto the bounds that IPOPT meets only to its tolerance (the input
+    not above the engine's top speed, the engine speed within idle..max and not below the
+    input speed engaged; lock at 1)."""
     e = pt.engine
     names = np.array(pt.modes, dtype=object)[np.asarray(mode_index)]
     lo, hi = pt.ratio_range(pt.drive_mode)
-    ratio = np.clip(x[0], lo, hi)
+    w_out = input_speed_rad_s(pt, demand.wheel_speed_rad_s, 1.0)
+    with np.errstate(divide="ignore"):
+        top = np.where(w_out > 0, e.max_speed_rad_s / w_out, hi)  # the ratio that turns the input at top speed
+    ratio = np.clip(x[0], lo, np.maximum(np.minimum(hi, top), lo))
     ratio = np.where(names == "lock", 1.0, ratio)
-    w_e = x[1] * SPEED_NOMINAL_RAD_S
-    w_in = input_speed_rad_s(pt, demand.wheel_speed_rad_s, np.where(names == "lock", 1.0, ratio))
+    w_in = input_speed_rad_s(pt, demand.wheel_speed_rad_s, ratio)
     floor = np.where(names == "neutral", e.idle_speed_rad_s, np.maximum(w_in, e.idle_speed_rad_s))
-    return names, ratio, np.clip(w_e, floor, e.max_speed_rad_s)
+    return names, ratio, np.clip(x[1] * SPEED_NOMINAL_RAD_S, floor, np.maximum(floor, e.max_speed_rad_s))
 
 
 def _trajectory_of(pt, demand, prob, mode_index, x):

@@ -111,7 +111,8 @@ class CycleProblem:
                                                             for m in self.lay.modes))
         params = pt.transmission(self.lay.drive_mode).params
         self.rated_cvt_torque_Nm = params.cvt.rated_torque_Nm
-        self.rate_max = settings.ratio_rate_max_per_s or params.pump.max_ratio_rate_per_s
+        self.rate_max = (params.pump.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
+                         else settings.ratio_rate_max_per_s)
         #: the thesis's CVT fit (Eq. 3-31) is singular at zero torque: keep its unknown positive
         self.positive_cvt_torque = params.cvt.regularise_below_torque_fraction is None
         self._build()

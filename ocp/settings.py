@@ -1,8 +1,12 @@
 """Settings of the cycle optimisation, apart from the problem it solves."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
+
+from models.errors import ModelInputError
+from models.smooth import symbolic
 
 
 @dataclass(frozen=True)
@@ -44,3 +48,19 @@ class OCPSettings:
     jit: bool = False
     #: extra solver options as (name, value) pairs, e.g. (("expand", True),)
     ipopt_options: tuple = ()
+
+    def __post_init__(self):
+        def number(name):
+            value = getattr(self, name)
+            if symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
+                return 1.0
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ModelInputError(f"OCPSettings.{name}: expected a finite number, got {value!r}")
+            return value
+
+        if self.ratio_rate_max_per_s is not None and not number("ratio_rate_max_per_s") > 0:
+            raise ModelInputError(f"OCPSettings.ratio_rate_max_per_s: the ratio-rate limit must be > 0 (1/s), got "
+                                  f"{self.ratio_rate_max_per_s!r}; None for the pump model's")
+        for name in ("mode_switch_cost_g", "min_dwell_s"):
+            if not number(name) >= 0:
+                raise ModelInputError(f"OCPSettings.{name}: must be >= 0, got {getattr(self, name)!r}")

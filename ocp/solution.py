@@ -1,7 +1,7 @@
 """A solved drive cycle: per-interval numbers, a summary, files and figures.
 
-Shared by every solver (the causal baselines of `ocp.baseline`, the optimiser, the DP):
-they hand over the exact per-interval frame of `models.powertrain.evaluate_schedule` (SI
+Shared by every solver (the causal controllers of `ocp.control`, the optimiser, the DP):
+they hand over the exact per-interval frame of `models.evaluation.evaluate_schedule` (SI
 units) and a few facts about the run; this class turns it into report units at the edge.
 
 Fuel: gasoline, density ``FUEL_DENSITY_KG_L`` = 0.745 kg/L and ``CO2_PER_FUEL_KG_KG``

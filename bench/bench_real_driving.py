@@ -1,0 +1,84 @@
+"""Benchmark: the causal controllers on the shipped cycles and their variants against the DP
+(run by hand; the table of bench/README.md, issue #14 C).
+
+    .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
+
+For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
+the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
+(trained on WLTC 3b, UDDS and HWFET at 1 s with the DP) misses, and the fuel of each
+against the DP's (on the same demand only where neither misses). One line per case,
+then a summary; `--csv PATH` writes the lines.
+"""
+import argparse
+import time
+
+import pandas as pd
+
+import drive_cycles
+from drive_cycles import variants
+from models.layouts import LAYOUTS
+from models.powertrain import powertrain
+from models.vehicle import wheel_demand
+from ocp.control import baseline
+from ocp.control.schedule_map import controller as map_controller
+from ocp.control.schedule_map import train_policy
+from ocp.dp import evaluate_dp, solve_dp
+
+KINDS = {"1s": lambda c: c, "0.5s": lambda c: variants.resampled(c, 0.5), "0.2s": lambda c: variants.resampled(c, 0.2),
+         "0.1s": lambda c: variants.resampled(c, 0.1), "noise": variants.noisy, "jitter": variants.jittered}
+
+
+def fuel_g(frame):
+    return float((frame.fuel_rate_kg_s * frame.dt_s).sum() * 1e3)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--layouts", default="all")
+    ap.add_argument("--cycles", default="all")
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--csv")
+    args = ap.parse_args()
+    layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
+    cycles = drive_cycles.names(extra=True) if args.cycles == "all" else args.cycles.split(",")
+    rows = []
+    for layout in layouts:
+        pt = powertrain(layout)
+        policy, _, _ = train_policy(["wltc3b", "udds", "hwfet"], layout, check=False)
+        for name in cycles:
+            for kind in args.kinds.split(","):
+                cycle = KINDS[kind](drive_cycles.get(name))
+                demand = wheel_demand(cycle, pt.vehicle)
+                t0 = time.perf_counter()
+                dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+                t1 = time.perf_counter()
+                base = baseline.drive(pt, demand, allow_trace_miss=True)
+                t2 = time.perf_counter()
+                mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True)
+                t3 = time.perf_counter()
+                dp_miss = dp.trace_miss.to_numpy()
+                row = {"layout": layout, "cycle": name, "variant": kind, "steps": len(demand.dt_s),
+                       "dp_miss": int(dp_miss.sum()),
+                       "baseline_extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
+                       "map_extra_miss": int((mapped.trace_miss.to_numpy() & ~dp_miss).sum()),
+                       "dp_fuel_g": fuel_g(dp), "baseline_gap_percent": 100 * (fuel_g(base) / fuel_g(dp) - 1),
+                       "map_gap_percent": 100 * (fuel_g(mapped) / fuel_g(dp) - 1),
+                       "dp_s": t1 - t0, "baseline_s": t2 - t1, "map_s": t3 - t2}
+                rows.append(row)
+                print(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
+                      flush=True)
+    table = pd.DataFrame(rows)
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    print("\ncases where a controller misses an interval the DP follows (of", len(table), "):")
+    for who in ("baseline", "map"):
+        bad = table[table[f"{who}_extra_miss"] > 0]
+        print(f"  {who}: {len(bad)}; by variant:", bad.groupby("variant").size().to_dict())
+    clean = table[(table.baseline_extra_miss == 0) & (table.map_extra_miss == 0) & (table.dp_miss == 0)]
+    print("fuel gap to the DP where nothing is missed: baseline", clean.baseline_gap_percent.describe()[["mean", "max"]].round(2).to_dict(),
+          "map", clean.map_gap_percent.describe()[["mean", "max"]].round(2).to_dict())
+    print("by variant (map gap, max %):", clean.groupby("variant").map_gap_percent.max().round(2).to_dict())
+
+
+if __name__ == "__main__":
+    main()
