@@ -55,7 +55,6 @@ def max_delivery(pt: Powertrain, demand: WheelDemand, modes, k0: int, k1: int, e
     rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
     names = np.asarray(modes, dtype=object)[k0:k1]
     n = k1 - k0
-    e = pt.engine
     lo, hi = pt.ratio_range(pt.drive_mode)
     opti = ca.Opti()
     r = opti.variable(n)

@@ -7,7 +7,6 @@ from cvpst.errors import USER_ERRORS
 from drive_cycles import DriveCycle
 from models import compiled as C
 from models import engine as engine_model
-from models.driveline import DrivelineParameters
 from models.layouts import LAYOUTS, drive_ratio_range
 from models.parameters import DEFAULT
 from models.candidate import pump_rate_power_W
