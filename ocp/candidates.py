@@ -186,7 +186,9 @@ def _guess(solved: np.ndarray, st: States, s: np.ndarray, i: np.ndarray, j: np.n
 
 def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
                neutral_in_traction: bool = True) -> dict:
-    """Per interval x state (``[n, S]`` arrays, keys ``STAGE_FIELDS``, ``ok``, ``steady_ok``)
+    """Per interval x state (``[n, S]`` arrays, keys ``STAGE_FIELDS``, ``ok``, ``steady_ok``
+    (admissible and serving the demand in full held steady), ``held_ok`` (admissible held
+    steady, perhaps short), ``power_short_base_W``)
     and per interval x mode ``can_go_on`` (the mode has a state that serves the demand in
     full, held steady). ``held_modes`` (mode index per interval, optional): only that mode's
     states are offered. ``neutral_in_traction``: offer neutral (which delivers nothing) in
@@ -203,6 +205,8 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
     out["cvt_torque_zero_Nm"] = np.full((n, size), np.nan)
     out["ok"] = np.zeros((n, size), dtype=bool)
     out["steady_ok"] = np.zeros((n, size), dtype=bool)
+    out["held_ok"] = np.zeros((n, size), dtype=bool)
+    out["power_short_base_W"] = np.zeros((n, size))
     for m, mode in enumerate(pt.modes):
         s, w_w, r, w_e = _mode_cells(pt, st, m, distinct)
         t_w = np.broadcast_to(distinct.wheel_torque_Nm[:, None], w_e.shape)
@@ -220,6 +224,8 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
                 out[f][i, s[j]] = c[f]
             out["ok"][i, s[j]] = c["static_ok"]
             out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
+            out["held_ok"][i, s[j]] = c["steady_ok"]
+            out["power_short_base_W"][i, s[j]] = c["power_short_base_W"]
     if not neutral_in_traction:  # neutral in traction only where nothing engaged is admissible
         neutral = st.mode_of == pt.modes.index("neutral")
         engaged_ok = out["ok"][:, ~neutral].any(axis=1)

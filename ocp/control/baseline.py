@@ -8,12 +8,12 @@ demand in full nearest to the target (ties: the lower steady fuel, so the lock i
 wherever it ties with split at 1:1). Neutral only where nothing engaged serves (standstill,
 braking with the engine below idle). Policies:
 
-* ``min_engine_speed``: the lowest engine speed that meets the demand with the torque
-  reserve of `ControllerSettings` (the demand's trend extrapolated, a fraction of the
-  maximum torque kept free): the reserve is what lets the engine speed climb with a rising
-  demand at any sampling, the inertia of the climb fed forward by the rule.
-* ``best_efficiency``: the engine speed of the lowest steady fuel among the states that keep
-  that reserve (the operating-line choice of a CVT controller).
+* ``min_engine_speed``: the lowest engine speed that meets the demand, where the demand
+  nears what the car can deliver the demand its trend announces for the next 2 s
+  (`ControllerSettings`): the reserve that lets the engine climb with a steep demand, the
+  inertia of the climb fed forward by the rule.
+* ``best_efficiency``: the engine speed of the lowest steady fuel among the states at or above
+  that speed (the operating-line choice of a CVT controller).
 
 Where nothing serves the demand in full the interval is a trace miss: the least energy
 short, the engine not dropping away from the target (`ocp.control.causal.fallback`). The

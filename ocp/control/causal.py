@@ -46,11 +46,15 @@ class ControllerSettings:
     """What every causal controller shares: its reserve and the problem's limits."""
 
     #: fraction of the engine's maximum torque kept free at the target speed (for the
-    #: acceleration that may follow and the inertia of reaching it), -; every reserve costs
-    #: fuel at every instant (bench/README.md: 5 % costs 2 % on WLTC 3b)
+    #: acceleration that may follow and the inertia of reaching it), -; a reserve at every
+    #: instant costs fuel at every instant (bench/README.md: 5 % costs 2 % on WLTC 3b), so
+    #: none by default: the anticipation below keeps one only where the demand nears the limit
     reserve_fraction: float = 0.0
-    #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s
-    anticipation_s: float = 0.0
+    #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s,
+    #: in full where the demand reaches what the car can deliver at its speed, not at all
+    #: below ``anticipation_load`` of it (linear between)
+    anticipation_s: float = 2.0
+    anticipation_load: float = 0.5
     #: time constant of the trend's low-pass (speed noise of logged traces), s
     trend_time_constant_s: float = 1.0
     #: the ratio-rate limit, 1/s (None: the pump model's)
@@ -85,6 +89,9 @@ class Offer:
     fuel_base_kg_s: np.ndarray
     #: statically admissible and serving the demand in full when held
     steady_ok: np.ndarray
+    #: admissible when held (perhaps short), and the miss then, W
+    held_ok: np.ndarray
+    power_short_base_W: np.ndarray
     engaged: np.ndarray
     v_m_s: float
     #: the interval's acceleration demand (its own, not the next one's), m/s^2
@@ -115,14 +122,23 @@ def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
 def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     """The lowest engine speed at which the demand, raised by its trend over
     ``anticipation_s``, leaves ``reserve_fraction`` of the maximum torque free (held
-    steady, engaged); the highest engaged speed where none does."""
+    steady, engaged); the highest engaged speed where none does; where nothing serves the
+    demand even held steady, the speed that delivers the most held steady."""
     candidates = offer.steady_ok & offer.engaged
-    if not candidates.any():
-        return float(np.min(offer.engine_speed_rad_s[offer.allowed])) if offer.allowed.any() else 0.0
-    rise = offer.trend_W_s * settings.anticipation_s
+    if not candidates.any():  # nothing serves the demand even held steady: the most it can deliver
+        held = offer.held_ok & offer.engaged
+        if not held.any():
+            return float(np.min(offer.engine_speed_rad_s[offer.allowed])) if offer.allowed.any() else 0.0
+        short = np.where(held, offer.power_short_base_W, np.inf)
+        return float(np.max(offer.engine_speed_rad_s[held & (short <= short.min() + 1e-6)]))
     w = offer.engine_speed_rad_s
-    # the demand's rise as engine torque at each candidate (wheel power per engine N m)
-    extra = rise / np.maximum(offer.wheel_power_per_Nm, 1e-9)
+    # the demand's rise as engine torque at each candidate (wheel power per engine N m),
+    # anticipated where the demand comes near what the car can deliver at this speed
+    per_nm = np.maximum(offer.wheel_power_per_Nm, 1e-9)
+    available = offer.wheel_power_W + np.max(((offer.max_torque_Nm - offer.torque_base_Nm) * per_nm)[candidates])
+    load = offer.wheel_power_W / available if available > 0 else 0.0
+    near = min(max((load - settings.anticipation_load) / max(1.0 - settings.anticipation_load, 1e-9), 0.0), 1.0)
+    extra = near * offer.trend_W_s * settings.anticipation_s / per_nm
     spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
     ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
     if ok.any():
@@ -202,7 +218,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             trend = (1 - alpha) * trend + alpha * rate
             offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
                           data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
-                          data["steady_ok"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
+                          data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held)
             j = int(choose(offer))
             if not allowed[j]:

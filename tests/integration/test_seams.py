@@ -43,7 +43,10 @@ def check_every_solver(layout, cycle, nlp=True):
     frame = evaluate_dp(pt, demand, dp, settings)  # would raise ModelInputError on a broken rule
     modes = frame["mode"].to_numpy()
     exact = fuel_g(frame) + settings.mode_switch_cost_g * int((modes[1:] != modes[:-1]).sum())
-    assert dp["cost_g"] == pytest.approx(exact, rel=1e-5, abs=1e-3)  # the fuel table (ocp.dp): 1e-5 or 1 mg
+    # the fuel table (ocp.dp): 1e-5 or 1 mg; where the schedule misses, the DP's rated-torque
+    # cap sits 0.5 % inside the rating (the exact evaluation lets the CVT take all of it)
+    missing = bool(frame.trace_miss.any())
+    assert dp["cost_g"] == pytest.approx(exact, rel=5e-4 if missing else 1e-5, abs=1e-3)
     short = float((frame.power_short_W * frame.dt_s).sum())
     assert dp["short_J"] == pytest.approx(short, rel=0.05, abs=1.0)
     for policy in baseline.POLICIES:

@@ -14,7 +14,8 @@ from models.evaluation import evaluate_schedule
 from models.powertrain import Powertrain, powertrain
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp.api import optimise
-from ocp.control.causal import ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest, run_causal
+from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
+                                reserve_target_rad_s, run_causal)
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
 from ocp.solution import Solution, cycle_meta
@@ -26,7 +27,8 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
     """The map's choice at each interval, for `run_causal`: the mode the lock score asks
     for (the lock engages where the score reaches ``lock_engage``, is kept down to
     ``lock_release``; the dwell time is the loop's), then the state of that mode nearest the
-    engine-speed target (raised to the downshift floor while decelerating); the other
+    engine-speed target (raised to what the demand and its trend need near the limit, and to
+    the downshift floor while decelerating: `ocp.control.causal`); the other
     engaged mode where that one cannot serve; neutral or a miss where nothing engaged can."""
     lay = layouts.layout(policy.layout)
     engaged = {"mode": lay.drive_mode}
@@ -35,7 +37,7 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
         pt = offer.states.pt
         names = np.array(pt.modes, dtype=object)[offer.states.mode_of]
         target = max(float(policy.engine_speed_rad_s(offer.v_m_s, offer.wheel_power_W)),
-                     downshift_floor_rad_s(offer, settings))
+                     reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
         serving = offer.full & offer.engaged
         if not serving.any():
             return fallback(offer, target)
