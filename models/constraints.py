@@ -34,10 +34,12 @@ clutch slip only while driving, the CVT's rated torque, lock at 1:1) are the sam
 constraints of :func:`interval_constraints`, evaluated on the candidates.
 
 Ratio-rate limit and CVT state: the rate ``(s - s_prev)/dt`` of the CVT's state ``s``
-(the overall ratio in drive/split, 1 in lock, the launch ratio in neutral, where the CVT
-is parked as in `models.layouts`) is limited in every interval: a CVT downshifts to its
-launch ratio before it parks, and shifts out of it at the same rate (the engine idles in
-neutral, the CVT parked, before the cycle).
+(the overall ratio in drive/split, 1 in lock) is limited in every interval. In neutral the
+CVT shifts towards its launch ratio, where it parks (`models.layouts`), at the rate limit:
+its state is ``min(launch ratio, s_prev + rate_max dt)`` (`models.evaluation.cvt_state`),
+so a schedule may open the clutch at any ratio, and re-engages from where the CVT has got
+to. (The DP and the NLP enter neutral only with the CVT at its launch ratio: a smaller
+search, whose schedules this rule accepts.)
 """
 from __future__ import annotations
 
@@ -88,7 +90,7 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     """The constraint set of one interval: name -> `Bound` (CasADi expressions or numbers).
 
     ``wheel_torque_Nm`` is what the wheels get (the demand, or less at a trace miss);
-    ``ratio`` the CVT state the solver chose (lock: must be 1; neutral: ``parked_ratio``, the
+    ``ratio`` the CVT state (lock: must be 1; neutral: on its way to ``parked_ratio``, the
     launch ratio); ``ratio_rate_per_s`` the rate of the CVT state (module docstring). Names are stable: the NLP and the tests refer to them.
     """
     inf = math.inf
@@ -114,7 +116,7 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     if lock:
         c["lock_ratio"] = Bound(ratio - 1.0, 0.0, 0.0)
     if not engaged:
-        c["neutral_ratio"] = Bound(ratio - parked_ratio, 0.0, 0.0)
+        c["neutral_ratio"] = Bound(ratio - parked_ratio, -math.inf, 0.0)
     if loaded_cvt:
         c["cvt_torque"] = Bound(cvt_torque_in_Nm, -rated_cvt_torque_Nm, rated_cvt_torque_Nm)
     return c

@@ -28,13 +28,22 @@ from models.vehicle import WheelDemand
 __all__ = ["evaluate_schedule", "cvt_state"]
 
 
-def cvt_state(pt: Powertrain, modes, ratios) -> np.ndarray:
-    """The CVT's state per interval: the overall ratio in drive/split, 1 in lock, parked in
-    the launch ratio in neutral (`models.constraints`)."""
+def cvt_state(pt: Powertrain, modes, ratios, dt_s, state_initial=None, rate_max_per_s=None) -> np.ndarray:
+    """The CVT's state per interval: the overall ratio in drive/split, 1 in lock; in neutral
+    on its way to the launch ratio at the rate limit, ``min(launch ratio, s_prev + rate_max
+    dt)`` (`models.constraints`); before the first interval ``state_initial`` (default: the
+    launch ratio where the cycle begins in neutral)."""
     modes = np.asarray(modes, dtype=object)
     ratios = np.asarray(ratios, dtype=float) + np.zeros(modes.shape)
+    dt = np.asarray(dt_s, dtype=float) + np.zeros(modes.shape)
     parked = pt.ratio_range(pt.drive_mode)[1]
-    return np.where(np.isin(modes, DRIVE_MODES), ratios, np.where(modes == "lock", 1.0, parked))
+    rate_max = pt.max_ratio_rate_per_s if rate_max_per_s is None else float(rate_max_per_s)
+    state = np.where(np.isin(modes, DRIVE_MODES), ratios, np.where(modes == "lock", 1.0, np.nan))
+    previous = parked if state_initial is None else float(state_initial)
+    for k in np.flatnonzero(modes == "neutral"):
+        before = state[k - 1] if k > 0 else previous
+        state[k] = min(parked, before + rate_max * dt[k])
+    return state
 
 
 def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, engine_speed_floors_rad_s=None,
@@ -71,7 +80,8 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
         k = int(bad[0])
         raise ModelInputError(f"{where}schedule: ratio {ratios[k]:g} at t = {demand.t_start_s[k]:g} s outside the "
                               f"{pt.drive_mode} range {lo:g} to {hi:g}")
-    state = cvt_state(pt, modes, ratios)
+    rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
+    state = cvt_state(pt, modes, ratios, demand.dt_s, cvt_state_initial, rate_max)
     r = np.where(drive, ratios, np.where(modes == "lock", 1.0, hi))
     w_in = np.where(modes == "neutral", np.nan, input_speed_rad_s(pt, demand.wheel_speed_rad_s, r))
     if engine_speeds_rad_s is not None:
@@ -91,7 +101,6 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     w_prev = np.r_[e.idle_speed_rad_s if engine_speed_initial_rad_s is None else engine_speed_initial_rad_s, w_e[:-1]]
     energy_prev = np.asarray(kinetic_energy_J(w_prev, e), dtype=float)
     rate = np.diff(state, prepend=state[0] if cvt_state_initial is None else cvt_state_initial) / demand.dt_s
-    rate_max = pt.max_ratio_rate_per_s if ratio_rate_max_per_s is None else float(ratio_rate_max_per_s)
 
     columns = {f: np.full(n, np.nan) for f in POINT_FIELDS}
     delivered = demand.wheel_torque_Nm.astype(float).copy()

@@ -29,7 +29,8 @@ from models import constraints as rules
 from models.engine import kinetic_energy_J
 from models.powertrain import Powertrain
 from models.vehicle import WheelDemand
-from ocp.candidates import States, pump_power_table, stage_data, states
+from models.candidate import pump_rate_power_W
+from ocp.candidates import States, stage_data, states
 
 __all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback"]
 
@@ -184,21 +185,23 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     previous, previous_mode, held = st.idle_neutral, pt.modes.index("neutral"), math.inf
     energy_prev = float(kinetic_energy_J(pt.engine.idle_speed_rad_s, pt.engine))
     trend, power_prev, speed_prev = 0.0, 0.0, pt.engine.idle_speed_rad_s
+    hi = pt.ratio_range(pt.drive_mode)[1]
+    lock = np.array(pt.modes, dtype=object)[st.mode_of] == "lock"
+    target_state = np.where(st.drive_of, st.ratio_of, np.where(lock, 1.0, np.nan))  # neutral: on its way
+    cvt = hi  # the CVT's state (models.evaluation.cvt_state); before the cycle where the first interval needs it
     for k0 in range(0, n, CHUNK_INTERVALS):
         k1 = min(n, k0 + CHUNK_INTERVALS)
         part = demand.take(slice(k0, k1))
         data = stage_data(pt, st, part)
-        band, pump_table = pump_power_table(pt, st, part, rate_max)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
-            g_prev = st.grid_of[previous]
-            steps = np.abs(st.grid_of - g_prev)
             if k == 0:  # before the cycle the CVT is where the first interval needs it
                 in_band, pump = np.ones(st.size, dtype=bool), np.zeros(st.size)
-            else:
-                in_band = steps <= band[r]
-                pump = np.where(st.drive_of & in_band, pump_table[r, np.minimum(steps, band[r])], 0.0)
+            else:  # the ratio-rate limit from where the CVT is (neutral: it shifts on towards its launch ratio)
+                step = np.where(neutral, 0.0, target_state - cvt)
+                in_band = np.abs(step) <= rate_max * dt + 1e-9
+                pump = np.where(st.drive_of & in_band, pump_rate_power_W(pt, pt.drive_mode, step / dt), 0.0)
             side = rules.engine_rule_numbers(
                 torque_base_Nm=data["torque_base_Nm"][r], torque_zero_Nm=data["torque_zero_Nm"][r],
                 torque_cap_Nm=data["torque_cap_Nm"][r],
@@ -228,6 +231,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             held = held + dt if mode == previous_mode else dt
             state[k], speed[k] = j, data["engine_speed_rad_s"][r, j]
             previous, previous_mode, speed_prev = j, mode, speed[k]
+            cvt = min(hi, (cvt if k > 0 else hi) + rate_max * dt) if neutral[j] else float(target_state[j])
             energy_prev = float(data["energy_J"][r, j])
             power_prev = p_w
     modes = np.array(pt.modes, dtype=object)[st.mode_of[state]]

@@ -124,15 +124,27 @@ def test_a_schedule_that_breaks_a_rule_is_refused_naming_the_rule():
     # the ratio-rate limit (1/s by default): 1 -> 2.5 within a second
     with pytest.raises(ModelInputError, match=r"t = 2 s .*ratio_rate"):
         evaluate_schedule(pt, demand, ["split"] * 5, [1.0, 1.0, 2.5, 2.5, 2.5])
-    # neutral parks the CVT in the launch ratio: from 1.0 it cannot get there in a second
+    # in neutral the CVT shifts on towards its launch ratio at the rate limit: at 0.5/s from
+    # 1.0 it is at 1.5 a second later, and cannot re-engage at 3.0
     braking = wheel_demand(DriveCycle.from_kmh("brake", np.arange(4.0), [60, 50, 40, 30]), pt.vehicle)
-    with pytest.raises(ModelInputError, match=r"ratio_rate"):
-        evaluate_schedule(pt, braking, ["split", "neutral", "split"], [1.0, 3.0, 1.2])
+    evaluate_schedule(pt, braking, ["split", "neutral", "split"], [1.0, 3.0, 1.9], ratio_rate_max_per_s=0.5)
+    with pytest.raises(ModelInputError, match=r"t = 2 s .*ratio_rate"):
+        evaluate_schedule(pt, braking, ["split", "neutral", "split"], [1.0, 3.0, 3.0], ratio_rate_max_per_s=0.5)
     # the engine above its top speed
     fast = wheel_demand(DriveCycle.from_kmh("fast", np.arange(3.0), [150.0] * 3), pt.vehicle)
     with pytest.raises(ModelInputError, match=r"engine_speed_max"):
         evaluate_schedule(pt, fast, ["split"] * 2, [2.0, 2.0])
     assert {"ratio_rate", "engine_speed_max", "clutch_slip_driving"} <= set(CONSTRAINT_NAMES)
+
+
+def test_in_neutral_the_cvt_shifts_on_to_its_launch_ratio_at_the_rate_limit():
+    from models.evaluation import cvt_state
+
+    pt = powertrain("modified_cvpst")  # launch ratio 3, 1/s
+    state = cvt_state(pt, ["split", "neutral", "neutral", "neutral", "lock", "neutral"], [1.0, 0, 0, 0, 0, 0],
+                      [1.0, 1.0, 1.0, 1.0, 1.0, 0.5])
+    np.testing.assert_allclose(state, [1.0, 2.0, 3.0, 3.0, 1.0, 1.5])
+    assert cvt_state(pt, ["neutral"], [0.0], [1.0])[0] == 3.0  # a cycle that begins parked
 
 
 def test_braking_through_a_slipping_clutch_is_refused():
