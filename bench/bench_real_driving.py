@@ -7,7 +7,8 @@ For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed i
 the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
 (trained on WLTC 3b, UDDS and HWFET at 1 s with the DP) misses, and the fuel of each
 against the DP's (on the same demand only where neither misses). One line per case,
-then a summary; `--csv PATH` writes the lines.
+then a summary; `--csv PATH` writes the lines (as it goes). A case that fails is reported and
+left out of the summary.
 """
 import argparse
 import time
@@ -49,27 +50,33 @@ def main():
             for kind in args.kinds.split(","):
                 cycle = KINDS[kind](drive_cycles.get(name))
                 demand = wheel_demand(cycle, pt.vehicle)
-                t0 = time.perf_counter()
-                dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
-                t1 = time.perf_counter()
-                base = baseline.drive(pt, demand, allow_trace_miss=True)
-                t2 = time.perf_counter()
-                mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True)
-                t3 = time.perf_counter()
-                dp_miss = dp.trace_miss.to_numpy()
-                row = {"layout": layout, "cycle": name, "variant": kind, "steps": len(demand.dt_s),
-                       "dp_miss": int(dp_miss.sum()),
-                       "baseline_extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
-                       "map_extra_miss": int((mapped.trace_miss.to_numpy() & ~dp_miss).sum()),
-                       "dp_fuel_g": fuel_g(dp), "baseline_gap_percent": 100 * (fuel_g(base) / fuel_g(dp) - 1),
-                       "map_gap_percent": 100 * (fuel_g(mapped) / fuel_g(dp) - 1),
-                       "dp_s": t1 - t0, "baseline_s": t2 - t1, "map_s": t3 - t2}
+                row = {"layout": layout, "cycle": name, "variant": kind, "steps": len(demand.dt_s)}
+                try:
+                    t0 = time.perf_counter()
+                    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+                    t1 = time.perf_counter()
+                    base = baseline.drive(pt, demand, allow_trace_miss=True)
+                    t2 = time.perf_counter()
+                    mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True)
+                    t3 = time.perf_counter()
+                    dp_miss = dp.trace_miss.to_numpy()
+                    row.update({"dp_miss": int(dp_miss.sum()),
+                                "baseline_extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
+                                "map_extra_miss": int((mapped.trace_miss.to_numpy() & ~dp_miss).sum()),
+                                "dp_fuel_g": fuel_g(dp), "baseline_gap_percent": 100 * (fuel_g(base) / fuel_g(dp) - 1),
+                                "map_gap_percent": 100 * (fuel_g(mapped) / fuel_g(dp) - 1),
+                                "dp_s": t1 - t0, "baseline_s": t2 - t1, "map_s": t3 - t2})
+                except Exception as exc:  # a failure is a result too: name it, go on
+                    row["error"] = f"{type(exc).__name__}: {exc}"[:200]
                 rows.append(row)
+                if args.csv:  # written as it goes: a long run cut off keeps what it measured
+                    pd.DataFrame(rows).to_csv(args.csv, index=False)
                 print(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
                       flush=True)
     table = pd.DataFrame(rows)
-    if args.csv:
-        table.to_csv(args.csv, index=False)
+    if "error" in table:
+        print("\nfailed cases:\n", table[table.error.notna()][["layout", "cycle", "variant", "error"]].to_string())
+        table = table[table.error.isna()]
     print("\ncases where a controller misses an interval the DP follows (of", len(table), "):")
     for who in ("baseline", "map"):
         bad = table[table[f"{who}_extra_miss"] > 0]

@@ -60,7 +60,10 @@ class ControllerSettings:
     trend_time_constant_s: float = 1.0
     #: the ratio-rate limit, 1/s (None: the pump model's)
     ratio_rate_max_per_s: float | None = None
-    #: shortest time a mode is held, s
+    #: shortest time a mode is held, s, unless it cannot serve the demand held steady
+    #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state allowed
+    #: from where the history left it (a sudden deceleration the ratio-rate limit cannot
+    #: follow: the causal controller did not see it coming, the DP did)
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
@@ -212,8 +215,10 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                 neutral=neutral.astype(float), wheel_power_per_Nm=data["wheel_power_per_Nm"][r],
                 wheel_power_demand_W=float(part.wheel_power_W[r]), tolerance_Nm=0.0)
             switching = st.mode_of != previous_mode
-            may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode]
-            allowed = data["ok"][r] & in_band & side["admissible"] & (~switching | may_switch)
+            possible = data["ok"][r] & in_band & side["admissible"]
+            stuck = not possible[st.mode_of == previous_mode].any()  # the mode cannot go on from here
+            may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode] or stuck
+            allowed = possible & (~switching | may_switch)
             full = allowed & (side["category"] != rules.SHORT)
             p_w = float(part.wheel_power_W[r])
             rate = max(0.0, (p_w - power_prev) / dt)

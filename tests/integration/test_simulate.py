@@ -112,6 +112,21 @@ def test_constant_speed_cruise_holds_ratio_and_mode(layout):
     assert (table[table.v_kmh == 0]["mode"] == "neutral").all()
 
 
+def test_a_sudden_deceleration_inside_the_dwell_time_is_no_dead_end():
+    """US06 at 0.5 s, 500-530 s, modified CVPST: a braking step the ratio-rate limit cannot
+    follow from 1:1 comes less than the minimum dwell after the controller entered its mode;
+    the mode that cannot go on is left early (`ControllerSettings.min_dwell_s`), every row
+    balances, and the car is parked in neutral as it stops."""
+    from drive_cycles import variants
+    cycle = variants.resampled(drive_cycles.get("us06").window(500, 530), 0.5)
+    table = simulate(cycle, "modified_cvpst", allow_trace_miss=True).to_dataframe()
+    check_rows(table)
+    runs = (table["mode"] != table["mode"].shift()).cumsum()
+    held = table.groupby(runs).dt_s.sum().to_numpy()[1:-1]  # whole runs only
+    assert (held < 2.0 - 1e-9).any()  # a mode left before its dwell: it could not go on
+    assert table["mode"].iloc[-1] == "neutral"
+
+
 @pytest.mark.parametrize("policy", ["min_engine_speed", "best_efficiency"])
 def test_policies_and_their_names(policy):
     solution = simulate(plateau_cycle(), "modified_cvpst", policy)
