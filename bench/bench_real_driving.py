@@ -13,6 +13,7 @@ left out of the summary.
 import argparse
 import time
 
+import numpy as np
 import pandas as pd
 
 import drive_cycles
@@ -31,6 +32,25 @@ KINDS = {"1s": lambda c: c, "0.5s": lambda c: variants.resampled(c, 0.5), "0.2s"
 
 def fuel_g(frame):
     return float((frame.fuel_rate_kg_s * frame.dt_s).sum() * 1e3)
+
+
+def short_J(frame, dp_miss):
+    """Energy the controller's schedule misses where the DP's does not, J."""
+    extra = frame.trace_miss.to_numpy() & ~dp_miss
+    return float((frame.power_short_W * frame.dt_s).to_numpy()[extra].sum())
+
+
+def worst_lag_kmh(frame, dp_miss, pt):
+    """The largest speed lag one such miss would leave if it were not made up: the energy
+    short of the interval as kinetic energy of the car at the trace's speed, km/h (a scale
+    for the miss, not a forward simulation; regulatory traces tolerate 2 km/h)."""
+    extra = frame.trace_miss.to_numpy() & ~dp_miss
+    if not extra.any():
+        return 0.0
+    short = (frame.power_short_W * frame.dt_s).to_numpy()[extra]
+    v = np.maximum(frame.v_kmh.to_numpy()[extra] / 3.6, 0.1)
+    mass = pt.vehicle.mass_kg
+    return float(np.max(v - np.sqrt(np.maximum(v ** 2 - 2 * short / mass, 0.0))) * 3.6)
 
 
 def main():
@@ -63,6 +83,9 @@ def main():
                     row.update({"dp_miss": int(dp_miss.sum()),
                                 "baseline_extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
                                 "map_extra_miss": int((mapped.trace_miss.to_numpy() & ~dp_miss).sum()),
+                                "baseline_extra_short_J": short_J(base, dp_miss), "map_extra_short_J": short_J(mapped, dp_miss),
+                                "baseline_worst_lag_kmh": worst_lag_kmh(base, dp_miss, pt),
+                                "map_worst_lag_kmh": worst_lag_kmh(mapped, dp_miss, pt),
                                 "dp_fuel_g": fuel_g(dp), "baseline_gap_percent": 100 * (fuel_g(base) / fuel_g(dp) - 1),
                                 "map_gap_percent": 100 * (fuel_g(mapped) / fuel_g(dp) - 1),
                                 "dp_s": t1 - t0, "baseline_s": t2 - t1, "map_s": t3 - t2})
@@ -84,6 +107,10 @@ def main():
     clean = table[(table.baseline_extra_miss == 0) & (table.map_extra_miss == 0) & (table.dp_miss == 0)]
     print("fuel gap to the DP where nothing is missed: baseline", clean.baseline_gap_percent.describe()[["mean", "max"]].round(2).to_dict(),
           "map", clean.map_gap_percent.describe()[["mean", "max"]].round(2).to_dict())
+    missed = table[(table.baseline_extra_miss > 0) | (table.map_extra_miss > 0)]
+    if len(missed):
+        print("where a controller misses: energy short J (max)", missed[["baseline_extra_short_J", "map_extra_short_J"]].max().round(1).to_dict(),
+              "worst speed lag km/h", missed[["baseline_worst_lag_kmh", "map_worst_lag_kmh"]].max().round(3).to_dict())
     print("by variant (map gap, max %):", clean.groupby("variant").map_gap_percent.max().round(2).to_dict())
 
 
