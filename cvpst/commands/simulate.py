@@ -6,6 +6,7 @@ import sys
 
 from cvpst.commands.common import add_solution_arguments, cycle_from_args, cycles_from_args, piece_folder, report_solution
 from ocp.control.baseline import POLICIES, simulate
+from ocp.control.causal import ControllerSettings
 
 HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel, losses by component, files and figures"
 
@@ -19,6 +20,23 @@ def add_arguments(p):
                    help="drive with the schedule map in DIR (from `cvpst schedule-map`) instead; reports the gap to "
                         "the optimum on the same cycle")
     p.add_argument("--no-gap", action="store_true", help="with --policy: skip the optimum (and the gap)")
+    d = ControllerSettings()
+    g = p.add_argument_group("reserve (a causal controller does not see the demand coming; what it keeps free for it "
+                             "costs fuel at every instant)")
+    g.add_argument("--reserve-fraction", type=float, default=d.reserve_fraction,
+                   help=f"share of the engine's maximum torque kept free (default {d.reserve_fraction:g})")
+    g.add_argument("--acceleration-reserve-m-s2", type=float, default=d.acceleration_reserve_m_s2,
+                   help="engine torque kept free for a step of the acceleration demand of this size at the present "
+                        f"speed, m/s^2 (default {d.acceleration_reserve_m_s2:g})")
+    g.add_argument("--anticipation-s", type=float, default=d.anticipation_s,
+                   help=f"the demand's rising trend extrapolated this far near the limit, s (default {d.anticipation_s:g})")
+
+
+def controller_settings(args, min_dwell_s: float | None = None) -> ControllerSettings:
+    """The causal loop's settings from the reserve options (the dwell: the policy's, if any)."""
+    extra = {} if min_dwell_s is None else {"min_dwell_s": min_dwell_s}
+    return ControllerSettings(reserve_fraction=args.reserve_fraction, anticipation_s=args.anticipation_s,
+                              acceleration_reserve_m_s2=args.acceleration_reserve_m_s2, **extra)
 
 
 def run(args) -> int:
@@ -27,9 +45,10 @@ def run(args) -> int:
             from models.errors import ModelInputError
             raise ModelInputError("--no-gap goes with --policy")
         pieces = cycles_from_args(args)
+        settings = controller_settings(args)
         for cycle in pieces:
             solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model, args.vehicle,
-                                args.allow_trace_miss)
+                                args.allow_trace_miss, settings)
             report_solution(solution, args, piece_folder(args.out, cycle, len(pieces)))
         return 0
     return _run_policy(args)
@@ -49,13 +68,14 @@ def _run_policy(args) -> int:
             print(f"cvpst simulate: note: the policy was trained with {what} {theirs}, simulating with {ours}",
                   file=sys.stderr)
     cycle = cycle_from_args(args)
-    solution = simulate_policy(cycle, args.layout, policy, args.model, args.vehicle, args.allow_trace_miss)
+    settings = controller_settings(args, policy.min_dwell_s)
+    solution = simulate_policy(cycle, args.layout, policy, args.model, args.vehicle, args.allow_trace_miss, settings)
     solution.meta["policy_dir"] = str(args.policy)
     gap = None
     if not args.no_gap:
         print(f"cvpst simulate: optimising {cycle.name} ({policy.solver}) for the gap ...", file=sys.stderr, flush=True)
         gap, _ = policy_gap(cycle, args.layout, policy, args.model, args.vehicle, allow_trace_miss=args.allow_trace_miss,
-                            run=solution)
+                            run=solution, settings=settings)
         solution.meta.update(gap)
     report_solution(solution, args)
     if gap is not None:

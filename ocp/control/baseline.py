@@ -22,6 +22,7 @@ schedule is evaluated exactly by `models.evaluation.evaluate_schedule`.
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 
 import numpy as np
 
@@ -90,6 +91,6 @@ def simulate(cycle, layout: str | Powertrain, ratio_policy: str = "min_engine_sp
     meta = {"success": True, "layout": pt.layout, "cycle": cycle.name, "solver": f"policy:{ratio_policy}",
             "model": pt.model_name, "vehicle": vehicle_name(pt.vehicle),
             "final_drive_ratio": pt.driveline.final_drive_ratio,
-            "final_drive_efficiency": pt.driveline.final_drive_efficiency,
+            "final_drive_efficiency": pt.driveline.final_drive_efficiency, "controller": asdict(settings),
             "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}
     return Solution(frame, meta, pt.engine)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models import constraints as rules
+from models.errors import ModelInputError
 from models.engine import kinetic_energy_J
 from models.powertrain import Powertrain
 from models.vehicle import WheelDemand
@@ -56,6 +57,9 @@ class ControllerSettings:
     #: below ``anticipation_load`` of it (linear between)
     anticipation_s: float = 2.0
     anticipation_load: float = 0.5
+    #: a step of the acceleration demand the engine can take at its present speed (torque
+    #: free for the car's mass times this at its speed), m/s^2
+    acceleration_reserve_m_s2: float = 0.0
     #: time constant of the trend's low-pass (speed noise of logged traces), s
     trend_time_constant_s: float = 1.0
     #: the ratio-rate limit, 1/s (None: the pump model's)
@@ -67,12 +71,13 @@ class ControllerSettings:
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
-        for name in ("reserve_fraction", "anticipation_s", "trend_time_constant_s", "min_dwell_s"):
+        for name in ("reserve_fraction", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s",
+                     "min_dwell_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"ControllerSettings.{name}: expected a finite number >= 0, got {value!r}")
+                raise ModelInputError(f"ControllerSettings.{name}: expected a finite number >= 0, got {value!r}")
         if not self.reserve_fraction < 1:
-            raise ValueError(f"ControllerSettings.reserve_fraction: must be below 1, got {self.reserve_fraction!r}")
+            raise ModelInputError(f"ControllerSettings.reserve_fraction: must be below 1, got {self.reserve_fraction!r}")
 
 
 @dataclass
@@ -143,6 +148,9 @@ def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     load = offer.wheel_power_W / available if available > 0 else 0.0
     near = min(max((load - settings.anticipation_load) / max(1.0 - settings.anticipation_load, 1e-9), 0.0), 1.0)
     extra = near * offer.trend_W_s * settings.anticipation_s / per_nm
+    if settings.acceleration_reserve_m_s2 > 0 and offer.v_m_s > 0:  # a step of the demand held at this speed
+        vehicle = offer.states.pt.vehicle
+        extra = extra + vehicle.equivalent_mass_kg * settings.acceleration_reserve_m_s2 * offer.v_m_s / per_nm
     spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
     ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
     if ok.any():

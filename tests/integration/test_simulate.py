@@ -16,6 +16,7 @@ from drive_cycles import DriveCycle
 from models.errors import ModelInputError
 from models.layouts import LAYOUTS, LOSS_COMPONENTS, drive_ratio_range
 from models.parameters import DEFAULT
+from models.vehicle import REFERENCE_VEHICLE
 from models.powertrain import TraceMissError
 
 LAYOUT_NAMES = list(LAYOUTS)
@@ -174,6 +175,29 @@ def test_cli_writes_the_files(tmp_path, only_simulate):
     code, stdout, _ = run(["simulate", "--cycle", "hwfet", "--layout", "shaft_cvt", "--ratio-policy",
                            "best_efficiency"])
     assert code == 0 and "hwfet" in stdout
+
+
+def test_cli_acceleration_reserve_keeps_the_torque_free_and_is_recorded(tmp_path, only_simulate):
+    """At cruise (common CVPST, no lock) the engine keeps free at least the power of the
+    asked acceleration step at the car's speed; summary.json records the controller."""
+    cycle = tmp_path / "plateau.csv"
+    plateau_cycle().to_dataframe()[["t_s", "v_kmh"]].to_csv(cycle, index=False)
+    tables = {}
+    for reserve in ("0", "0.5"):
+        out = tmp_path / reserve
+        code, _, _ = run(["simulate", "--cycle-file", str(cycle), "--layout", "cvpst", "--out", str(out), "--no-plots",
+                          "--acceleration-reserve-m-s2", reserve])
+        assert code == 0
+        assert json.loads((out / "summary.json").read_text())["controller"]["acceleration_reserve_m_s2"] == float(reserve)
+        tables[reserve] = pd.read_csv(out / "timeseries.csv")
+    cruise = lambda t: t[(t.t_s >= 3 + 35 + 5) & (t.t_s < 3 + 35 + 60)]
+    kept, bare = cruise(tables["0.5"]), cruise(tables["0"])
+    spare_W = (kept.engine_max_torque_Nm - kept.engine_torque_Nm) * kept.engine_speed_rpm * np.pi / 30
+    step_W = REFERENCE_VEHICLE.equivalent_mass_kg * 0.5 * kept.v_kmh / 3.6
+    assert (spare_W >= step_W).all()
+    assert (kept.engine_speed_rpm > bare.engine_speed_rpm).all()  # the reserve is kept by a higher speed
+    code, _, err = run(["simulate", "--cycle", "nedc", "--layout", "cvpst", "--acceleration-reserve-m-s2", "-1"])
+    assert code == 2 and "acceleration_reserve_m_s2" in err and "Traceback" not in err
 
 
 def test_cli_rejects_a_bad_cycle_file_and_a_trace_miss_with_exit_2(tmp_path, only_simulate):

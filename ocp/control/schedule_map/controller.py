@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import asdict
 
 import numpy as np
 
@@ -71,19 +72,20 @@ def drive(pt: Powertrain, demand: WheelDemand, policy: SchedulePolicy, allow_tra
 
 
 def simulate_policy(cycle, layout: str, policy: SchedulePolicy, model: str | None = None, vehicle=None,
-                    allow_trace_miss: bool = False) -> Solution:
+                    allow_trace_miss: bool = False, settings: ControllerSettings | None = None) -> Solution:
     """Drive ``cycle`` (a `DriveCycle` or a shipped cycle's name) causally with the map.
 
     ``model``/``vehicle`` default to the policy's training ones. Raises `PolicyError` for
     a policy of another layout, `models.powertrain.TraceMissError` where the car cannot
-    follow the trace (unless ``allow_trace_miss``).
+    follow the trace (unless ``allow_trace_miss``). ``settings``: the causal loop's reserve
+    and limits (default: none kept, the policy's dwell).
     """
     check_policy(policy, layout)
     cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
-    return _run(cycle, layout, policy, model, vehicle, allow_trace_miss)
+    return _run(cycle, layout, policy, model, vehicle, allow_trace_miss, settings=settings)
 
 
-def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_Nm=None) -> Solution:
+def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_Nm=None, settings=None) -> Solution:
     """The policy's causal run on the cycle's demand, or on ``wheel_torque_Nm`` instead."""
     model = policy.model if model is None else model
     vehicle = policy.vehicle if vehicle is None else vehicle
@@ -92,31 +94,35 @@ def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_N
     demand = wheel_demand(cycle, pt.vehicle)
     if wheel_torque_Nm is not None:
         demand = demand.with_wheel_torque(wheel_torque_Nm)
-    frame = drive(pt, demand, policy, allow_trace_miss, f"{layout} on {cycle.name}: ")
+    settings = settings or ControllerSettings(min_dwell_s=policy.min_dwell_s)
+    frame = drive(pt, demand, policy, allow_trace_miss, f"{layout} on {cycle.name}: ", settings)
     meta = {"success": True, "layout": layout, "cycle": cycle.name, "solver": SOLVER_LABEL, "model": model,
             "vehicle": vehicle_name(pt.vehicle), "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
             "policy_training_cycles": [t.get("cycle") for t in policy.training],
-            "policy_training_solver": policy.solver, "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}
+            "policy_training_solver": policy.solver, "controller": asdict(settings),
+            "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}
     if wheel_torque_Nm is not None:
         meta["demand"] = "followed by the optimum"
     return Solution(frame, meta, pt.engine)
 
 
-def policy_on(cycle, layout, policy, model, vehicle, allow_trace_miss, optimum: Solution | None) -> Solution:
+def policy_on(cycle, layout, policy, model, vehicle, allow_trace_miss, optimum: Solution | None,
+              settings: ControllerSettings | None = None) -> Solution:
     """The policy's run; where the optimum missed the trace, on the demand it followed."""
     if optimum is None or not optimum.summary["trace_miss"]["count"]:
-        return simulate_policy(cycle, layout, policy, model, vehicle, allow_trace_miss)
-    return on_followed_demand(cycle, layout, policy, model, vehicle, optimum)
+        return simulate_policy(cycle, layout, policy, model, vehicle, allow_trace_miss, settings)
+    return on_followed_demand(cycle, layout, policy, model, vehicle, optimum, settings)
 
 
-def on_followed_demand(cycle, layout, policy, model, vehicle, optimum: Solution) -> Solution:
+def on_followed_demand(cycle, layout, policy, model, vehicle, optimum: Solution,
+                       settings: ControllerSettings | None = None) -> Solution:
     """The policy on the wheel torques the optimum delivered (its demand cut where the car
     cannot follow), trace misses allowed: the same demand for both."""
     torque = optimum.frame["wheel_torque_Nm"].to_numpy(dtype=float)
     if torque.size != len(cycle.t_s) - 1:
         raise PolicyError(f"optimum on {cycle.name}: {torque.size} intervals, the cycle has {len(cycle.t_s) - 1}")
-    return _run(cycle, layout, policy, model, vehicle, True, torque)
+    return _run(cycle, layout, policy, model, vehicle, True, torque, settings)
 
 
 def gap_fields(run: Solution, optimum: Solution) -> dict:
@@ -128,7 +134,7 @@ def gap_fields(run: Solution, optimum: Solution) -> dict:
 
 def policy_gap(cycle, layout: str, policy: SchedulePolicy, model: str | None = None, vehicle=None,
                solver: str | None = None, allow_trace_miss: bool = False, ocp_settings: OCPSettings = OCPSettings(),
-               run: Solution | None = None) -> tuple[dict, Solution]:
+               run: Solution | None = None, settings: ControllerSettings | None = None) -> tuple[dict, Solution]:
     """The policy against the optimum on the same cycle: (gap fields, optimal solution).
 
     The optimum is solved with ``solver`` (default the policy's training solver). Where it
@@ -147,9 +153,9 @@ def policy_gap(cycle, layout: str, policy: SchedulePolicy, model: str | None = N
     solver = policy.solver if solver is None else solver
     optimum = optimise(cycle, layout, solver, model, vehicle, ocp_settings, allow_trace_miss)
     if run is None:
-        run = simulate_policy(cycle, layout, policy, model, vehicle, allow_trace_miss)
+        run = simulate_policy(cycle, layout, policy, model, vehicle, allow_trace_miss, settings)
     missed = optimum.summary["trace_miss"]["count"] > 0
-    compared = on_followed_demand(cycle, layout, policy, model, vehicle, optimum) if missed else run
+    compared = on_followed_demand(cycle, layout, policy, model, vehicle, optimum, settings) if missed else run
     o, c = optimum.summary, compared.summary
     gap = {"optimum_solver": solver, "optimum_fuel_g": o["fuel_g"], "optimum_mode_switches": o["mode_switches"],
            "mode_switches": run.summary["mode_switches"],
