@@ -49,8 +49,9 @@ class ControllerSettings:
 
     #: fraction of the engine's maximum torque kept free at the target speed (for the
     #: acceleration that may follow and the inertia of reaching it), -; a reserve at every
-    #: instant costs fuel at every instant (bench/README.md: 5 % costs 2 % on WLTC 3b), so
-    #: none by default: the anticipation below keeps one only where the demand nears the limit
+    #: instant costs fuel at every instant (bench/README.md, "Real driving: the causal
+    #: controllers"), so none by default: the anticipation below keeps one only where the
+    #: demand nears the limit
     reserve_fraction: float = 0.0
     #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s,
     #: in full where the demand reaches what the car can deliver at its speed, not at all
