@@ -193,6 +193,8 @@ class PowertrainPoint(NamedTuple):
     output_torque_Nm: object
     input_speed_rad_s: object
     input_torque_Nm: object
+    #: through the launch clutch (the transmission's input torque without the pump's)
+    clutch_torque_Nm: object
     #: overall ratio omega_in / omega_out (neutral: the CVT's parked ratio)
     ratio: object
     cvt_ratio: object
@@ -276,7 +278,7 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
         parked_ratio=pt.ratio_range("neutral")[0])
     return PowertrainPoint(
         mode, wheel_speed_rad_s, wheel_torque_Nm, wheel_torque_Nm * wheel_speed_rad_s, brake,
-        brake * wheel_speed_rad_s, w_out, t_out, w_in, t_in, r, bp.cvt_ratio, cvt_torque_in_Nm,
+        brake * wheel_speed_rad_s, w_out, t_out, w_in, t_in, t_clutch, r, bp.cvt_ratio, cvt_torque_in_Nm,
         bp.cvt_residual_Nm, w_e, t_e, p_e, p_inertia, engine_model.fuel_rate_kg_s(w_e, t_e, e), t_max, t_mot,
         launch_clutch.slip_speed_rad_s(w_e, w_in), losses, constraint_set)
 

@@ -20,13 +20,13 @@ import numpy as np
 from models.powertrain import DRIVE_MODES, Powertrain, point
 from models.vehicle import WheelDemand
 
-__all__ = ["max_delivery"]
+__all__ = ["max_delivery", "bounded"]
 
 #: nominal sizes of the decisions
 _SPEED_RAD_S, _TORQUE_NM = 200.0, 50.0
 
 
-def _bounded(opti: ca.Opti, expression, lower, upper) -> None:
+def bounded(opti: ca.Opti, expression, lower, upper) -> None:
     """``lower <= expression <= upper`` as rows of ``opti`` (none for a constant that holds)."""
     expression = ca.MX(expression)
     if expression.is_constant():
@@ -76,7 +76,7 @@ def max_delivery(pt: Powertrain, demand: WheelDemand, modes, k0: int, k1: int, e
         brake = 0.0 if traction else b[i] * _TORQUE_NM
         q = point(pt, mode, w_w, wheel, ratio, t[i] * _TORQUE_NM, brake, w_prev, dt, rate, w_e, rate_max)
         for bound in q.constraints.values():
-            _bounded(opti, bound.expression, bound.lower, bound.upper)
+            bounded(opti, bound.expression, bound.lower, bound.upper)
         opti.subject_to(opti.bounded(0.0, u[i], 1.0))
         opti.subject_to(opti.bounded(0.0, b[i], max(-t_w, 0.0) / _TORQUE_NM))
         if mode in DRIVE_MODES:
