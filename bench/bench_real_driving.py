@@ -48,7 +48,7 @@ def worst_lag_kmh(frame, dp_miss, pt):
     if not extra.any():
         return 0.0
     short = (frame.power_short_W * frame.dt_s).to_numpy()[extra]
-    v = np.maximum(frame.v_kmh.to_numpy()[extra] / 3.6, 0.1)
+    v = np.maximum(frame.v_m_s.to_numpy()[extra], 0.1)
     mass = pt.vehicle.mass_kg
     return float(np.max(v - np.sqrt(np.maximum(v ** 2 - 2 * short / mass, 0.0))) * 3.6)
 
