@@ -37,6 +37,7 @@ from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
 __all__ = [
     "DEFAULT_TOP_SPEED_M_S",
     "DrivelineParameters",
+    "DrivelineSpec",
     "smallest_ratio",
     "final_drive_ratio",
     "driveline_parameters",
@@ -114,6 +115,55 @@ def driveline_parameters(layout_name: str, engine: EngineParameters = EnginePara
     ratio = final_drive_ratio(layout_name, engine, vehicle, top_speed_m_s, transmission) \
         if final_drive_ratio_ is None else final_drive_ratio_
     return DrivelineParameters(float(ratio), float(final_drive_efficiency))
+
+
+@dataclass(frozen=True)
+class DrivelineSpec:
+    """A vehicle's final drive as its file states it (the ``[driveline]`` table of a vehicle
+    file, `models.vehicle_file`): a fixed ratio, or the sizing rule of this module with
+    the vehicle's design top speed; one spec serves every layout.
+
+    * ``final_drive_ratio``: a fixed ratio (> 0) for every layout; None (default): the
+      rule, :func:`final_drive_ratio`, per layout.
+    * ``top_speed_m_s``: the rule's design top speed (default 160 km/h); unused with a
+      fixed ratio.
+    * ``final_drive_efficiency``: as in `DrivelineParameters` (default 1, lossless).
+    """
+
+    final_drive_ratio: float | None = None
+    top_speed_m_s: float = DEFAULT_TOP_SPEED_M_S
+    final_drive_efficiency: float = 1.0
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.name == "final_drive_ratio":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ModelInputError(f"DrivelineSpec.{f.name}: expected a finite number, got {value!r}")
+        if not self.top_speed_m_s > 0:
+            raise ModelInputError(f"DrivelineSpec.top_speed_m_s: must be > 0, got {self.top_speed_m_s!r}")
+        if self.final_drive_ratio is not None:
+            DrivelineParameters(self.final_drive_ratio, self.final_drive_efficiency)  # its checks
+        elif not 0 < self.final_drive_efficiency <= 1:
+            raise ModelInputError("DrivelineSpec.final_drive_efficiency: must be in (0, 1], got "
+                                  f"{self.final_drive_efficiency!r}")
+
+    @property
+    def is_rule(self) -> bool:
+        """True where the ratio follows the rule (no fixed ratio)."""
+        return self.final_drive_ratio is None
+
+    def parameters(self, layout_name: str, engine: EngineParameters, vehicle: VehicleParameters,
+                   transmission: TransmissionParameters = DEFAULT_TRANSMISSION) -> DrivelineParameters:
+        """The `DrivelineParameters` of one layout (the rule's ratio, or the fixed one)."""
+        return driveline_parameters(layout_name, engine, vehicle, self.top_speed_m_s, self.final_drive_ratio,
+                                    self.final_drive_efficiency, transmission)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any], base: "DrivelineSpec | None" = None) -> "DrivelineSpec":
+        """Build from a mapping; unknown keys raise ``ModelInputError`` naming the nearest field."""
+        return parameters_base.from_dict(cls, values, base)
 
 
 @symbolic_or_numeric

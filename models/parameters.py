@@ -201,3 +201,23 @@ def variant(name: str) -> TransmissionParameters:
         return VARIANTS[name]
     except KeyError:
         raise ModelInputError(unknown_name_message(name, list(VARIANTS), "model variant")) from None
+
+
+#: the range of CVT rated input torques a design or a vehicle file may ask for, N m
+#: (`with_cvt_rated_torque`; `ocp.design`'s ``cvt_rated_torque_Nm``, a vehicle file's
+#: ``[transmission] rated_torque_Nm``)
+CVT_RATED_TORQUE_RANGE_NM = (20.0, 1000.0)
+
+
+def with_cvt_rated_torque(params: TransmissionParameters, rated_torque_Nm) -> TransmissionParameters:
+    """``params`` with the CVT's rated input torque scaled to ``rated_torque_Nm``: the input
+    torque limit and the loss model's torque scale (Eq. 3-31's ``t = T / T_rated``) follow,
+    and so does the clamped spin torque (the Singh-Nair spin term is proportional to
+    ``T_rated``). Gears, bearings and pump are left as they are. Pure arithmetic, so the
+    value may be a CasADi symbol (`ocp.sensitivity`)."""
+    from dataclasses import replace
+
+    c = params.cvt
+    cvt = replace(c, rated_torque_Nm=rated_torque_Nm,
+                  clamped_spin_torque_Nm=c.clamped_spin_torque_Nm * rated_torque_Nm / c.rated_torque_Nm)
+    return replace(params, cvt=cvt)

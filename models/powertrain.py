@@ -39,7 +39,7 @@ arrays.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import casadi as ca
@@ -49,14 +49,15 @@ import pandas as pd
 from models import constraints as rules
 from models import driveline, engine as engine_model, launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
-from models.driveline import DrivelineParameters
+from models.driveline import DrivelineParameters, DrivelineSpec
 from models.engine import EngineParameters
 from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
 from models.launch_clutch import LaunchClutchParameters
 from models.parameters import TransmissionParameters, variant
 from models.transmission import TransmissionModel
 from models.transmission import model as transmission_model
-from models.vehicle import REFERENCE_VEHICLE, VehicleParameters, get_vehicle
+from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
+from models.vehicle_file import VehicleSpec, check_rating, vehicle_spec
 
 __all__ = [
     "LOSS_COMPONENTS", "POINT_FIELDS", "POINT_INPUTS", "MARGIN_FIELDS", "CONSTRAINT_NAMES", "TraceMissError",
@@ -74,7 +75,9 @@ DRIVE_MODES = ("drive", "split")
 class Powertrain:
     """Everything one interval of the chain needs: layout, transmission variant (a name,
     `models.parameters.variant`, or its parameters), engine, vehicle, final drive
-    (default: the `models.driveline` rule) and launch clutch."""
+    (default: the `models.driveline` rule) and launch clutch. ``vehicle_spec``: the
+    `models.vehicle_file.VehicleSpec` it was built from, for the record (results name the
+    vehicle by it, `models.vehicle_file.spec_of`); it takes no part in comparisons."""
 
     layout: str
     model_variant: str | TransmissionParameters = "default"
@@ -82,6 +85,7 @@ class Powertrain:
     vehicle: VehicleParameters = REFERENCE_VEHICLE
     driveline: DrivelineParameters | None = None
     clutch: LaunchClutchParameters = LaunchClutchParameters()
+    vehicle_spec: VehicleSpec | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         layouts.layout(self.layout)
@@ -148,17 +152,32 @@ def ratio_grid(pt: Powertrain, mode: str, step: float) -> np.ndarray:
     return grid
 
 
-def powertrain(layout: str, model: str = "default", vehicle: str | VehicleParameters = "reference",
-               engine: EngineParameters | None = None, driveline_: DrivelineParameters | None = None,
+def powertrain(layout: str, model: str | TransmissionParameters = "default",
+               vehicle: str | VehicleSpec | VehicleParameters = "reference", engine: EngineParameters | None = None,
+               driveline_: DrivelineParameters | None = None,
                clutch: LaunchClutchParameters | None = None) -> Powertrain:
-    """A `Powertrain` by names (vehicle by name or parameters)."""
-    vehicle = get_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
-    return Powertrain(layout, model, engine or EngineParameters(), vehicle, driveline_,
-                      clutch or LaunchClutchParameters())
+    """A `Powertrain` by names: ``vehicle`` a shipped vehicle's name, a vehicle file's path, a
+    `models.vehicle_file.VehicleSpec` (its road load, engine, final drive and CVT rating), or
+    road-load parameters alone (`models.vehicle_file.vehicle_spec`). ``engine`` and
+    ``driveline_`` replace the vehicle's own. A vehicle whose engine asks more than the
+    transmission's rating is refused (`models.vehicle_file.check_rating`)."""
+    spec = vehicle_spec(vehicle)
+    transmission = spec.transmission(model)
+    if engine is None:
+        check_rating(spec, transmission)
+    engine = engine or spec.engine
+    if driveline_ is None and spec.driveline != DrivelineSpec():
+        driveline_ = spec.driveline.parameters(layout, engine, spec.vehicle, _parameters(transmission))
+    return Powertrain(layout, transmission, engine, spec.vehicle, driveline_, clutch or LaunchClutchParameters(),
+                      vehicle_spec=spec)
 
 
-def as_powertrain(layout: str | Powertrain, model="default", vehicle: str | VehicleParameters = "reference"
-                  ) -> Powertrain:
+def _parameters(transmission: str | TransmissionParameters) -> TransmissionParameters:
+    return variant(transmission) if isinstance(transmission, str) else transmission
+
+
+def as_powertrain(layout: str | Powertrain, model="default",
+                  vehicle: str | VehicleSpec | VehicleParameters = "reference") -> Powertrain:
     """`layout` itself if it is a `Powertrain`, else `powertrain(layout, model, vehicle)`."""
     return layout if isinstance(layout, Powertrain) else powertrain(layout, model, vehicle)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 
 import casadi as ca
@@ -76,22 +77,48 @@ class VehicleParameters:
         return from_dict(cls, values, base)
 
 
-#: Named vehicles.
-VEHICLES = {"reference": VehicleParameters()}
-REFERENCE_VEHICLE = VEHICLES["reference"]
+class _NamedVehicles(Mapping):
+    """Name -> road load (`VehicleParameters`) of every shipped vehicle: the ``[vehicle]``
+    table of its file (`models.vehicle_file`, ``models/vehicles/*.toml``; read on first use)."""
+
+    def __getitem__(self, name: str) -> VehicleParameters:
+        from models.vehicle_file import shipped_spec, shipped_vehicles
+
+        if name not in shipped_vehicles():
+            raise KeyError(name)
+        return shipped_spec(name).vehicle
+
+    def __iter__(self):
+        from models.vehicle_file import shipped_vehicles
+
+        return iter(shipped_vehicles())
+
+    def __len__(self) -> int:
+        from models.vehicle_file import shipped_vehicles
+
+        return len(shipped_vehicles())
+
+
+#: Named vehicles' road loads (the whole vehicles, engine and final drive included:
+#: `models.vehicle_file.shipped_spec`).
+VEHICLES: Mapping[str, VehicleParameters] = _NamedVehicles()
+#: the reference car (issue #3), the dataclass defaults; ``models/vehicles/reference.toml``
+#: holds the same numbers (a test checks it bit for bit)
+REFERENCE_VEHICLE = VehicleParameters()
 
 
 def vehicle_names() -> list[str]:
+    """The shipped vehicles' names, the reference car first."""
     return list(VEHICLES)
 
 
 def vehicle_name(vehicle: VehicleParameters) -> str:
-    """The name of a shipped vehicle with exactly these parameters, else "custom"."""
-    return next((name for name, v in VEHICLES.items() if v == vehicle), "custom")
+    """The name of a shipped vehicle with exactly this road load, else "custom"."""
+    return next((name for name in VEHICLES if VEHICLES[name] == vehicle), "custom")
 
 
 def get_vehicle(name: str) -> VehicleParameters:
-    """A named vehicle; an unknown name raises `ModelInputError` with the nearest names."""
+    """A named vehicle's road load; an unknown name raises `ModelInputError` with the nearest names."""
     if name not in VEHICLES:
         raise ModelInputError(unknown_name_message(name, list(VEHICLES), "vehicle"))
     return VEHICLES[name]

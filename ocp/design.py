@@ -25,7 +25,7 @@ from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
 from models.errors import ModelInputError
 from models.launch_clutch import LaunchClutchParameters
-from models.parameters import TransmissionParameters
+from models.parameters import CVT_RATED_TORQUE_RANGE_NM, TransmissionParameters, with_cvt_rated_torque
 from models.parameters_base import unknown_name_message
 from models.powertrain import Powertrain, powertrain
 from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
@@ -113,10 +113,9 @@ def _set_fixed_gear_ratio(d: Design, value) -> Design:
 
 def _set_cvt_rated_torque(d: Design, value) -> Design:
     """The CVT's rated torque; its clamped spin torque scales with it (the Singh-Nair spin
-    term of Eq. 3-31 is proportional to T_rated)."""
-    c = d.transmission.cvt
-    return _transmission(d, cvt={"rated_torque_Nm": value,
-                                 "clamped_spin_torque_Nm": c.clamped_spin_torque_Nm * value / c.rated_torque_Nm})
+    term of Eq. 3-31 is proportional to T_rated): `models.parameters.with_cvt_rated_torque`,
+    the rule a vehicle file's ``[transmission] rated_torque_Nm`` uses too."""
+    return dataclasses.replace(d, transmission=with_cvt_rated_torque(d.transmission, value))
 
 
 def _field(group: str, name: str):
@@ -167,7 +166,7 @@ PARAMETERS: dict[str, DesignParameter] = {p.name: p for p in (
                     lower=0.5, upper=20.0),
     DesignParameter("cvt_rated_torque_Nm", "N m", "powertrain",
                     "CVT rated input torque: the loss model's torque scale and the input torque limit",
-                    lambda d: d.transmission.cvt.rated_torque_Nm, _set_cvt_rated_torque, lower=20.0, upper=1000.0),
+                    lambda d: d.transmission.cvt.rated_torque_Nm, _set_cvt_rated_torque, *CVT_RATED_TORQUE_RANGE_NM),
     DesignParameter("cvt_idle_spin_fraction", "-", "powertrain",
                     "drag of the idling CVT as a fraction of the clamped spin torque (an assumption)",
                     *_field("cvt", "idle_spin_fraction"), upper=1.0),
