@@ -6,7 +6,7 @@
 
 A study directory (see docs/compare.md)::
 
-    DIR/study.json                         solver, vehicle, OCP settings, cycles, layouts, models
+    DIR/study.json                         solver, vehicle (name, digest, spec), OCP settings, cycles, layouts, models
     DIR/pairs/<cycle>__<layout>/           one pair (default model): pair.json + `Solution.save` files
     DIR/pairs/<cycle>__<layout>__<model>/  the same for another model variant (e.g. fox2003)
     DIR/steady_1to1.csv                    Table 5-3 averages at 1:1, thesis and both model variants
@@ -17,7 +17,8 @@ a pair folder is either complete or absent; a run started again with the same di
 reuses every pair folder it finds (``pair.json`` is written last) and computes only the
 missing ones. A pair that fails is recorded too (``success`` false, the error in
 ``pair.json``, the traceback in ``error.txt``) and never stops the others. Pairs of one
-directory share solver, vehicle and settings; a run asking for others is refused
+directory share solver, vehicle (its name and the digest of its numbers, `models.vehicle_file`)
+and settings; a run asking for others is refused
 (`CompareError`), as is a pair whose cycle trace changed under the same name.
 """
 from __future__ import annotations
@@ -39,9 +40,10 @@ import pandas as pd
 import drive_cycles
 from cvpst.study_io import as_list as _as_list, code_sha256, \
     differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
-    safe_name, settings_dict as _settings_dict, summary_columns, vehicle_by_name
+    safe_name, settings_dict as _settings_dict, study_vehicle, summary_columns, vehicle_record, with_vehicle_digest
 from drive_cycles import DriveCycle
 from models.errors import ModelInputError
+from models.vehicle_file import VehicleSpec
 from models.layouts import LAYOUTS
 from models.parameters import VARIANTS
 from models.powertrain import LOSS_COMPONENTS
@@ -59,9 +61,10 @@ REFERENCE_LAYOUT = "cvpst"
 #: version of the study directory's format (study.json, pair.json)
 STUDY_FORMAT = 1
 #: keys of pair.json that must agree for a saved pair to be reused
-PAIR_KEY = ("cycle", "layout", "model", "solver", "vehicle", "settings", "allow_trace_miss", "cycle_sha256")
+PAIR_KEY = ("cycle", "layout", "model", "solver", "vehicle", "vehicle_sha256", "settings", "allow_trace_miss",
+            "cycle_sha256")
 #: keys of study.json that every pair of the directory shares
-STUDY_KEY = ("solver", "vehicle", "settings")
+STUDY_KEY = ("solver", "vehicle", "vehicle_sha256", "settings")
 #: the files of a successful pair (pair.json is written last, then the folder is renamed)
 PAIR_FILES = ("summary.json", "timeseries.csv", "schedule.csv", "pair.json")
 
@@ -102,21 +105,22 @@ def _resolve_models(models) -> list[str]:
 # --- one pair ----------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class _Task:
-    """Everything a worker process needs for one pair (picklable)."""
+    """Everything a worker process needs for one pair (picklable; the vehicle travels as its
+    `VehicleSpec`, so a worker needs no vehicle file)."""
 
     name: str
     cycle: DriveCycle
     layout: str
     model: str
     solver: str
-    vehicle: str
+    vehicle: VehicleSpec
     settings: OCPSettings
     allow_trace_miss: bool
     pairs_dir: str
 
     def key(self) -> dict:
         return {"cycle": self.cycle.name, "layout": self.layout, "model": self.model, "solver": self.solver,
-                "vehicle": self.vehicle, "settings": _settings_dict(self.settings),
+                **vehicle_record(self.vehicle), "settings": _settings_dict(self.settings),
                 "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": self.cycle.trace_sha256}
 
 
@@ -211,7 +215,7 @@ def _open_study(out: Path, config: dict, cycles: list[str], layouts: list[str], 
     """Create or extend study.json; refuse a directory that holds another solver/vehicle/settings."""
     path = out / "study.json"
     if path.exists():
-        study = _read_json(path)
+        study = with_vehicle_digest(_read_json(path))
         diff = _differences(study, config, STUDY_KEY)
         if diff:
             raise CompareError(f"{out}: this study was run with other settings ({'; '.join(diff)}); "
@@ -243,7 +247,7 @@ def _clean_temporaries(pairs_dir: Path) -> None:
 
 
 def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, solver: str = "dp",
-            models="default", *, cycle_files=(), vehicle: str = "reference", settings: OCPSettings | None = None,
+            models="default", *, cycle_files=(), vehicle="reference", settings: OCPSettings | None = None,
             allow_trace_miss: bool | None = None, retry_failed: bool = False, trace_cycle: str | None = None,
             progress: bool = False, report: bool = True, thesis_maps: str = "missing") -> pd.DataFrame:
     """Optimise every (cycle, layout, model) pair into ``out_dir``; return comparison.csv's table.
@@ -270,12 +274,13 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         check_solver(solver, VARIANTS[model], CompareError)
     if trace_cycle is not None:
         trace_cycle = _canonical_cycle(trace_cycle)
-    vehicle = vehicle_by_name(vehicle, "compare", CompareError)
+    vehicle = study_vehicle(vehicle)
     out = Path(out_dir)
     pairs_dir = out / "pairs"
     pairs_dir.mkdir(parents=True, exist_ok=True)
-    config = {"solver": solver, "vehicle": vehicle, "settings": _settings_dict(settings)}
+    config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings)}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
+    study["vehicle_spec"] = vehicle.to_dict()  # for the record (the key is its digest)
     _clean_temporaries(pairs_dir)
 
     tasks = []
@@ -291,7 +296,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         if not saved_path.exists():
             todo.append(task)
             continue
-        saved = _read_json(saved_path)
+        saved = with_vehicle_digest(_read_json(saved_path))
         failed = not saved.get("success", False)
         keys = PAIR_KEY
         if not failed and _miss_count(pairs_dir / task.name, saved) == 0:

@@ -32,7 +32,8 @@ def code_sha256() -> str:
     h = hashlib.sha256()
     for package in (models, ocp, drive_cycles):
         root = Path(package.__file__).parent
-        for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".csv", ".json") and p.is_file()):
+        for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".csv", ".json", ".toml")
+                           and p.is_file()):
             h.update(str(path.relative_to(root.parent)).encode())
             h.update(path.read_bytes())
     return h.hexdigest()
@@ -92,11 +93,29 @@ def resolve_layouts(layouts, who: str, error: type[Exception]) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def vehicle_by_name(vehicle, who: str, error: type[Exception]) -> str:
-    """The vehicle's name: a study records it by name (`models.vehicle.VEHICLES`)."""
-    if isinstance(vehicle, str):
-        return vehicle
-    raise error(f"{who}: give the vehicle by name (models.vehicle.VEHICLES); a {who} records it by name")
+def study_vehicle(vehicle):
+    """The `models.vehicle_file.VehicleSpec` a study runs (a shipped vehicle's name, a vehicle
+    file or a spec), resolved here, in the client: its cases carry the spec itself to the
+    workers, which need no file."""
+    from models.vehicle_file import vehicle_spec
+
+    return vehicle_spec(vehicle)
+
+
+def vehicle_record(spec) -> dict:
+    """What a study records of its vehicle: its name and `VehicleSpec.digest` (a changed file
+    under the same name is not reused)."""
+    return {"vehicle": spec.name, "vehicle_sha256": spec.digest}
+
+
+def with_vehicle_digest(saved: dict) -> dict:
+    """A saved study record with ``vehicle_sha256``: records written before vehicle files have
+    none, and could only name the reference car, whose numbers are unchanged since."""
+    if "vehicle_sha256" not in saved and saved.get("vehicle") == "reference":
+        from models.vehicle_file import shipped_spec
+
+        return {**saved, "vehicle_sha256": shipped_spec("reference").digest}
+    return saved
 
 
 def summary_columns(summary: dict) -> dict:

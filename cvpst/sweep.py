@@ -11,7 +11,8 @@ point is optimised for every layout over every cycle (`ocp.optimise` with
 ``design.powertrain`` and ``design.settings``). A sweep directory (docs/sweep.md)::
 
     DIR/sweep.json            the study: parameters, samples/seed, cycles (sha256), layouts,
-                              solver, model, vehicle, settings, the list of cases, code digest
+                              solver, model, vehicle (name, digest, spec), settings, the list of
+                              cases, code digest
     DIR/cases/<case_id>.json  one finished case (written atomically by the client as it arrives)
     DIR/results.csv, results.parquet, best_designs.csv, fuel_vs_<p>.png, losses_vs_<p>.png
 
@@ -48,12 +49,15 @@ from cvpst.study_io import (
     safe_name,
     settings_dict,
     summary_columns,
-    vehicle_by_name,
+    study_vehicle,
+    vehicle_record,
+    with_vehicle_digest,
     write_json_atomic,
 )
 from drive_cycles import DriveCycle
 from models.compiled import interpreted
 from models.errors import ModelInputError
+from models.vehicle_file import VehicleSpec
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
 from models.powertrain import LOSS_COMPONENTS
@@ -68,7 +72,7 @@ __all__ = ["SWEEP_FORMAT", "CaseTask", "SweepError", "best_designs", "design_poi
 SWEEP_FORMAT = 1
 #: keys of sweep.json that a resumed sweep must ask for unchanged
 STUDY_KEY = ("format", "parameters", "samples", "seed", "cycles", "layouts", "solver", "model", "vehicle",
-             "settings", "allow_trace_miss")
+             "vehicle_sha256", "settings", "allow_trace_miss")
 #: environment of the local cluster's workers: one BLAS/OpenMP thread per process (one
 #: case per worker process; more threads would oversubscribe the cores)
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -202,7 +206,8 @@ class CaseTask:
     design: dict
     solver: str
     model: str
-    vehicle: str
+    #: the vehicle's spec itself (a worker needs no vehicle file)
+    vehicle: VehicleSpec
     settings: OCPSettings
     allow_trace_miss: bool
 
@@ -255,7 +260,7 @@ def _own_model(task: CaseTask, design: D.Design) -> bool:
     compiling them (`models.compiled`) would cost more CPU than it saves."""
     ref = D.design(task.layout, {}, model=task.model, vehicle=task.vehicle, settings=task.settings)
     return any(getattr(design, part) != getattr(ref, part)
-               for part in ("transmission", "engine", "final_drive_ratio", "clutch"))
+               for part in ("transmission", "engine", "final_drive_ratio", "driveline", "clutch"))
 
 
 def run_case(task: CaseTask) -> dict:
@@ -266,7 +271,7 @@ def run_case(task: CaseTask) -> dict:
         os.environ.setdefault(name, value)
     _tune_malloc()
     record = {"format": SWEEP_FORMAT, **task.key(), "design": task.design, "solver": task.solver,
-              "model": task.model, "vehicle": task.vehicle, "allow_trace_miss": task.allow_trace_miss,
+              "model": task.model, **vehicle_record(task.vehicle), "allow_trace_miss": task.allow_trace_miss,
               "worker": f"{socket.gethostname()}:{os.getpid()}", "started": now()}
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
@@ -288,14 +293,14 @@ def run_case(task: CaseTask) -> dict:
 def _lost(task: CaseTask, exc: BaseException) -> dict:
     """The record of a case whose task did not return (its worker died, the scheduler gave up)."""
     return {"format": SWEEP_FORMAT, **task.key(), "design": task.design, "solver": task.solver,
-            "model": task.model, "vehicle": task.vehicle, "allow_trace_miss": task.allow_trace_miss,
+            "model": task.model, **vehicle_record(task.vehicle), "allow_trace_miss": task.allow_trace_miss,
             "success": False, "error": f"the task did not return: {exc}" if str(exc) else "the task did not return",
             "error_type": type(exc).__name__, "traceback": None, "wall_time_s": math.nan, "cpu_time_s": math.nan,
             "finished": now()}
 
 
 def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: int = 0, solver: str = "dp", *,
-         cycle_files=(), model: str = "default", vehicle: str = "reference", settings: OCPSettings | None = None,
+         cycle_files=(), model: str = "default", vehicle="reference", settings: OCPSettings | None = None,
          allow_trace_miss: bool = False) -> tuple[dict, list[CaseTask]]:
     """The study definition (the content of sweep.json, without timestamps) and its cases.
 
@@ -305,7 +310,7 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
         raise SweepError(unknown_name_message(model, list(VARIANTS), "model variant"))
     check_solver(solver, VARIANTS[model], SweepError)
     settings = settings or OCPSettings()
-    vehicle = vehicle_by_name(vehicle, "sweep", SweepError)
+    vehicle = study_vehicle(vehicle)
     params = _checked(params)
     if samples is not None and (not isinstance(samples, (int, np.integer)) or isinstance(samples, bool)
                                 or samples < 1):
@@ -330,7 +335,8 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
         "format": SWEEP_FORMAT, "parameters": params, "samples": None if samples is None else int(samples),
         "seed": int(seed), "cycles": [{"name": c.name, "sha256": digests[c.name], "duration_s": float(c.duration_s)}
                                       for c in cycle_list],
-        "layouts": layout_list, "solver": solver, "model": model, "vehicle": vehicle,
+        "layouts": layout_list, "solver": solver, "model": model, **vehicle_record(vehicle),
+        "vehicle_spec": vehicle.to_dict(),
         "settings": settings_dict(settings), "allow_trace_miss": bool(allow_trace_miss),
         "units": {name: D.parameter(name).unit for name in params},
         "cases": [{"case_id": t.case_id, "point": t.point, "layout": t.layout, "cycle": t.cycle.name,
@@ -359,7 +365,7 @@ def _open_study(out: Path, definition: dict) -> dict:
             raise SweepError(f"{out}: exists and is not a sweep directory; give a new or empty --out")
         return {**definition, "code_sha256": code_sha256(), "created": now()}
     saved = sweep_info(out)
-    diff = differences(saved, definition, [k for k in STUDY_KEY if k != "cycles"])
+    diff = differences(with_vehicle_digest(saved), definition, [k for k in STUDY_KEY if k != "cycles"])
     cycles = {c["name"]: c["sha256"] for c in saved.get("cycles", [])}, \
         {c["name"]: c["sha256"] for c in definition["cycles"]}
     if list(cycles[0]) != list(cycles[1]):
@@ -386,7 +392,7 @@ def _clean_temporaries(cases_dir: Path) -> None:
 
 def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="local", workers: int | None = None,
           samples: int | None = None, seed: int = 0, solver: str = "dp", *, cycle_files=(), model: str = "default",
-          vehicle: str = "reference", settings: OCPSettings | None = None, allow_trace_miss: bool = False,
+          vehicle="reference", settings: OCPSettings | None = None, allow_trace_miss: bool = False,
           retry_failed: bool = False, progress_bar: bool = False, report: bool = True,
           figures: bool = True) -> pd.DataFrame:
     """Optimise every case of the sweep into ``out_dir``; return the results table.

@@ -11,7 +11,8 @@ from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
 from models import trace_miss
 from models.powertrain import Powertrain, TraceMissError, as_powertrain
-from models.vehicle import WheelDemand, vehicle_name, wheel_demand
+from models.vehicle import WheelDemand, wheel_demand
+from models.vehicle_file import vehicle_meta
 from ocp.control import baseline
 from ocp.dp import evaluate_dp, solve_dp
 from ocp.optimise import dp_start, solve_nlp
@@ -93,8 +94,7 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
     layout, model = pt.layout, pt.model_name
     check_solver(solver, pt.transmission(pt.modes[0]).params)
     original = wheel_demand(cycle, pt.vehicle)
-    meta = {"layout": layout, "cycle": cycle.name, "model": model,
-            "vehicle": vehicle_name(pt.vehicle),
+    meta = {"layout": layout, "cycle": cycle.name, "model": model, **vehicle_meta(pt),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings),
             **cycle_meta(cycle)}
     dp, frame, demand, miss = dp_schedule(pt, cycle, original, settings, allow_trace_miss)

@@ -15,13 +15,13 @@ optimisation's integer decisions, where no derivative exists).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Literal, Mapping
 
 import pandas as pd
 
 from models import layouts
-from models.driveline import DrivelineParameters
+from models.driveline import DrivelineParameters, DrivelineSpec
 from models.engine import EngineParameters
 from models.errors import ModelInputError
 from models.launch_clutch import LaunchClutchParameters
@@ -29,6 +29,7 @@ from models.parameters import CVT_RATED_TORQUE_RANGE_NM, TransmissionParameters,
 from models.parameters_base import unknown_name_message
 from models.powertrain import Powertrain, powertrain
 from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
+from models.vehicle_file import VehicleSpec
 from ocp.settings import OCPSettings
 
 #: where a parameter acts: "powertrain" (transmission, final drive: inside the NLP's
@@ -44,17 +45,29 @@ class Design:
     layout: str
     transmission: TransmissionParameters
     vehicle: VehicleParameters = REFERENCE_VEHICLE
-    #: final drive ratio; None: the layout's rule (`models.driveline.final_drive_ratio`)
+    #: final drive ratio; None: the vehicle's (``driveline``: the layout's rule by default,
+    #: `models.driveline.final_drive_ratio`)
     final_drive_ratio: float | None = None
     settings: OCPSettings = OCPSettings()
     engine: EngineParameters = EngineParameters()
     clutch: LaunchClutchParameters = LaunchClutchParameters()
+    #: the vehicle's final drive (its file's ``[driveline]``): the rule and its top speed, or a
+    #: fixed ratio, and the efficiency
+    driveline: DrivelineSpec = DrivelineSpec()
+    #: the vehicle the design started from, for the record (`models.vehicle_file.spec_of`)
+    vehicle_spec: VehicleSpec | None = field(default=None, compare=False, repr=False)
 
     @property
     def powertrain(self) -> Powertrain:
         """The `models.powertrain.Powertrain` of this design (equal designs, equal powertrains)."""
-        driveline_ = None if self.final_drive_ratio is None else DrivelineParameters(self.final_drive_ratio)
-        return Powertrain(self.layout, self.transmission, self.engine, self.vehicle, driveline_, self.clutch)
+        if self.final_drive_ratio is not None:
+            driveline_ = DrivelineParameters(self.final_drive_ratio, self.driveline.final_drive_efficiency)
+        elif self.driveline == DrivelineSpec():
+            driveline_ = None  # the rule, as the Powertrain applies it
+        else:
+            driveline_ = self.driveline.parameters(self.layout, self.engine, self.vehicle, self.transmission)
+        return Powertrain(self.layout, self.transmission, self.engine, self.vehicle, driveline_, self.clutch,
+                          vehicle_spec=self.vehicle_spec)
 
 
 @dataclass(frozen=True)
@@ -199,11 +212,14 @@ def parameter(name: str) -> DesignParameter:
         raise ModelInputError(unknown_name_message(name, list(PARAMETERS), "design parameter")) from None
 
 
-def reference(layout: str, model="default", vehicle: str | VehicleParameters = "reference",
+def reference(layout: str, model="default", vehicle: str | VehicleSpec | VehicleParameters = "reference",
               settings: OCPSettings = OCPSettings()) -> Design:
-    """The reference design of a layout (the shipped defaults)."""
+    """The reference design of a layout: the shipped defaults, with the vehicle's road load,
+    engine, final drive and CVT rating (a name, a vehicle file or a `VehicleSpec`)."""
     pt = powertrain(layout, model, vehicle)
-    return Design(layout, pt.transmission_parameters, pt.vehicle, None, settings, pt.engine, pt.clutch)
+    spec = pt.vehicle_spec
+    return Design(layout, pt.transmission_parameters, pt.vehicle, None, settings, pt.engine, pt.clutch,
+                  spec.driveline, spec)
 
 
 def check_value(name: str, value) -> float:
@@ -231,7 +247,7 @@ def apply(d: Design, overrides: Mapping[str, float], check: bool = True) -> Desi
 
 
 def design(layout: str, overrides: Mapping[str, float] | None = None, model="default",
-           vehicle: str | VehicleParameters = "reference", settings: OCPSettings = OCPSettings()) -> Design:
+           vehicle: str | VehicleSpec | VehicleParameters = "reference", settings: OCPSettings = OCPSettings()) -> Design:
     """The reference design of `layout` with `overrides` applied (name -> value)."""
     return apply(reference(layout, model, vehicle, settings), overrides or {})
 

@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
-from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
+from models.vehicle import road_load_force_N, wheel_demand
+from models.vehicle_file import vehicle_meta
 from ocp import design as D
 from ocp.api import dp_schedule
 from ocp.optimise import dp_start, solve_nlp
@@ -79,7 +80,7 @@ def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | No
         # the road load of this design, the torque held where the car could not follow
         demand = original.with_wheel_torque(np.where(miss, like.demand.wheel_torque_Nm, original.wheel_torque_Nm))
     result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=modes)
-    meta = {"layout": pt.layout, "cycle": cycle.name, "model": pt.model_name, "vehicle": vehicle_name(pt.vehicle),
+    meta = {"layout": pt.layout, "cycle": cycle.name, "model": pt.model_name, **vehicle_meta(pt),
             "solver": "nlp", "success": True, "final_drive_ratio": pt.driveline.final_drive_ratio,
             "design": D.values(d), "solve_time_s": time.perf_counter() - t0, **result.stats}
     return Optimum(d, cycle, demand, np.asarray(miss, dtype=bool), modes, result.kkt,

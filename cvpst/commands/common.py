@@ -39,12 +39,27 @@ def write_table(frame: pd.DataFrame, csv_path: str | None, float_format: str | N
         print(frame.to_string(index=False, float_format=float_format))
 
 
+def add_vehicle_argument(p, purpose: str = "") -> None:
+    """--vehicle NAME|FILE: a shipped vehicle or a vehicle file (docs/vehicles.md)."""
+    from models.vehicle_file import shipped_vehicles
+
+    p.add_argument("--vehicle", default="reference", metavar="NAME|FILE",
+                   help=f"vehicle{purpose}: a shipped one ({', '.join(shipped_vehicles())}; default reference) or a "
+                        "vehicle file (.toml, docs/vehicles.md)")
+
+
+def vehicle_from_args(args):
+    """The `models.vehicle_file.VehicleSpec` of --vehicle (a bad file: `ModelInputError`, exit 2)."""
+    from models.vehicle_file import vehicle_spec
+
+    return vehicle_spec(args.vehicle)
+
+
 def add_solution_arguments(p) -> None:
     """The cycle, layout, model, vehicle, trace-miss and output options of simulate/optimise."""
     import drive_cycles
     from models.layouts import LAYOUTS
     from models.parameters import VARIANTS
-    from models.vehicle import vehicle_names
 
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--cycle", metavar="NAME", help=f"a shipped cycle ({', '.join(drive_cycles.names())})")
@@ -52,7 +67,7 @@ def add_solution_arguments(p) -> None:
     p.add_argument("--layout", required=True, choices=list(LAYOUTS))
     p.add_argument("--model", default="default", choices=list(VARIANTS),
                    help="transmission model variant (default: valid over the whole envelope; fox2003: the thesis)")
-    p.add_argument("--vehicle", default="reference", metavar="NAME", help=f"vehicle ({', '.join(vehicle_names())})")
+    add_vehicle_argument(p)
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="where the demand exceeds the powertrain, deliver what it can and report the miss "
                         "(default: refuse, listing the intervals, exit status 2)")

@@ -8,7 +8,7 @@ HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/
 
 
 def add_arguments(p):
-    from cvpst.commands.common import add_study_arguments
+    from cvpst.commands.common import add_study_arguments, add_vehicle_argument
     from models.parameters import VARIANTS
     from ocp import SOLVERS
 
@@ -18,7 +18,7 @@ def add_arguments(p):
                         f"default). Pairs of other variants join the same study.")
     p.add_argument("--solver", default="dp", choices=list(SOLVERS),
                    help="dp: dynamic programming (default); nlp: one IPOPT problem per pair")
-    p.add_argument("--vehicle", default="reference", metavar="NAME", help="vehicle (default: reference)")
+    add_vehicle_argument(p, " of every pair")
     p.add_argument("--out", metavar="DIR", default="out/compare",
                    help="study directory (default out/compare); finished pairs in it are reused")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
@@ -42,12 +42,13 @@ def print_table(table) -> None:
 
 
 def run(args) -> int:
-    from cvpst.commands.common import study_cycles
+    from cvpst.commands.common import study_cycles, vehicle_from_args
     from cvpst.compare import compare
 
+    vehicle = vehicle_from_args(args)
     cycles, cycle_files = study_cycles(args)
     table = compare(cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
-                    cycle_files=cycle_files, vehicle=args.vehicle,
+                    cycle_files=cycle_files, vehicle=vehicle,
                     allow_trace_miss=True if args.allow_trace_miss else None, retry_failed=args.retry_failed,
                     trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps)
     print_table(table)

@@ -18,7 +18,7 @@ import pandas as pd
 import drive_cycles
 from cvpst.commands.trace_options import add_trace_options, apply_trace_options, describe_preprocessing
 from drive_cycles.reader import MAX_ACCEL_M_S2
-from models.vehicle import get_vehicle, wheel_demand
+from models.vehicle import wheel_demand
 
 HELP = "list the drive cycles (or check a CSV file) with distance, speeds and wheel energies"
 
@@ -29,8 +29,9 @@ _DECIMALS = {"duration_s": 1, "distance_km": 3, "max_speed_kmh": 1, "mean_speed_
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--vehicle", default="reference", metavar="NAME",
-                        help="vehicle for the wheel energies (default: reference)")
+    from cvpst.commands.common import add_vehicle_argument
+
+    add_vehicle_argument(parser, " for the wheel energies")
     parser.add_argument("--csv", metavar="PATH|-", help="write the table as CSV to PATH, '-' for stdout")
     parser.add_argument("--file", metavar="PATH",
                         help="check this cycle file (t_s + v_kmh columns, see docs/cycles.md) "
@@ -82,7 +83,9 @@ def run(args) -> int:
         return _usage_error("--json writes the trace report of a --file")
     if args.json == "-" and args.csv == "-":
         return _usage_error("--csv - and --json - cannot both write to stdout")
-    vehicle = get_vehicle(args.vehicle)
+    from cvpst.commands.common import vehicle_from_args
+
+    vehicle = vehicle_from_args(args).vehicle
     if args.file:
         loaded = [drive_cycles.load_csv(args.file, max_accel_m_s2=args.max_accel_m_s2)]
     else:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from cvpst.commands.common import add_solution_arguments, cycles_from_args, piece_folder, report_solution
+from cvpst.commands.common import add_solution_arguments, cycles_from_args, piece_folder, report_solution, vehicle_from_args
 from ocp import SOLVERS, OCPSettings, optimise
 from ocp.optimise import OptimisationError
 
@@ -36,11 +36,12 @@ def run(args) -> int:
     settings = OCPSettings(ratio_rate_max_per_s=args.ratio_rate_max, mode_switch_cost_g=args.mode_switch_cost_g,
                            min_dwell_s=args.min_dwell_s, integer=args.integer, print_level=5 if args.verbose else 0,
                            max_iterations=args.max_iterations, jit=args.jit)
+    vehicle = vehicle_from_args(args)
     pieces = cycles_from_args(args)
     for cycle in pieces:
         out = piece_folder(args.out, cycle, len(pieces))
         try:
-            solution = optimise(cycle, args.layout, args.solver, args.model, args.vehicle, settings,
+            solution = optimise(cycle, args.layout, args.solver, args.model, vehicle, settings,
                                 args.allow_trace_miss)
         except OptimisationError as exc:
             print(f"cvpst optimise: {exc}", file=sys.stderr)

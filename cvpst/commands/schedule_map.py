@@ -13,8 +13,8 @@ HELP = ("build a causal schedule map (mode with hysteresis, engine-speed/ratio t
 
 def add_arguments(p):
     from models.layouts import LAYOUTS
+    from cvpst.commands.common import add_vehicle_argument
     from models.parameters import VARIANTS
-    from models.vehicle import vehicle_names
 
     d = MapSettings()
     p.add_argument("--layout", required=True, choices=list(LAYOUTS))
@@ -24,7 +24,7 @@ def add_arguments(p):
     p.add_argument("--solver", default="dp", choices=list(SOLVERS),
                    help="solver of the training optima: dp (default, 10-45 s a cycle) or nlp (slower, a little better)")
     p.add_argument("--model", default="default", choices=list(VARIANTS), help="transmission model variant")
-    p.add_argument("--vehicle", default="reference", metavar="NAME", help=f"vehicle ({', '.join(vehicle_names())})")
+    add_vehicle_argument(p, " of the training optima")
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="optimise training cycles the car cannot follow everywhere (as closely as it can)")
     p.add_argument("--lock-engage", type=float, default=d.lock_engage,
@@ -39,6 +39,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from cvpst.commands.common import vehicle_from_args
+
+    vehicle = vehicle_from_args(args)
     cycles = [c.strip() for c in args.train.split(",") if c.strip()]
     settings = MapSettings(lock_engage=args.lock_engage, lock_release=args.lock_release, min_dwell_s=args.min_dwell_s)
     out = Path(args.out or f"out/schedule-map/{args.layout}")
@@ -46,7 +49,7 @@ def run(args) -> int:
     def progress(text):
         print(f"cvpst schedule-map: {text}", file=sys.stderr, flush=True)
 
-    policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, args.vehicle, settings,
+    policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, vehicle, settings,
                                            allow_trace_miss=args.allow_trace_miss, check=not args.no_check,
                                            progress=progress)
     paths = save_policy(policy, out)

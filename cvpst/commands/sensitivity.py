@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
+from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution, vehicle_from_args
 
 HELP = ("exact sensitivities d(fuel)/d(parameter) of the optimal fuel on a cycle to every design parameter "
         "(envelope theorem on the NLP's optimum; --check-fd compares finite differences of re-solved optima)")
@@ -34,7 +34,7 @@ def run(args) -> int:
     from ocp import design as D
     from ocp.sensitivity import sensitivities
 
-    d = D.design(args.layout, dict(args.set), model=args.model, vehicle=args.vehicle)
+    d = D.design(args.layout, dict(args.set), model=args.model, vehicle=vehicle_from_args(args))
     result = sensitivities(cycle_from_args(args), names=args.param, design=d, allow_trace_miss=args.allow_trace_miss,
                            check_fd=args.check_fd, fd_relative_step=args.fd_step)
     columns = ["parameter", "unit", "value", "dfuel_dparam_g_per_unit", "elasticity"]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, cycles_from_args, piece_folder, report_solution
+from cvpst.commands.common import (add_solution_arguments, cycle_from_args, cycles_from_args, piece_folder,
+                                  report_solution, vehicle_from_args)
 from ocp.control.baseline import POLICIES, simulate
 from ocp.control.causal import ControllerSettings
 
@@ -44,10 +45,11 @@ def run(args) -> int:
         if args.no_gap:
             from models.errors import ModelInputError
             raise ModelInputError("--no-gap goes with --policy")
+        vehicle = vehicle_from_args(args)
         pieces = cycles_from_args(args)
         settings = controller_settings(args)
         for cycle in pieces:
-            solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model, args.vehicle,
+            solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model, vehicle,
                                 args.allow_trace_miss, settings)
             report_solution(solution, args, piece_folder(args.out, cycle, len(pieces)))
         return 0
@@ -55,6 +57,7 @@ def run(args) -> int:
 
 
 def _run_policy(args) -> int:
+    from models.vehicle_file import vehicle_spec
     from ocp.control.schedule_map import PolicyError, load_policy, policy_gap, simulate_policy
 
     if args.ratio_policy is not None:
@@ -63,18 +66,23 @@ def _run_policy(args) -> int:
     if policy.layout != args.layout:
         raise PolicyError(f"{args.policy}: the policy was built for layout {policy.layout}, not --layout "
                           f"{args.layout}")
-    for what, theirs, ours in (("model", policy.model, args.model), ("vehicle", policy.vehicle, args.vehicle)):
+    vehicle = vehicle_from_args(args)
+    trained = vehicle_spec(policy.vehicle)
+    for what, theirs, ours in (("model", policy.model, args.model), ("vehicle", trained.name, vehicle.name)):
         if theirs != ours:
             print(f"cvpst simulate: note: the policy was trained with {what} {theirs}, simulating with {ours}",
                   file=sys.stderr)
+    if trained.name == vehicle.name and trained.digest != vehicle.digest:
+        print(f"cvpst simulate: note: the policy was trained with other numbers for vehicle {vehicle.name} (its "
+              "file changed since?)", file=sys.stderr)
     cycle = cycle_from_args(args)
     settings = controller_settings(args, policy.min_dwell_s)
-    solution = simulate_policy(cycle, args.layout, policy, args.model, args.vehicle, args.allow_trace_miss, settings)
+    solution = simulate_policy(cycle, args.layout, policy, args.model, vehicle, args.allow_trace_miss, settings)
     solution.meta["policy_dir"] = str(args.policy)
     gap = None
     if not args.no_gap:
         print(f"cvpst simulate: optimising {cycle.name} ({policy.solver}) for the gap ...", file=sys.stderr, flush=True)
-        gap, _ = policy_gap(cycle, args.layout, policy, args.model, args.vehicle, allow_trace_miss=args.allow_trace_miss,
+        gap, _ = policy_gap(cycle, args.layout, policy, args.model, vehicle, allow_trace_miss=args.allow_trace_miss,
                             run=solution, settings=settings)
         solution.meta.update(gap)
     report_solution(solution, args)

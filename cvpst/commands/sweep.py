@@ -8,7 +8,7 @@ HELP = ("optimise a full factorial (or Latin hypercube) of design-parameter valu
 
 
 def add_arguments(p):
-    from cvpst.commands.common import add_study_arguments
+    from cvpst.commands.common import add_study_arguments, add_vehicle_argument
     from models.parameters import VARIANTS
     from ocp import SOLVERS
 
@@ -25,7 +25,7 @@ def add_arguments(p):
                    help="dp: dynamic programming (default, robust); nlp: IPOPT with the DP's modes (lower fuel, "
                         "about 2x slower)")
     p.add_argument("--model", default="default", choices=list(VARIANTS), help="transmission model variant")
-    p.add_argument("--vehicle", default="reference", metavar="NAME", help="vehicle (default: reference)")
+    add_vehicle_argument(p, " of every case")
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="follow the trace as closely as the car can (default: a trace miss fails the case)")
     p.add_argument("--scheduler", default="local", metavar="local|serial|ADDRESS",
@@ -74,13 +74,14 @@ def run(args) -> int:
         write_results(args.out, figures=not args.no_figures)
         table = results_table(args.out)
     else:
-        from cvpst.commands.common import study_cycles
+        from cvpst.commands.common import study_cycles, vehicle_from_args
 
+        vehicle = vehicle_from_args(args)
         params = parse_params(args.param)
         cycles, cycle_files = study_cycles(args)
         table = sweep(params, cycles, args.layouts, args.out, scheduler=args.scheduler, workers=args.workers,
                       samples=args.samples, seed=args.seed, solver=args.solver, cycle_files=cycle_files,
-                      model=args.model, vehicle=args.vehicle, allow_trace_miss=args.allow_trace_miss,
+                      model=args.model, vehicle=vehicle, allow_trace_miss=args.allow_trace_miss,
                       retry_failed=args.retry_failed, progress_bar=not args.no_progress, figures=not args.no_figures)
     swept = list(sweep_info(args.out)["parameters"])
     best = best_designs(table, swept)

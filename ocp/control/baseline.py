@@ -31,7 +31,8 @@ from models.errors import ModelInputError
 from models.evaluation import evaluate_schedule
 from models.parameters_base import unknown_name_message
 from models.powertrain import Powertrain, as_powertrain
-from models.vehicle import WheelDemand, vehicle_name, wheel_demand
+from models.vehicle import WheelDemand, wheel_demand
+from models.vehicle_file import vehicle_meta
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
                                 reserve_target_rad_s, run_causal)
 from ocp.solution import Solution, cycle_meta
@@ -89,7 +90,7 @@ def simulate(cycle, layout: str | Powertrain, ratio_policy: str = "min_engine_sp
     demand = wheel_demand(cycle, pt.vehicle)
     frame = drive(pt, demand, ratio_policy, settings, allow_trace_miss, where=f"{pt.layout} on {cycle.name}: ")
     meta = {"success": True, "layout": pt.layout, "cycle": cycle.name, "solver": f"policy:{ratio_policy}",
-            "model": pt.model_name, "vehicle": vehicle_name(pt.vehicle),
+            "model": pt.model_name, **vehicle_meta(pt),
             "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency, "controller": asdict(settings),
             "solve_time_s": time.perf_counter() - t0, **cycle_meta(cycle)}

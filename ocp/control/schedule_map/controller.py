@@ -13,7 +13,8 @@ import drive_cycles
 from models import layouts
 from models.evaluation import evaluate_schedule
 from models.powertrain import Powertrain, powertrain
-from models.vehicle import WheelDemand, vehicle_name, wheel_demand
+from models.vehicle import WheelDemand, wheel_demand
+from models.vehicle_file import vehicle_meta
 from ocp.api import optimise
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
                                 reserve_target_rad_s, run_causal)
@@ -97,7 +98,7 @@ def _run(cycle, layout, policy, model, vehicle, allow_trace_miss, wheel_torque_N
     settings = settings or ControllerSettings(min_dwell_s=policy.min_dwell_s)
     frame = drive(pt, demand, policy, allow_trace_miss, f"{layout} on {cycle.name}: ", settings)
     meta = {"success": True, "layout": layout, "cycle": cycle.name, "solver": SOLVER_LABEL, "model": model,
-            "vehicle": vehicle_name(pt.vehicle), "final_drive_ratio": pt.driveline.final_drive_ratio,
+            **vehicle_meta(pt), "final_drive_ratio": pt.driveline.final_drive_ratio,
             "final_drive_efficiency": pt.driveline.final_drive_efficiency,
             "policy_training_cycles": [t.get("cycle") for t in policy.training],
             "policy_training_solver": policy.solver, "controller": asdict(settings),

@@ -12,6 +12,7 @@ from models import layouts
 from models.errors import ModelInputError
 from models.parameters_base import from_dict
 from models.powertrain import powertrain
+from models.vehicle_file import spec_from_summary, vehicle_meta
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
 from ocp.control.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
 from ocp.solution import json_text
@@ -54,10 +55,11 @@ def policy_info(policy: SchedulePolicy) -> dict:
     """policy.json: units, layout, hysteresis, provenance."""
     pt = powertrain(policy.layout, policy.model, policy.vehicle)
     lay = layouts.layout(policy.layout)
+    vehicle = vehicle_meta(pt)
     return {
         "format": FORMAT,
         "layout": policy.layout, "modes": list(lay.modes), "drive_mode": lay.drive_mode, "has_lock": lay.has_lock,
-        "model": policy.model, "vehicle": policy.vehicle, "solver": policy.solver,
+        "model": policy.model, "vehicle": vehicle["vehicle"], "solver": policy.solver,
         "table": CSV_NAME,
         "breakpoints": {"v_kmh": [float(x) for x in _kmh(policy.speed_breakpoints_m_s)],
                         "wheel_power_W": [float(x) for x in policy.power_breakpoints_W]},
@@ -88,6 +90,7 @@ def policy_info(policy: SchedulePolicy) -> dict:
         "final_drive_ratio": pt.driveline.final_drive_ratio, "wheel_radius_m": pt.vehicle.wheel_radius_m,
         "settings": policy.settings,
         "training": list(policy.training),
+        "vehicle_sha256": vehicle["vehicle_sha256"], "vehicle_spec": vehicle["vehicle_spec"],
     }
 
 
@@ -158,13 +161,19 @@ def load_policy(policy_dir) -> SchedulePolicy:
         from_dict(MapSettings, settings)
     except (ModelInputError, TypeError) as exc:
         raise PolicyError(f"{json_path}: settings: {exc}") from None
+    vehicle = str(info.get("vehicle", "reference"))
+    if info.get("vehicle_spec") is not None:
+        try:
+            vehicle = spec_from_summary(info)
+        except ModelInputError as exc:
+            raise PolicyError(f"{json_path}: {exc}") from None
     try:
         return SchedulePolicy(
             str(info["layout"]), v_kmh * M_S_PER_KMH, p_w,
             table["engine_speed_rpm"].to_numpy(dtype=float).reshape(n, m) * RAD_S_PER_RPM,
             table["lock_score"].to_numpy(dtype=float).reshape(n, m) if lay.has_lock else None,
             engage, release, dwell, model=str(info.get("model", "default")),
-            vehicle=str(info.get("vehicle", "reference")), solver=str(info.get("solver", "dp")),
+            vehicle=vehicle, solver=str(info.get("solver", "dp")),
             training_time_s=(table["training_time_s"].to_numpy(dtype=float).reshape(n, m)
                              if "training_time_s" in table else None),
             training=tuple(info.get("training") or ()), settings=settings)

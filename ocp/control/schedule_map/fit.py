@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
+from models.errors import ModelInputError
 from models.parameters import VARIANTS
 from models.powertrain import Powertrain, powertrain
+from models.vehicle_file import spec_from_summary
 from ocp.api import check_solver, optimise
 from ocp.control.schedule_map import tables
 from ocp.control.schedule_map.controller import gap_fields, policy_on
@@ -40,9 +42,13 @@ def fit_policy(solutions: Sequence[Solution], layout: str, settings: MapSettings
         summary = s.summary
         if summary.get("layout") != layout:
             raise PolicyError(f"solution on {summary.get('cycle')} is of layout {summary.get('layout')}, not {layout}")
-        for key in ("model", "vehicle", "solver"):
+        for key in ("model", "vehicle", "vehicle_sha256", "solver"):
             if summary.get(key) != first.get(key):
                 raise PolicyError(f"training solutions differ in {key}: {first.get(key)!r} and {summary.get(key)!r}")
+    try:
+        vehicle = spec_from_summary(first)
+    except ModelInputError as exc:
+        raise PolicyError(f"training solution on {first.get('cycle')}: {exc}") from None
     frame = pd.concat([s.frame for s in solutions], ignore_index=True)
     engaged = frame["mode"].to_numpy() != "neutral"
     f = frame[engaged]
@@ -67,7 +73,7 @@ def fit_policy(solutions: Sequence[Solution], layout: str, settings: MapSettings
     speed = table(f["engine_speed_rad_s"].to_numpy(), median=True)
     lock = None
     if lay.has_lock:
-        never = _lock_impossible(powertrain(layout, str(first.get("model")), str(first.get("vehicle"))), vb, pb)
+        never = _lock_impossible(powertrain(layout, str(first.get("model")), vehicle), vb, pb)
         lock = table((f["mode"].to_numpy() == "lock").astype(float), median=False, known=np.where(never, 0.0, np.nan))
         lock = np.round(np.minimum(np.maximum(lock, 0.0), 1.0), SCORE_DECIMALS)
     # at the precision of policy.csv, so that a saved and loaded map is this one
@@ -76,7 +82,7 @@ def fit_policy(solutions: Sequence[Solution], layout: str, settings: MapSettings
     if training is None:
         training = [_training_record(s) for s in solutions]
     return SchedulePolicy(layout, vb, pb, speed, lock, settings.lock_engage, settings.lock_release,
-                          settings.min_dwell_s, model=str(first.get("model")), vehicle=str(first.get("vehicle")),
+                          settings.min_dwell_s, model=str(first.get("model")), vehicle=vehicle,
                           solver=str(first.get("solver")), training_time_s=support.reshape(vb.size, pb.size),
                           training=tuple(training), settings=dataclasses.asdict(settings))
 

@@ -94,9 +94,10 @@ class SchedulePolicy:
     lock_engage: float = MapSettings.lock_engage
     lock_release: float = MapSettings.lock_release
     min_dwell_s: float = MapSettings.min_dwell_s
-    #: model variant, vehicle and solver of the training optimum
+    #: model variant, vehicle (a shipped vehicle's name or a `models.vehicle_file.VehicleSpec`)
+    #: and solver of the training optimum
     model: str = "default"
-    vehicle: str = "reference"
+    vehicle: object = "reference"
     solver: str = "dp"
     #: optimal time near each breakpoint, s (0: the value is filled, not measured)
     training_time_s: np.ndarray | None = None
