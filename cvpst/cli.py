@@ -25,6 +25,7 @@ COMMANDS = {
     "sweep": "sweep",
     "schedule-map": "schedule_map",
     "sensitivity": "sensitivity",
+    "vehicles": "vehicles",
 }
 
 

@@ -125,8 +125,8 @@ class DrivelineSpec:
 
     * ``final_drive_ratio``: a fixed ratio (> 0) for every layout; None (default): the
       rule, :func:`final_drive_ratio`, per layout.
-    * ``top_speed_m_s``: the rule's design top speed (default 160 km/h); unused with a
-      fixed ratio.
+    * ``top_speed_m_s``: the rule's design top speed (default 160 km/h); a fixed ratio
+      replaces the rule, so it keeps the default there.
     * ``final_drive_efficiency``: as in `DrivelineParameters` (default 1, lossless).
     """
 
@@ -145,6 +145,9 @@ class DrivelineSpec:
             raise ModelInputError(f"DrivelineSpec.top_speed_m_s: must be > 0, got {self.top_speed_m_s!r}")
         if self.final_drive_ratio is not None:
             DrivelineParameters(self.final_drive_ratio, self.final_drive_efficiency)  # its checks
+            if self.top_speed_m_s != DEFAULT_TOP_SPEED_M_S:
+                raise ModelInputError("DrivelineSpec: a fixed final_drive_ratio replaces the rule; top_speed_m_s "
+                                      "(the rule's top speed) has no use with it, leave it at its default")
         elif not 0 < self.final_drive_efficiency <= 1:
             raise ModelInputError("DrivelineSpec.final_drive_efficiency: must be in (0, 1], got "
                                   f"{self.final_drive_efficiency!r}")

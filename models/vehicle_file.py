@@ -54,7 +54,7 @@ from models.vehicle import REFERENCE_VEHICLE, VehicleParameters
 
 __all__ = ["FORMAT_VERSION", "DATA_DIR", "Key", "SCHEMA", "VehicleSpec", "check_rating", "read_vehicle_file",
            "spec_from_dict", "spec_from_summary", "shipped_vehicles", "shipped_spec", "vehicle_spec",
-           "vehicle_file_text", "write_vehicle_file", "spec_of", "vehicle_meta"]
+           "vehicle_file_text", "write_vehicle_file", "spec_of", "vehicle_meta", "describe"]
 
 #: the version of the vehicle-file format this code reads and writes
 FORMAT_VERSION = 1
@@ -155,7 +155,8 @@ for _key in (
 #: the dataclass each data table builds (the transmission table is the spec's own field)
 _CLASSES = {"vehicle": VehicleParameters, "engine": EngineParameters, "driveline": DrivelineSpec}
 #: keys of [meta] and their TOML types
-_META = {"name": str, "class": str, "description": str, "references": list, "notes": str, "sources": dict}
+_META = {"name": str, "class": str, "description": str, "references": list, "notes": str, "sources": dict,
+         "derived_from": str}
 
 
 @dataclass(frozen=True)
@@ -601,3 +602,25 @@ def write_vehicle_file(spec_or_summary, path) -> Path:
     path = Path(path)
     path.write_text(vehicle_file_text(spec), encoding="utf-8")
     return path
+
+
+def describe(spec: VehicleSpec) -> dict:
+    """A spec's headline numbers, for reports (SI except where the key says): class, mass,
+    drag area, displacement, peak and capped torque, the power at the maximum speed, the CVT
+    rating and the final drive of every layout (`models.powertrain.powertrain`)."""
+    from models.engine import max_torque_Nm
+    from models.layouts import LAYOUTS
+    from models.powertrain import powertrain
+
+    e = spec.engine
+    pts = {layout: powertrain(layout, vehicle=spec) for layout in LAYOUTS}
+    return {
+        "name": spec.name, "class": spec.meta.get("class", ""), "mass_kg": spec.vehicle.mass_kg,
+        "drag_area_m2": spec.vehicle.drag_area_m2, "rolling_coefficient": spec.vehicle.rolling_coefficient,
+        "displacement_l": e.displacement_m3 * 1e3, "peak_torque_Nm": e.full_load_peak_torque_Nm,
+        "torque_cap_Nm": e.torque_cap_Nm, "max_speed_rpm": rad_s_to_rpm(e.max_speed_rad_s),
+        "power_at_max_speed_kW": float(max_torque_Nm(e.max_speed_rad_s, e)) * e.max_speed_rad_s / 1e3,
+        "cvt_rated_torque_Nm": next(iter(pts.values())).rated_cvt_torque_Nm,
+        **{f"final_drive_{layout}": pt.driveline.final_drive_ratio for layout, pt in pts.items()},
+        "vehicle_sha256": spec.digest,
+    }
