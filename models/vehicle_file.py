@@ -43,10 +43,11 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-from models.driveline import DEFAULT_TOP_SPEED_M_S, DrivelineSpec
+from models.driveline import DrivelineSpec
 from models.engine import EngineParameters
 from models.errors import ModelInputError
-from models.parameters import CVT_RATED_TORQUE_RANGE_NM, VARIANTS, TransmissionParameters, variant, with_cvt_rated_torque
+from models.parameters import (CVT_RATED_TORQUE_RANGE_NM, VARIANTS, TransmissionParameters, variant,
+                               with_cvt_rated_torque)
 from models.parameters import DEFAULT as DEFAULT_TRANSMISSION
 from models.parameters_base import from_dict, unknown_name_message
 from models.units import rad_s_to_rpm, rpm_to_rad_s

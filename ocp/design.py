@@ -247,7 +247,8 @@ def apply(d: Design, overrides: Mapping[str, float], check: bool = True) -> Desi
 
 
 def design(layout: str, overrides: Mapping[str, float] | None = None, model="default",
-           vehicle: str | VehicleSpec | VehicleParameters = "reference", settings: OCPSettings = OCPSettings()) -> Design:
+           vehicle: str | VehicleSpec | VehicleParameters = "reference",
+           settings: OCPSettings = OCPSettings()) -> Design:
     """The reference design of `layout` with `overrides` applied (name -> value)."""
     return apply(reference(layout, model, vehicle, settings), overrides or {})
 

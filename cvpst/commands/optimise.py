@@ -4,7 +4,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from cvpst.commands.common import add_solution_arguments, cycles_from_args, piece_folder, report_solution, vehicle_from_args
+from cvpst.commands.common import (add_solution_arguments, cycles_from_args, piece_folder, report_solution,
+                                  vehicle_from_args)
 from ocp import SOLVERS, OCPSettings, optimise
 from ocp.optimise import OptimisationError
 

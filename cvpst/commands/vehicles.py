@@ -31,7 +31,8 @@ def run(args) -> int:
             row = describe(spec)
             width = max(len(k) for k in row)
             for key, value in row.items():
-                print(f"{key.ljust(width)}  {value:.6g}" if isinstance(value, float) else f"{key.ljust(width)}  {value}")
+                shown = f"{value:.6g}" if isinstance(value, float) else value
+                print(f"{key.ljust(width)}  {shown}")
         if args.out:
             print(write_vehicle_file(spec, args.out))
         elif args.from_summary:
