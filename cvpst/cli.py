@@ -1,16 +1,17 @@
 """The `cvpst` command line: a thin layer that parses arguments and calls the Python API.
 
 Each sub-command lives in its own module under `cvpst/commands/` and exposes
-`HELP`, `add_arguments(parser)` and `run(args) -> int`. Errors of user input
-(anything derived from `ValueError` that the API raises on purpose, see
-`cvpst.errors.USER_ERRORS`) end with exit status 2 and the message, never a
-traceback. A missing C compiler (the DP's sweep is C) ends with status 1 and the message.
+`HELP`, `add_arguments(parser)` and `run(args) -> int` (and, if it can be resumed after
+an interrupt, `RESUME`: how). Every failure ends in one line on stderr and the exit
+status of `cvpst.errors` (2 bad input, 1 environmental fault, 130 interrupted);
+``--debug`` adds the traceback.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+import traceback
 
 #: sub-command name -> module under cvpst.commands
 COMMANDS = {
@@ -32,33 +33,48 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cvpst",
         description="Power-split CVT (CVPST) transmission models, drive cycles and optimal control.",
+        epilog="exit status: 0 done, 2 bad input, 1 an environmental fault (an output that cannot be written, an "
+               "unreachable scheduler, a full disk), 3 a solver that did not converge, 130 interrupted",
     )
+    parser.add_argument("--debug", action="store_true", help="show the traceback of a failure (for a bug report)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(f"cvpst.commands.{module_name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        # also after the command's name; SUPPRESS: absent there, the main parser's value stays
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        p.set_defaults(_run=module.run, _resume=getattr(module, "RESUME", None), _options=getattr(module, "OPTIONS", {}))
     return parser
 
 
+def named(text: str, options: dict) -> str:
+    """``text`` with the API's names of the command's settings (``OPTIONS``: API name ->
+    option) followed by the option that sets them: ``OCPSettings.min_dwell_s (--min-dwell-s)``."""
+    for api, option in options.items():
+        text = text.replace(f"{api}:", f"{api} ({option}):")
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
-    from cvpst.errors import USER_ERRORS
-    from models.compiled import CompilerError
+    from cvpst.errors import exit_status, message
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except USER_ERRORS as exc:
-        print(f"cvpst {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except CompilerError as exc:
-        print(f"cvpst {args.command}: error: {exc}", file=sys.stderr)
-        return 1
     except BrokenPipeError:  # e.g. `cvpst map ... | head`
         return 0
+    except (Exception, KeyboardInterrupt) as exc:
+        if args.debug:
+            traceback.print_exc()
+        if isinstance(exc, KeyboardInterrupt):
+            resume = f"; {args._resume}" if args._resume else ""
+            print(f"cvpst {args.command}: interrupted{resume}", file=sys.stderr)
+        else:
+            print(f"cvpst {args.command}: {named(message(exc), args._options)}", file=sys.stderr)
+        return exit_status(exc)
 
 
 if __name__ == "__main__":

@@ -22,13 +22,14 @@ directory share solver, vehicle and settings; a run asking for others is refused
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
 import shutil
+import signal
 import time
 import traceback
-import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -39,13 +40,15 @@ import pandas as pd
 import drive_cycles
 from cvpst.study_io import as_list as _as_list, code_sha256, \
     differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
-    safe_name, settings_dict as _settings_dict, summary_columns, vehicle_by_name
+    safe_name, settings_dict as _settings_dict, summary_columns, vehicle_by_name, write_json_atomic
 from drive_cycles import DriveCycle
+from models.checks import flag, instance
 from models.errors import ModelInputError
 from models.layouts import LAYOUTS
 from models.parameters import VARIANTS
 from models.powertrain import LOSS_COMPONENTS
 from ocp import OCPSettings, check_solver, optimise
+from ocp.files import atomic_file, atomic_folder, check_writable
 from ocp.solution import json_text
 
 __all__ = ["CompareError", "TRACE_MISS_CYCLES", "REFERENCE_LAYOUT", "STUDY_FORMAT", "compare", "pair_name",
@@ -120,29 +123,58 @@ class _Task:
                 "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": self.cycle.trace_sha256}
 
 
-def _commit(task: _Task, tmp: Path, record: dict) -> dict:
-    """Write pair.json last, then rename the temporary folder into place (atomic on POSIX)."""
-    (tmp / "pair.json").write_text(json_text(record), encoding="utf-8")
-    final = Path(task.pairs_dir) / task.name
-    try:
-        os.rename(tmp, final)
-    except OSError:
-        if (final / "pair.json").exists():  # finished meanwhile by another run: keep that one
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            raise
+#: in a worker process of the pool: solving a pair now / interrupted (Ctrl-C), take no more
+_BUSY = False
+_STOPPING = False
+
+
+def _on_interrupt(signum, frame) -> None:
+    """SIGINT in a worker: the pair being solved stops (its temporary folder is removed) and
+    no other starts; an idle worker ignores it (the parent shuts the pool down)."""
+    global _BUSY, _STOPPING
+    _STOPPING = True
+    if _BUSY:
+        _BUSY = False
+        raise KeyboardInterrupt
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, _on_interrupt)
+
+
+def _interrupt_workers(pool: ProcessPoolExecutor | None) -> None:
+    """Pass an interrupt of this process on to the pool's workers (a terminal's Ctrl-C
+    reaches them itself; ``kill -INT`` of this process does not)."""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            if process.is_alive():
+                os.kill(process.pid, signal.SIGINT)
+
+
+def _write_pair(task: _Task, write) -> dict:
+    """``write(folder) -> record`` into a temporary folder that becomes the pair's folder
+    when complete (`ocp.files.atomic_folder`; pair.json is written last)."""
+    with atomic_folder(Path(task.pairs_dir) / task.name, "*", f"pair {task.name}") as stage:
+        record = write(stage.path)
+        (stage.path / "pair.json").write_text(json_text(record), encoding="utf-8")
     return record
 
 
-def _temp_folder(task: _Task) -> Path:
-    tmp = Path(task.pairs_dir) / f".tmp-{task.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir(parents=True)
-    return tmp
-
-
 def _run_pair(task: _Task) -> dict:
-    """Optimise one pair into its folder; every exception is recorded, none escapes."""
-    tmp = _temp_folder(task)
+    """Optimise one pair into its folder. An exception of the solve is the pair's result
+    (recorded); one of the disk (`OSError`, an `ocp.files.OutputError` naming the pair) or
+    an interrupt stops the study, nothing recorded."""
+    global _BUSY
+    if _STOPPING:
+        raise KeyboardInterrupt
+    _BUSY = True
+    try:
+        return _write_pair(task, lambda tmp: _solve_pair(task, tmp))
+    finally:
+        _BUSY = False
+
+
+def _solve_pair(task: _Task, tmp: Path) -> dict:
     record = {"format": STUDY_FORMAT, **task.key(), "pair": task.name, "started": _now(),
               "code_sha256": code_sha256()}
     t0 = time.perf_counter()
@@ -153,6 +185,8 @@ def _run_pair(task: _Task) -> dict:
         summary = solution.summary
         record.update(success=bool(summary.get("success", True)), error=None, error_type=None,
                       trace_miss_count=int(summary["trace_miss"]["count"]))
+    except OSError:
+        raise  # the machine's fault, not the pair's: not a result
     except Exception as exc:  # noqa: BLE001 - a failed pair is a result, not a crash
         record.update(success=False, error=str(exc), error_type=type(exc).__name__)
         (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
@@ -161,20 +195,19 @@ def _run_pair(task: _Task) -> dict:
             if isinstance(frame, pd.DataFrame):
                 frame.to_csv(tmp / file, index=False, float_format="%.17g")
     record.update(wall_time_s=time.perf_counter() - t0, finished=_now())
-    return _commit(task, tmp, record)
+    return record
 
 
 def _record_crash(task: _Task, message: str) -> dict:
     """A pair whose worker process died (no exception to catch there): recorded from here."""
-    tmp = _temp_folder(task)
     record = {"format": STUDY_FORMAT, **task.key(), "pair": task.name, "success": False,
               "error": message, "error_type": "WorkerCrash", "wall_time_s": math.nan, "finished": _now()}
-    return _commit(task, tmp, record)
+    return _write_pair(task, lambda tmp: record)
 
 
 def _run_isolated(task: _Task) -> dict:
     """One pair in a process of its own (after a crash broke the shared pool)."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=_context()) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=_context(), initializer=_worker_init) as pool:
         try:
             return pool.submit(_run_pair, task).result()
         except BrokenProcessPool:
@@ -260,9 +293,13 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     the directory, those of earlier runs included.
     """
     check_solver(solver, error=CompareError)
-    if not isinstance(jobs, int) or jobs < 1:
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise CompareError(f"compare: jobs must be a whole number >= 1, got {jobs!r}")
-    settings = settings or OCPSettings()
+    if allow_trace_miss is not None:
+        flag(allow_trace_miss, "compare: allow_trace_miss")
+    for name, value in (("retry_failed", retry_failed), ("progress", progress), ("report", report)):
+        flag(value, f"compare: {name}")
+    settings = instance(settings or OCPSettings(), OCPSettings, "compare: settings", "an OCPSettings")
     cycle_list = _resolve_cycles(cycles, cycle_files)
     layout_list = _resolve_layouts(layouts)
     model_list = _resolve_models(models)
@@ -272,8 +309,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         trace_cycle = _canonical_cycle(trace_cycle)
     vehicle = vehicle_by_name(vehicle, "compare", CompareError)
     out = Path(out_dir)
-    pairs_dir = out / "pairs"
-    pairs_dir.mkdir(parents=True, exist_ok=True)
+    pairs_dir = check_writable(out / "pairs", "compare")  # before any solve
     config = {"solver": solver, "vehicle": vehicle, "settings": _settings_dict(settings)}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
     _clean_temporaries(pairs_dir)
@@ -307,13 +343,15 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         raise CompareError(f"{out}: saved pairs differ from what is asked, refusing to mix them:\n  "
                            + "\n  ".join(stale) + "\nask as they were (e.g. --allow-trace-miss), use another --out, "
                            "or delete those folders")
-    (out / "study.json").write_text(json_text(study), encoding="utf-8")
+    write_json_atomic(out / "study.json", study)
     if not (out / "steady_1to1.csv").exists():
-        steady_table().to_csv(out / "steady_1to1.csv", index=False, float_format="%.17g")
+        with atomic_file(out / "steady_1to1.csv") as tmp:
+            steady_table().to_csv(tmp, index=False, float_format="%.17g")
 
     # longest cycles first: the pool's last pairs are then the short ones
     todo.sort(key=lambda t: -t.cycle.duration_s)
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_context()) if jobs > 1 and todo else None
+    pool = (ProcessPoolExecutor(max_workers=jobs, mp_context=_context(), initializer=_worker_init)
+            if jobs > 1 and todo else None)
     try:
         maps = None
         if pool is not None and report and thesis_maps != "never":
@@ -330,6 +368,9 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
                 pass
         if report:
             write_report(out, thesis_maps=thesis_maps, executor=pool if usable else None)
+    except KeyboardInterrupt:
+        _interrupt_workers(pool)
+        raise
     finally:
         if pool is not None:
             # on an interrupt (Ctrl-C) drop the queued pairs instead of solving them all first;

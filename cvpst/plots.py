@@ -50,10 +50,19 @@ def _save(fig, path, plt):
 
 
 def thesis_figures(model: str = "fox2003", out_dir: str | Path = "figures") -> list[Path]:
-    """Write the constant-speed curves, constant-torque curves and surfaces; return the paths."""
+    """Write the constant-speed curves, constant-torque curves and surfaces of ``model`` at
+    once (`ocp.files.atomic_folder`: they replace that model's earlier figures, other files
+    stay); return the paths."""
+    from models.parameters import variant
+    from ocp.files import atomic_folder
+
+    variant(model)  # an unknown name fails before anything is written
+    with atomic_folder(Path(out_dir), f"fig5-*_{model}.png") as stage:
+        return [stage.final(p) for p in _thesis_figures(model, stage.path)]
+
+
+def _thesis_figures(model: str, out: Path) -> list[Path]:
     plt = _pyplot()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     speeds = np.arange(250.0, 4000.1, 125.0)
     torques = np.arange(5.0, 120.1, 2.5)
     eff = _curves(model, speeds, torques)

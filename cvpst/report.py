@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ import pandas as pd
 from cvpst.compare import REFERENCE_LAYOUT, CompareError, results_table, steady_table, study_info
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
+from ocp.files import atomic_folder
 
 #: fuel differences smaller than this (in %) are read as a tie in the verdicts: the DP's
 #: 0.01 ratio grid and the fixed mode-switch cost move a cycle's fuel by a few tenths of
@@ -31,6 +33,8 @@ READINGS = {"fox2003": "the thesis's reading (fox2003: its idle-CVT loss, pump o
 CVPST_LAYOUTS = ("cvpst", "modified_cvpst", "direct_drive_cvpst")
 THESIS_MAPS = ("fox2003", "default")
 MODE_LEVELS = {"neutral": 0, "drive": 1, "split": 1, "lock": 2}
+#: what the report writes into the study directory (`write_report`: replaced whole, or kept)
+REPORT_NAMES = ("comparison.csv", "report.md", "report.html", "figures/")
 
 
 def _title(layout: str) -> str:
@@ -527,10 +531,19 @@ def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "mi
     table = results_table(out)
     if table.empty:
         raise CompareError(f"{out}: no finished pair to report on yet")
-    paths = [out / "comparison.csv"]
+    with atomic_folder(out, REPORT_NAMES, "report") as stage:  # the report is replaced whole, or kept
+        paths = _write_report(out, stage.path, study, table, trace_cycle, thesis_maps, executor)
+        return [stage.final(p) for p in paths]
+
+
+def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, trace_cycle, thesis_maps,
+                  executor) -> list[Path]:
+    """The report of the study in ``out``, written into ``staged`` (the pairs read from ``out``)."""
+    paths = [staged / "comparison.csv"]
     table.to_csv(paths[0], index=False, float_format="%.17g")
     steady_path = out / "steady_1to1.csv"
     if not steady_path.exists():  # a model table, not a solve; saved so that the report reads it
+        steady_path = staged / "steady_1to1.csv"
         steady_table().to_csv(steady_path, index=False, float_format="%.17g")
     steady = pd.read_csv(steady_path)
 
@@ -539,8 +552,11 @@ def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "mi
     cycles = list(dict.fromkeys(table["cycle"]))
     wanted = _canonical_cycle(trace_cycle or study.get("trace_cycle") or "wltc_class3b")
     trace = wanted if wanted in cycles else cycles[0]
-    fig_dir = out / "figures"
-    fig_dir.mkdir(exist_ok=True)
+    fig_dir = staged / "figures"
+    fig_dir.mkdir()
+    if thesis_maps != "always" and (out / "figures" / "maps").is_dir():  # model maps: kept, not drawn again
+        shutil.copytree(out / "figures" / "maps", fig_dir / "maps",
+                        ignore=lambda folder, names: [n for n in names if n.startswith(".tmp-")])
     jobs = {}  # figure key -> (function, arguments)
     for model in dict.fromkeys(table["model"]):
         part = table[table["model"] == model]
@@ -557,13 +573,16 @@ def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "mi
         futures = {key: executor.submit(f, *args) for key, (f, *args) in jobs.items()}
         figures = {key: future.result() for key, future in futures.items()}
     figures = {k: v for k, v in figures.items() if v}
-    text = _markdown(out, study, table, steady, figures, trace)
+    # the report links the figures where they land: relative to the study directory
+    linked = {k: ([out / p.relative_to(staged) for p in v] if isinstance(v, list) else out / v.relative_to(staged))
+              for k, v in figures.items()}
+    text = _markdown(out, study, table, steady, linked, trace)
     if trace != wanted:
         text = text.replace("## Figures\n", f"## Figures\n\n(The trace cycle {wanted} is not in this study; the "
                                             f"traces are of {trace}.)\n", 1)
-    (out / "report.md").write_text(text, encoding="utf-8")
-    (out / "report.html").write_text(markdown_to_html(text, "Layouts compared over drive cycles"), encoding="utf-8")
-    paths += [out / "report.md", out / "report.html"]
+    (staged / "report.md").write_text(text, encoding="utf-8")
+    (staged / "report.html").write_text(markdown_to_html(text, "Layouts compared over drive cycles"), encoding="utf-8")
+    paths += [staged / "report.md", staged / "report.html"]
     for key, value in figures.items():
         paths += value if isinstance(value, list) else [value]
     return paths

@@ -30,3 +30,8 @@ class TraceMissError(ValueError):
                          f"best schedule found delivers less than the demand there (the engine at its maximum "
                          f"torque, or above its speed); allow a trace miss to follow it as closely as possible:\n  "
                          + "\n  ".join(lines) + more)
+
+
+class InputTypeError(ModelInputError, TypeError):
+    """An argument of the wrong type (a number where a name is expected, a string for a
+    flag, ...): both a `TypeError` and a `ModelInputError`; the message names the parameter."""

@@ -68,7 +68,7 @@ def layout(name: str) -> Layout:
     """The registered layout called `name`."""
     try:
         return LAYOUTS[name]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: unhashable, no name at all
         raise ModelInputError(unknown_name_message(name, list(LAYOUTS), "layout")) from None
 
 

@@ -199,5 +199,5 @@ def variant(name: str) -> TransmissionParameters:
     """The named model variant (`fox2003` or `default`)."""
     try:
         return VARIANTS[name]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: unhashable, no name at all
         raise ModelInputError(unknown_name_message(name, list(VARIANTS), "model variant")) from None

@@ -51,7 +51,7 @@ from models import driveline, engine as engine_model, launch_clutch, layouts, pu
 from models.compiled import compiled, evaluate
 from models.driveline import DrivelineParameters
 from models.engine import EngineParameters
-from models.errors import ModelInputError, TraceMissError  # noqa: F401 (TraceMissError re-exported)
+from models.errors import InputTypeError, ModelInputError, TraceMissError  # noqa: F401 (re-exported)
 from models.launch_clutch import LaunchClutchParameters
 from models.parameters import TransmissionParameters, variant
 from models.transmission import TransmissionModel
@@ -85,6 +85,15 @@ class Powertrain:
 
     def __post_init__(self):
         layouts.layout(self.layout)
+        if not isinstance(self.model_variant, (str, TransmissionParameters)):
+            raise InputTypeError(f"model: expected a model variant's name or TransmissionParameters, got "
+                                 f"{type(self.model_variant).__name__} {self.model_variant!r}")
+        for what, value, kind in (("engine", self.engine, EngineParameters),
+                                  ("vehicle", self.vehicle, VehicleParameters),
+                                  ("clutch", self.clutch, LaunchClutchParameters)):
+            if not isinstance(value, kind):
+                raise InputTypeError(f"{what}: expected {kind.__name__}{' or a name' if what == 'vehicle' else ''}, "
+                                     f"got {type(value).__name__} {value!r}")
         self.transmission_parameters  # an unknown variant name fails here, naming the known ones
         if self.driveline is None:
             object.__setattr__(self, "driveline", driveline.driveline_parameters(
@@ -159,8 +168,14 @@ def powertrain(layout: str, model: str = "default", vehicle: str | VehicleParame
 
 def as_powertrain(layout: str | Powertrain, model="default", vehicle: str | VehicleParameters = "reference"
                   ) -> Powertrain:
-    """`layout` itself if it is a `Powertrain`, else `powertrain(layout, model, vehicle)`."""
-    return layout if isinstance(layout, Powertrain) else powertrain(layout, model, vehicle)
+    """`layout` itself if it is a `Powertrain`, else `powertrain(layout, model, vehicle)`
+    (`InputTypeError` for a ``layout`` that is neither a name nor a `Powertrain`)."""
+    if isinstance(layout, Powertrain):
+        return layout
+    if not isinstance(layout, str):
+        raise InputTypeError(f"layout: expected a layout's name or a Powertrain, got {type(layout).__name__} "
+                             f"{layout!r}")
+    return powertrain(layout, model, vehicle)
 
 
 # --- the expressions ------------------------------------------------------------------

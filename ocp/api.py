@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-import drive_cycles
+from models.checks import flag, instance
 from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
 from models import trace_miss
@@ -17,7 +17,7 @@ from ocp.dp import evaluate_dp, solve_dp
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem
 from ocp.settings import OCPSettings
-from ocp.solution import Solution, cycle_meta
+from ocp.solution import Solution, as_cycle, cycle_meta
 
 #: solvers of `optimise`: the NLP (with the mixed-integer treatment of `OCPSettings.integer`)
 #: and dynamic programming over (mode, ratio)
@@ -85,9 +85,9 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
     (unless ``allow_trace_miss``) and `ocp.optimise.OptimisationError` if IPOPT fails.
     """
     check_solver(solver)
-    if settings.integer not in ("sur", "dp"):
-        raise ModelInputError(unknown_name_message(settings.integer, ["sur", "dp"], "integer treatment"))
-    cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
+    instance(settings, OCPSettings, "settings", "an OCPSettings")
+    flag(allow_trace_miss, "allow_trace_miss")
+    cycle = as_cycle(cycle)
     t0 = time.perf_counter()
     pt = as_powertrain(layout, model, vehicle)
     layout, model = pt.layout, pt.model_name

@@ -36,11 +36,13 @@ import pandas as pd
 
 import drive_cycles
 from models.vehicle import road_load_force_N, vehicle_name, wheel_demand
+from models.checks import flag, number
 from ocp import design as D
 from ocp.api import dp_schedule
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, problem
 from ocp.settings import OCPSettings
+from ocp.files import atomic_folder
 from ocp.solution import Solution, json_text
 
 #: the table's columns
@@ -146,6 +148,10 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     return total
 
 
+#: what a sensitivity folder holds (`SensitivityResult.save`)
+SENSITIVITY_NAMES = ("sensitivity.csv", "summary.json", "sensitivity.png", "optimum/")
+
+
 @dataclass
 class SensitivityResult:
     """d(fuel)/d(parameter) at one optimum, and the optimum itself."""
@@ -155,16 +161,17 @@ class SensitivityResult:
     meta: dict
 
     def save(self, out_dir, plots: bool = True) -> list[Path]:
-        """sensitivity.csv, summary.json, sensitivity.png and the optimum's own files."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = [out / "sensitivity.csv", out / "summary.json"]
-        self.table.to_csv(paths[0], index=False, float_format="%.10g")
-        paths[1].write_text(json_text(self.meta), encoding="utf-8")
-        paths += self.optimum.solution.save(out / "optimum")
-        if plots:
-            paths.append(_plot(self.table, self.meta, out / "sensitivity.png"))
-            paths += self.optimum.solution.plot(out / "optimum")
+        """sensitivity.csv, summary.json, sensitivity.png and the optimum's own files, written
+        at once (`ocp.files.atomic_folder`: an earlier result there is replaced or kept whole)."""
+        with atomic_folder(Path(out_dir), SENSITIVITY_NAMES) as stage:
+            out = stage.path
+            paths = [out / "sensitivity.csv", out / "summary.json"]
+            self.table.to_csv(paths[0], index=False, float_format="%.10g")
+            paths[1].write_text(json_text(self.meta), encoding="utf-8")
+            paths += self.optimum.solution.save(out / "optimum", plots=plots)
+            if plots:
+                paths.append(_plot(self.table, self.meta, out / "sensitivity.png"))
+            paths = [stage.final(p) for p in paths]
         return paths
 
 
@@ -179,6 +186,9 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
     columns ``fd_dfuel_dparam_g_per_unit`` (central), ``fd_forward``, ``fd_backward`` (two
     more NLP solves per parameter).
     """
+    flag(allow_trace_miss, "allow_trace_miss")
+    flag(check_fd, "check_fd")
+    number(fd_relative_step, "fd_relative_step", low=0.0, high=1.0, low_open=True, high_open=True)
     t0 = time.perf_counter()
     d = design or D.reference(layout, model, vehicle, settings)
     names = list(D.PARAMETERS) if names is None else [D.parameter(nm).name for nm in names]

@@ -1,11 +1,12 @@
 """Settings of the cycle optimisation, apart from the problem it solves."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
-from models.errors import ModelInputError
+from models.checks import flag, name, number
+from models.errors import InputTypeError, ModelInputError
+from models.parameters_base import unknown_name_message
 from models.smooth import symbolic
 
 
@@ -50,17 +51,27 @@ class OCPSettings:
     ipopt_options: tuple = ()
 
     def __post_init__(self):
-        def number(name):
-            value = getattr(self, name)
-            if symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
-                return 1.0
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ModelInputError(f"OCPSettings.{name}: expected a finite number, got {value!r}")
-            return value
+        def check(field, **limits):
+            value = getattr(self, field)
+            if not symbolic(value):  # a design parameter under differentiation (ocp.sensitivity)
+                number(value, f"OCPSettings.{field}", **limits)
 
-        if self.ratio_rate_max_per_s is not None and not number("ratio_rate_max_per_s") > 0:
-            raise ModelInputError(f"OCPSettings.ratio_rate_max_per_s: the ratio-rate limit must be > 0 (1/s), got "
-                                  f"{self.ratio_rate_max_per_s!r}; None for the pump model's")
-        for name in ("mode_switch_cost_g", "min_dwell_s"):
-            if not number(name) >= 0:
-                raise ModelInputError(f"OCPSettings.{name}: must be >= 0, got {getattr(self, name)!r}")
+        if self.ratio_rate_max_per_s is not None:
+            check("ratio_rate_max_per_s", unit="1/s")
+            if not symbolic(self.ratio_rate_max_per_s) and not self.ratio_rate_max_per_s > 0:
+                raise ModelInputError(f"OCPSettings.ratio_rate_max_per_s: the ratio-rate limit must be > 0 (1/s), "
+                                      f"got {self.ratio_rate_max_per_s!r}; None for the pump model's")
+        check("mode_switch_cost_g", low=0.0, unit="g")
+        check("min_dwell_s", low=0.0, unit="s")
+        if name(self.integer, "OCPSettings.integer") not in ("dp", "sur"):
+            raise ModelInputError(unknown_name_message(self.integer, ["dp", "sur"], "OCPSettings.integer treatment"))
+        check("tolerance", low=0.0, low_open=True)
+        number(self.max_iterations, "OCPSettings.max_iterations", low=1, integer=True)
+        number(self.print_level, "OCPSettings.print_level", low=0, high=12, integer=True)
+        check("switch_smoothing", low=0.0, low_open=True)
+        for field in ("structured_derivatives", "compiled", "jit"):
+            flag(getattr(self, field), f"OCPSettings.{field}")
+        options = self.ipopt_options
+        if not isinstance(options, (tuple, list)) or not all(
+                isinstance(o, (tuple, list)) and len(o) == 2 and isinstance(o[0], str) for o in options):
+            raise InputTypeError(f"OCPSettings.ipopt_options: expected (name, value) pairs, got {options!r}")

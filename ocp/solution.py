@@ -22,6 +22,7 @@ import pandas as pd
 from models.engine import EngineParameters
 from models.powertrain import LOSS_COMPONENTS
 from models.units import rad_s_to_rpm
+from ocp.files import atomic_folder
 
 #: gasoline density, kg/L (CO2MPAS default; EN 228: 0.720-0.775 kg/L)
 FUEL_DENSITY_KG_L = 0.745
@@ -38,6 +39,10 @@ TIMESERIES_COLUMNS = (["t_s", "dt_s", "v_kmh", "mode", "ratio", "cvt_ratio", "en
                          "slip_speed_rpm", "engine_max_torque_Nm", "engine_motoring_torque_Nm", "cvt_residual_Nm",
                          "engine_speed_floor_rpm"])
 SCHEDULE_COLUMNS = ["t_start_s", "t_end_s", "mode", "ratio_start", "ratio_end"]
+#: the figures of `Solution.plot`, and everything a solution folder holds (`Solution.save`;
+#: ``last_iterate.csv``: what a solver that did not converge leaves, `cvpst optimise`)
+FIGURE_NAMES = ("ratio_mode.png", "engine_operating_points.png")
+SOLUTION_NAMES = ("summary.json", "timeseries.csv", "schedule.csv", "last_iterate.csv", *FIGURE_NAMES)
 
 
 class Solution:
@@ -167,10 +172,18 @@ class Solution:
         return summary
 
     # --- files -----------------------------------------------------------------------
-    def save(self, out_dir) -> list[Path]:
-        """Write summary.json, timeseries.csv and schedule.csv into ``out_dir``; return the paths."""
+    def save(self, out_dir, plots: bool = False) -> list[Path]:
+        """Write summary.json, timeseries.csv, schedule.csv (and with ``plots`` the figures of
+        `plot`) into ``out_dir`` at once (`ocp.files.atomic_folder`): they replace the
+        files and figures of an earlier solution there, or nothing changes (`OutputError`).
+        Returns the paths."""
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        with atomic_folder(out, SOLUTION_NAMES) as stage:
+            paths = self._write(stage.path) + (self._draw(stage.path) if plots else [])
+            paths = [stage.final(p) for p in paths]
+        return paths
+
+    def _write(self, out: Path) -> list[Path]:
         paths = [out / "summary.json", out / "timeseries.csv", out / "schedule.csv"]
         paths[0].write_text(json_text(self.summary), encoding="utf-8")
         write_csv(self.to_dataframe(), paths[1])
@@ -178,13 +191,18 @@ class Solution:
         return paths
 
     def plot(self, out_dir) -> list[Path]:
-        """PNG figures (headless): ratio and mode over time; engine operating points on the fuel map."""
+        """PNG figures (headless): ratio and mode over time; engine operating points on the
+        fuel map; written at once beside what ``out_dir`` holds (`ocp.files.atomic_folder`)."""
+        out = Path(out_dir)
+        with atomic_folder(out, FIGURE_NAMES) as stage:
+            paths = [stage.final(p) for p in self._draw(stage.path)]
+        return paths
+
+    def _draw(self, out: Path) -> list[Path]:
         from matplotlib.figure import Figure
 
         from models.engine import fuel_map_figure
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         table = self.to_dataframe()
         s = self.summary
         fuel = f"{s['fuel_L_per_100km']:.2f} L/100 km" if s["distance_km"] > 0 else f"{s['fuel_g']:.1f} g, no distance"
@@ -221,6 +239,20 @@ class Solution:
         paths.append(out / "engine_operating_points.png")
         fig.savefig(paths[-1], dpi=110)
         return paths
+
+
+def as_cycle(cycle, what: str = "cycle"):
+    """A `DriveCycle` from a `DriveCycle` or a shipped cycle's name (`drive_cycles.get`);
+    `models.errors.InputTypeError` naming ``what`` for anything else."""
+    import drive_cycles
+    from models.errors import InputTypeError
+
+    if isinstance(cycle, str):
+        return drive_cycles.get(cycle)
+    if isinstance(cycle, drive_cycles.DriveCycle):
+        return cycle
+    raise InputTypeError(f"{what}: expected a DriveCycle or a shipped cycle's name ({', '.join(drive_cycles.names())}), "
+                         f"got {type(cycle).__name__} {cycle!r}")
 
 
 def cycle_meta(cycle) -> dict:

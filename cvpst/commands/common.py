@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 import numpy as np
@@ -28,13 +29,28 @@ def number_list(text: str) -> np.ndarray:
             f"{text!r} is not a list: give comma-separated numbers or start:stop:step (step > 0)") from None
 
 
-def write_table(frame: pd.DataFrame, csv_path: str | None, float_format: str | None = None) -> None:
-    """CSV to a path or stdout ('-') at full precision, else a readable table on stdout."""
+@contextlib.contextmanager
+def output_file(path: str | None, option: str = "--csv"):
+    """For ``--csv PATH``: a temporary file beside PATH, created now (before the work) and
+    replacing PATH at the end (`ocp.files.atomic_file`); '-' (stdout) and None pass through."""
+    if not path or path == "-":
+        yield path
+        return
+    from ocp.files import atomic_file
+
+    with atomic_file(path, option) as tmp:
+        yield str(tmp)
+
+
+def write_table(frame: pd.DataFrame, csv_path: str | None, float_format: str | None = None,
+                shown: str | None = None) -> None:
+    """CSV to a path or stdout ('-') at full precision, else a readable table on stdout;
+    ``shown``: the path to name (where a temporary file of `output_file` lands)."""
     if csv_path == "-":
         frame.to_csv(sys.stdout, index=False, float_format="%.17g")
     elif csv_path:
         frame.to_csv(csv_path, index=False, float_format="%.17g")
-        print(f"wrote {len(frame)} rows to {csv_path}", file=sys.stderr)
+        print(f"wrote {len(frame)} rows to {shown or csv_path}", file=sys.stderr)
     else:
         print(frame.to_string(index=False, float_format=float_format))
 
@@ -146,8 +162,67 @@ def piece_folder(out, cycle, pieces: int):
     return str(Path(out) / safe_name(cycle.name))
 
 
-def report_solution(solution, args, out=None) -> None:
-    """Print a solution's summary (fuel, energies, losses, trace miss) and write --out files."""
+def solution_folder_entry(entry) -> bool:
+    """What a solution's --out folder holds and a new result replaces: a solution's files
+    (`ocp.solution.SOLUTION_NAMES`) and the folders of the pieces of a split trace."""
+    from ocp.solution import SOLUTION_NAMES
+
+    if entry.is_dir():
+        return any((entry / name).exists() for name in ("summary.json", "last_iterate.csv"))
+    return entry.name in SOLUTION_NAMES
+
+
+class OutFolder:
+    """A command's --out folder, written at once (`ocp.files.atomic_folder`): opened before
+    any work (an unwritable place fails then), committed on success (then its paths are
+    printed), removed on any exception; without --out (``out`` None) it does nothing."""
+
+    def __init__(self, out, owned=solution_folder_entry, what: str = "--out"):
+        from ocp.files import atomic_folder
+
+        self.stage = atomic_folder(out, owned, what) if out else None
+        self.paths: list = []
+
+    def __enter__(self) -> "OutFolder":
+        if self.stage is not None:
+            self.stage.open()
+        return self
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        if self.stage is None or self.stage._done:
+            return False
+        self.stage.__exit__(kind, exc, tb)
+        if kind is None:
+            for path in self.paths:
+                print(path)
+        return False
+
+    @property
+    def path(self):
+        """The folder to write into (a temporary one until committed), None without --out."""
+        return None if self.stage is None else self.stage.path
+
+    def folder(self, cycle, pieces: int):
+        """The folder of one cycle (`piece_folder`) inside `path`."""
+        return piece_folder(self.path, cycle, pieces)
+
+    def add(self, paths) -> None:
+        """Paths written inside `path`, printed where they land once committed."""
+        self.paths += [self.stage.final(p) for p in paths]
+
+    def keep_failure(self):
+        """Commit what a failed run wrote where it loses nothing: in place if the target
+        holds no earlier result, else beside it as ``<target>.failed`` (replacing an older
+        one); returns the folder (None without --out)."""
+        if self.stage is None:
+            return None
+        target = self.stage.target
+        return self.stage.commit(None if not self.stage.holds_result() else target.with_name(target.name + ".failed"))
+
+
+def report_solution(solution, args, out=None) -> list:
+    """Print a solution's summary (fuel, energies, losses, trace miss); write its files into
+    ``out`` if given (a folder of an `OutFolder`) and return their paths."""
     from models.powertrain import LOSS_COMPONENTS
 
     s = solution.summary
@@ -166,10 +241,6 @@ def report_solution(solution, args, out=None) -> None:
     if miss["count"]:
         print(f"  trace miss at {miss['count']} interval(s), {miss['energy_short_J'] / 1e3:.1f} kJ short "
               f"(first at t = {miss['list'][0]['t_s']:g} s)")
-    out = args.out if out is None else out
     if out:
-        paths = solution.save(out)
-        if not args.no_plots:
-            paths += solution.plot(out)
-        for path in paths:
-            print(path)
+        return solution.save(out, plots=not args.no_plots)
+    return []

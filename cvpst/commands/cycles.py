@@ -16,6 +16,7 @@ import sys
 import pandas as pd
 
 import drive_cycles
+from cvpst.commands.common import output_file
 from cvpst.commands.trace_options import add_trace_options, apply_trace_options, describe_preprocessing
 from drive_cycles.reader import MAX_ACCEL_M_S2
 from models.vehicle import get_vehicle, wheel_demand
@@ -71,7 +72,7 @@ def _write(target: str, text: str) -> None:
     if target == "-":
         sys.stdout.write(text)
     else:
-        with open(target, "w", encoding="utf-8") as handle:
+        with output_file(target, "--json") as path, open(path, "w", encoding="utf-8") as handle:
             handle.write(text)
 
 
@@ -94,20 +95,16 @@ def run(args) -> int:
     # stdout carries one machine-readable output when one goes there; the words go to stderr then
     words = sys.stderr if "-" in (args.csv, args.json) else sys.stdout
 
-    target = args.csv
-    try:
-        if args.csv is None:
-            print(table.round(_DECIMALS).to_string(index=False), file=words)
-        else:
-            table.to_csv(sys.stdout if args.csv == "-" else args.csv, index=False, float_format="%.6g")
-        if args.file:
-            report = drive_cycles.describe(loaded[0], args.max_gap_s or drive_cycles.DEFAULT_MAX_GAP_S)
-            print("\n" + report.to_text() + "\n" + describe_preprocessing(cycles), file=words)
-            if args.json is not None:
-                target = args.json
-                prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])}
-                            for c in cycles]
-                _write(args.json, json.dumps({**report.to_dict(), "prepared": prepared}, indent=2) + "\n")
-    except OSError as exc:
-        return _usage_error(f"cannot write {target}: {exc.strerror or exc}")
+    if args.csv is None:
+        print(table.round(_DECIMALS).to_string(index=False), file=words)
+    else:
+        with output_file(args.csv) as path:  # PATH replaced whole, or an error naming it (exit 1)
+            table.to_csv(sys.stdout if path == "-" else path, index=False, float_format="%.6g")
+    if args.file:
+        report = drive_cycles.describe(loaded[0], args.max_gap_s or drive_cycles.DEFAULT_MAX_GAP_S)
+        print("\n" + report.to_text() + "\n" + describe_preprocessing(cycles), file=words)
+        if args.json is not None:
+            prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])}
+                        for c in cycles]
+            _write(args.json, json.dumps({**report.to_dict(), "prepared": prepared}, indent=2) + "\n")
     return 0

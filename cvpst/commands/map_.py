@@ -1,5 +1,5 @@
 """`cvpst map`: the efficiency and losses of a layout/mode over input speed and torque."""
-from cvpst.commands.common import number_list, write_table
+from cvpst.commands.common import number_list, output_file, write_table
 from cvpst.maps import efficiency_map_rpm
 from models.layouts import LAYOUTS
 from models.parameters import VARIANTS
@@ -23,7 +23,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    frame = efficiency_map_rpm(args.layout, args.mode, args.model, args.speed_rpm, args.torque_nm,
-                               args.ratio, args.side)
-    write_table(frame, args.csv, float_format="%.6g")
+    with output_file(args.csv) as csv_path:  # tested first; PATH replaced whole at the end
+        frame = efficiency_map_rpm(args.layout, args.mode, args.model, args.speed_rpm, args.torque_nm,
+                                   args.ratio, args.side)
+        write_table(frame, csv_path, float_format="%.6g", shown=args.csv)
     return 0

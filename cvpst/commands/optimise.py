@@ -4,11 +4,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from cvpst.commands.common import add_solution_arguments, cycles_from_args, piece_folder, report_solution
+from cvpst.commands.common import OutFolder, add_solution_arguments, cycles_from_args, report_solution
 from ocp import SOLVERS, OCPSettings, optimise
 from ocp.optimise import OptimisationError
 
 HELP = "optimise CVT ratio and clutch mode over a drive cycle (NLP or dynamic programming)"
+#: the settings' API names -> the options that set them (for the messages)
+OPTIONS = {"OCPSettings.ratio_rate_max_per_s": "--ratio-rate-max",
+           "OCPSettings.mode_switch_cost_g": "--mode-switch-cost-g", "OCPSettings.min_dwell_s": "--min-dwell-s",
+           "OCPSettings.max_iterations": "--max-iterations"}
 
 
 def add_arguments(p):
@@ -37,22 +41,28 @@ def run(args) -> int:
                            min_dwell_s=args.min_dwell_s, integer=args.integer, print_level=5 if args.verbose else 0,
                            max_iterations=args.max_iterations, jit=args.jit)
     pieces = cycles_from_args(args)
-    for cycle in pieces:
-        out = piece_folder(args.out, cycle, len(pieces))
-        try:
-            solution = optimise(cycle, args.layout, args.solver, args.model, args.vehicle, settings,
-                                args.allow_trace_miss)
-        except OptimisationError as exc:
-            print(f"cvpst optimise: {exc}", file=sys.stderr)
-            if out and exc.last_iterate is not None:
-                Path(out).mkdir(parents=True, exist_ok=True)
-                exc.last_iterate.to_csv(Path(out) / "last_iterate.csv", index=False)
-                print(f"cvpst optimise: the last iterate is in {Path(out) / 'last_iterate.csv'}", file=sys.stderr)
-            return 3
-        report_solution(solution, args, out)
-        s = solution.summary
-        if s.get("solver") == "nlp":
-            gap = f", rounding gap {s['rounding_gap_percent']:.2f} %" if "rounding_gap_percent" in s else ""
-            print(f"  NLP: {s['iterations']} IPOPT iterations, build {s['build_time_s']:.2f} s, IPOPT "
-                  f"{s['ipopt_time_s']:.2f} s (functions {s['function_evaluation_time_s']:.2f} s){gap}")
+    with OutFolder(args.out) as out:  # tested here, before any solve; written at once at the end
+        for cycle in pieces:
+            folder = out.folder(cycle, len(pieces))
+            try:
+                solution = optimise(cycle, args.layout, args.solver, args.model, args.vehicle, settings,
+                                    args.allow_trace_miss)
+            except OptimisationError as exc:
+                print(f"cvpst optimise: {exc}", file=sys.stderr)
+                if folder and exc.last_iterate is not None:
+                    Path(folder).mkdir(parents=True, exist_ok=True)
+                    exc.last_iterate.to_csv(Path(folder) / "last_iterate.csv", index=False)
+                    inside, kept = Path(folder).relative_to(out.path), out.stage.holds_result()
+                    where = out.keep_failure() / inside / "last_iterate.csv"
+                    note = f" (the earlier result in {args.out} is kept)" if kept else ""
+                    print(f"cvpst optimise: the last iterate is in {where}{note}", file=sys.stderr)
+                elif out.stage is not None:
+                    out.stage.discard()
+                return 3
+            out.add(report_solution(solution, args, folder))
+            s = solution.summary
+            if s.get("solver") == "nlp":
+                gap = f", rounding gap {s['rounding_gap_percent']:.2f} %" if "rounding_gap_percent" in s else ""
+                print(f"  NLP: {s['iterations']} IPOPT iterations, build {s['build_time_s']:.2f} s, IPOPT "
+                      f"{s['ipopt_time_s']:.2f} s (functions {s['function_evaluation_time_s']:.2f} s){gap}")
     return 0

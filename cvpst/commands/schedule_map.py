@@ -4,11 +4,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from cvpst.commands.common import OutFolder
 from ocp import SOLVERS
 from ocp.control.schedule_map import MapSettings, plot_policy, save_policy, train_policy
 
 HELP = ("build a causal schedule map (mode with hysteresis, engine-speed/ratio target over vehicle speed and wheel "
         "power demand) from the optimal solutions of training cycles")
+#: the settings' API names -> the options that set them (for the messages)
+#: what a policy folder holds (`--out`; an earlier policy there is replaced whole)
+POLICY_FOLDER = ("policy.csv", "policy.json", "mode_regions.png", "ratio_surface.png", "training/")
+OPTIONS = {"MapSettings.lock_engage": "--lock-engage", "MapSettings.lock_release": "--lock-release",
+           "MapSettings.min_dwell_s": "--min-dwell-s"}
 
 
 def add_arguments(p):
@@ -46,14 +52,22 @@ def run(args) -> int:
     def progress(text):
         print(f"cvpst schedule-map: {text}", file=sys.stderr, flush=True)
 
-    policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, args.vehicle, settings,
-                                           allow_trace_miss=args.allow_trace_miss, check=not args.no_check,
-                                           progress=progress)
-    paths = save_policy(policy, out)
-    for solution in solutions:
-        paths += solution.save(out / "training" / solution.summary["cycle"])
-    if not args.no_plots:
-        paths += plot_policy(policy, solutions, out)
+    with OutFolder(out, POLICY_FOLDER) as folder:  # tested before training; written at once at the end
+        policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, args.vehicle, settings,
+                                               allow_trace_miss=args.allow_trace_miss, check=not args.no_check,
+                                               progress=progress)
+        staged = Path(folder.path)
+        paths = save_policy(policy, staged)
+        for solution in solutions:
+            paths += solution.save(staged / "training" / solution.summary["cycle"])
+        if not args.no_plots:
+            paths += plot_policy(policy, solutions, staged)
+        folder.add(paths)
+        _print_training(args, policy, solutions, runs)
+    return 0
+
+
+def _print_training(args, policy, solutions, runs) -> None:
     print(f"{args.layout}: schedule map from {len(solutions)} optimal solution(s) ({args.solver}, model {args.model})")
     if runs:
         print(f"  {'cycle':14s} {'optimum g':>10s} {'policy g':>10s} {'gap %':>7s} {'optimum sw':>10s} "
@@ -62,6 +76,3 @@ def run(args) -> int:
             print(f"  {record['cycle']:14s} {record['optimum_fuel_g']:10.2f} {record['policy_fuel_g']:10.2f} "
                   f"{record['fuel_gap_percent']:7.2f} {record['optimum_mode_switches']:10d} "
                   f"{record['policy_mode_switches']:9d}")
-    for path in paths:
-        print(path)
-    return 0

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, report_solution
+from cvpst.commands.common import OutFolder, add_solution_arguments, cycle_from_args, report_solution
 
 HELP = ("exact sensitivities d(fuel)/d(parameter) of the optimal fuel on a cycle to every design parameter "
         "(envelope theorem on the NLP's optimum; --check-fd compares finite differences of re-solved optima)")
@@ -30,11 +30,20 @@ def add_arguments(p):
     p.add_argument("--fd-step", type=float, default=1e-4, metavar="REL", help="relative step of --check-fd (1e-4)")
 
 
+#: the API's names -> the options that set them (for the messages)
+OPTIONS = {"fd_relative_step": "--fd-step"}
+
+
 def run(args) -> int:
     from ocp import design as D
-    from ocp.sensitivity import sensitivities
+    from ocp.sensitivity import SENSITIVITY_NAMES, sensitivities
 
     d = D.design(args.layout, dict(args.set), model=args.model, vehicle=args.vehicle)
+    with OutFolder(args.out, SENSITIVITY_NAMES) as out:  # tested before the solves
+        return _differentiate(args, d, out, sensitivities)
+
+
+def _differentiate(args, d, out, sensitivities) -> int:
     result = sensitivities(cycle_from_args(args), names=args.param, design=d, allow_trace_miss=args.allow_trace_miss,
                            check_fd=args.check_fd, fd_relative_step=args.fd_step)
     columns = ["parameter", "unit", "value", "dfuel_dparam_g_per_unit", "elasticity"]
@@ -43,9 +52,7 @@ def run(args) -> int:
     for row in result.table.itertuples():
         if row.note:
             print(f"  {row.parameter}: {row.note}")
-    out, args.out = args.out, None
     report_solution(result.optimum.solution, args)
-    if out:
-        for path in result.save(out, plots=not args.no_plots):
-            print(path)
+    if out.path is not None:
+        out.add(result.save(out.path, plots=not args.no_plots))
     return 0

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import sys
 
-from cvpst.commands.common import add_solution_arguments, cycle_from_args, cycles_from_args, piece_folder, report_solution
+from cvpst.commands.common import OutFolder, add_solution_arguments, cycle_from_args, cycles_from_args, report_solution
 from ocp.control.baseline import POLICIES, simulate
 from ocp.control.causal import ControllerSettings
 
 HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel, losses by component, files and figures"
+#: the settings' API names -> the options that set them (for the messages)
+OPTIONS = {"ControllerSettings.reserve_fraction": "--reserve-fraction",
+           "ControllerSettings.acceleration_reserve_m_s2": "--acceleration-reserve-m-s2",
+           "ControllerSettings.anticipation_s": "--anticipation-s"}
 
 
 def add_arguments(p):
@@ -46,16 +50,17 @@ def run(args) -> int:
             raise ModelInputError("--no-gap goes with --policy")
         pieces = cycles_from_args(args)
         settings = controller_settings(args)
-        for cycle in pieces:
-            solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model, args.vehicle,
-                                args.allow_trace_miss, settings)
-            report_solution(solution, args, piece_folder(args.out, cycle, len(pieces)))
+        with OutFolder(args.out) as out:
+            for cycle in pieces:
+                solution = simulate(cycle, args.layout, args.ratio_policy or "min_engine_speed", args.model,
+                                    args.vehicle, args.allow_trace_miss, settings)
+                out.add(report_solution(solution, args, out.folder(cycle, len(pieces))))
         return 0
     return _run_policy(args)
 
 
 def _run_policy(args) -> int:
-    from ocp.control.schedule_map import PolicyError, load_policy, policy_gap, simulate_policy
+    from ocp.control.schedule_map import PolicyError, load_policy
 
     if args.ratio_policy is not None:
         raise PolicyError("--policy and --ratio-policy exclude each other: the schedule map sets mode and ratio")
@@ -69,6 +74,13 @@ def _run_policy(args) -> int:
                   file=sys.stderr)
     cycle = cycle_from_args(args)
     settings = controller_settings(args, policy.min_dwell_s)
+    with OutFolder(args.out) as out:
+        return _drive_policy(args, policy, cycle, settings, out)
+
+
+def _drive_policy(args, policy, cycle, settings, out) -> int:
+    from ocp.control.schedule_map import policy_gap, simulate_policy
+
     solution = simulate_policy(cycle, args.layout, policy, args.model, args.vehicle, args.allow_trace_miss, settings)
     solution.meta["policy_dir"] = str(args.policy)
     gap = None
@@ -77,7 +89,7 @@ def _run_policy(args) -> int:
         gap, _ = policy_gap(cycle, args.layout, policy, args.model, args.vehicle, allow_trace_miss=args.allow_trace_miss,
                             run=solution, settings=settings)
         solution.meta.update(gap)
-    report_solution(solution, args)
+    out.add(report_solution(solution, args, out.path))
     if gap is not None:
         ratio = (f"{gap['mode_switches'] / gap['optimum_mode_switches']:.2f}x" if gap["optimum_mode_switches"]
                  else "n/a")

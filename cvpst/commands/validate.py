@@ -1,6 +1,7 @@
 """`cvpst validate`: the fox2003 model against Appendix D and Table 5-3 of the thesis."""
 import sys
 
+from cvpst.commands.common import output_file
 from cvpst.validation import appendix_d_comparison, table_5_3_comparison
 
 HELP = "compare the fox2003 model with the thesis's Appendix D and Table 5-3; non-zero exit on a failure"
@@ -23,7 +24,8 @@ def run(args) -> int:
     worst = points[points.status != "known deviation"].assign(a=lambda d: d.deviation.abs()).groupby("layout").a.max()
     print("\nworst deviation in scope: " + ", ".join(f"{k} {v:.4f}" for k, v in worst.items()))
     if args.csv:
-        points.to_csv(args.csv, index=False)
+        with output_file(args.csv) as path:
+            points.to_csv(path, index=False)
     failed = int((points.status == "FAIL").sum() + (averages.status == "FAIL").sum())
     if failed:
         print(f"\n{failed} comparison(s) outside the documented tolerance", file=sys.stderr)

@@ -26,7 +26,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-import drive_cycles
+from models.checks import flag, instance
 from models.errors import ModelInputError
 from models.evaluation import evaluate_schedule
 from models.parameters_base import unknown_name_message
@@ -34,7 +34,7 @@ from models.powertrain import Powertrain, as_powertrain
 from models.vehicle import WheelDemand, vehicle_name, wheel_demand
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
                                 reserve_target_rad_s, run_causal)
-from ocp.solution import Solution, cycle_meta
+from ocp.solution import Solution, as_cycle, cycle_meta
 
 __all__ = ["POLICIES", "simulate", "drive", "policy"]
 
@@ -44,7 +44,7 @@ POLICIES = ("min_engine_speed", "best_efficiency")
 
 def policy(name: str, settings: ControllerSettings = ControllerSettings()):
     """The choice function of a ratio policy (module docstring), for `run_causal`."""
-    if name not in POLICIES:
+    if not isinstance(name, str) or name not in POLICIES:
         raise ModelInputError(unknown_name_message(name, list(POLICIES), "ratio policy"))
 
     def target(offer: Offer) -> float:
@@ -83,7 +83,9 @@ def simulate(cycle, layout: str | Powertrain, ratio_policy: str = "min_engine_sp
     `models.trace_miss.TraceMissError` listing the missed intervals unless ``allow_trace_miss``.
     """
     policy(ratio_policy, settings)  # an unknown name fails here, before any work
-    cycle = drive_cycles.get(cycle) if isinstance(cycle, str) else cycle
+    instance(settings, ControllerSettings, "settings", "a ControllerSettings")
+    flag(allow_trace_miss, "allow_trace_miss")
+    cycle = as_cycle(cycle)
     t0 = time.perf_counter()
     pt = as_powertrain(layout, model, vehicle)
     demand = wheel_demand(cycle, pt.vehicle)

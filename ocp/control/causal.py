@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models import constraints as rules
-from models.errors import ModelInputError
+from models.checks import number
 from models.engine import kinetic_energy_J
 from models.powertrain import Powertrain
 from models.vehicle import WheelDemand
@@ -72,13 +72,13 @@ class ControllerSettings:
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
-        for name in ("reserve_fraction", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s",
-                     "min_dwell_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ModelInputError(f"ControllerSettings.{name}: expected a finite number >= 0, got {value!r}")
-        if not self.reserve_fraction < 1:
-            raise ModelInputError(f"ControllerSettings.reserve_fraction: must be below 1, got {self.reserve_fraction!r}")
+        for name in ("anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s", "min_dwell_s"):
+            number(getattr(self, name), f"ControllerSettings.{name}", low=0.0)
+        number(self.reserve_fraction, "ControllerSettings.reserve_fraction", low=0.0, high=1.0, high_open=True)
+        number(self.anticipation_load, "ControllerSettings.anticipation_load", low=0.0, high=1.0)
+        if self.ratio_rate_max_per_s is not None:
+            number(self.ratio_rate_max_per_s, "ControllerSettings.ratio_rate_max_per_s", low=0.0, low_open=True,
+                   unit="1/s")
 
 
 @dataclass

@@ -11,6 +11,7 @@ from models import layouts
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
 from ocp.control.schedule_map.policy import SchedulePolicy
+from ocp.files import atomic_folder
 from ocp.solution import Solution
 
 __all__ = ["plot_policy"]
@@ -20,14 +21,21 @@ __all__ = ["plot_policy"]
 _MARKERS = "os^DvP*X<>"
 
 
+#: the figures of `plot_policy`
+FIGURE_NAMES = ("mode_regions.png", "ratio_surface.png")
+
+
 def plot_policy(policy: SchedulePolicy, solutions: Sequence[Solution], out_dir) -> list[Path]:
     """mode_regions.png (lock engage/hold regions, one panel per training cycle with its
     optimal points by mode) and ratio_surface.png (engine-speed and ratio targets with the
-    optimal points of every training cycle), headless."""
+    optimal points of every training cycle), headless; written at once (`ocp.files`)."""
+    with atomic_folder(Path(out_dir), FIGURE_NAMES) as stage:
+        return [stage.final(p) for p in _draw(policy, solutions, stage.path)]
+
+
+def _draw(policy: SchedulePolicy, solutions: Sequence[Solution], out: Path) -> list[Path]:
     from matplotlib.figure import Figure
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     pt = powertrain(policy.layout, policy.model, policy.vehicle)
     v_kmh = policy.speed_breakpoints_m_s / M_S_PER_KMH
     p_kw = policy.power_breakpoints_W / 1e3

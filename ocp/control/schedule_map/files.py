@@ -14,6 +14,7 @@ from models.parameters_base import from_dict
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
 from ocp.control.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
+from ocp.files import atomic_folder
 from ocp.solution import json_text
 
 __all__ = ["FORMAT", "CSV_NAME", "JSON_NAME", "CSV_COLUMNS", "policy_table", "policy_info", "save_policy",
@@ -92,13 +93,13 @@ def policy_info(policy: SchedulePolicy) -> dict:
 
 
 def save_policy(policy: SchedulePolicy, out_dir) -> list[Path]:
-    """Write policy.csv and policy.json into ``out_dir``; return the paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / CSV_NAME, out / JSON_NAME]
-    policy_table(policy).to_csv(paths[0], index=False)
-    paths[1].write_text(json_text(policy_info(policy)), encoding="utf-8")
-    return paths
+    """Write policy.csv and policy.json into ``out_dir`` at once (`ocp.files.atomic_folder`:
+    an earlier policy there is replaced whole, or kept); return the paths."""
+    with atomic_folder(Path(out_dir), (CSV_NAME, JSON_NAME)) as stage:
+        paths = [stage.path / CSV_NAME, stage.path / JSON_NAME]
+        policy_table(policy).to_csv(paths[0], index=False)
+        paths[1].write_text(json_text(policy_info(policy)), encoding="utf-8")
+        return [stage.final(p) for p in paths]
 
 
 def load_policy(policy_dir) -> SchedulePolicy:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models import layouts
+from models.checks import number
 from models.errors import ModelInputError
 from models.powertrain import Powertrain
 from models.units import M_S_PER_KMH
@@ -52,6 +53,10 @@ class MapSettings:
     min_dwell_s: float = OCPSettings().min_dwell_s
 
     def __post_init__(self):
+        for name in ("speed_step_m_s", "speed_max_m_s", "power_step_W", "power_min_W", "power_max_W", "min_support_s",
+                     "lock_engage", "lock_release", "min_dwell_s"):
+            number(getattr(self, name), f"MapSettings.{name}")  # finite numbers; the ranges below
+        number(self.smoothing_passes, "MapSettings.smoothing_passes", low=0, integer=True)
         for name in ("speed_step_m_s", "speed_max_m_s", "power_step_W"):
             if not getattr(self, name) > 0:
                 raise PolicyError(f"MapSettings.{name}: must be > 0, got {getattr(self, name)!r}")

@@ -1,0 +1,355 @@
+"""Writing results whole: a folder (or file) is either the old result or the new one.
+
+    with atomic_folder("out/run", SOLUTION_NAMES) as stage:   # the parent is tested here
+        write_everything_into(stage.path)                       # a temporary folder beside
+    # committed: renamed into place; on any exception: removed, "out/run" untouched
+
+    with atomic_file("table.csv") as tmp:                       # a temporary file beside
+        frame.to_csv(tmp)                                       # then os.replace
+
+Every writer of the package (`ocp.solution.Solution.save`, the policy folder, the study
+report, the sweep's results, ``map --csv``) goes through these. A target that holds only
+what the writer owns (``owned``: names or glob patterns, ``"dir/"`` for a folder) is
+replaced as a whole: one ``renameat2(RENAME_EXCHANGE)`` on Linux, else two renames. A
+target that also holds other things (a study directory with its pairs, a user's files) is
+merged into: every entry written replaces its namesake, owned entries not written again
+are removed, nothing else is touched. Temporaries (``.tmp-<name>-<pid>-<hex>``) are removed
+on every exit path; those of a process that no longer runs are removed at the next write.
+
+A failure to write raises `OutputError` (an `OSError`) naming the target and the reason.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import fnmatch
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Callable, Iterator
+
+__all__ = ["OutputError", "AtomicFolder", "atomic_folder", "atomic_file", "check_writable", "owner"]
+
+#: errors of writing (not of reading something that is missing): an `OSError` with one
+#: of these inside a staged write is the output's fault
+WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM,
+                errno.ENOTDIR, errno.EISDIR}
+_REASONS = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "disk quota exceeded",
+            errno.EFBIG: "file too large (a file-size limit)", errno.EROFS: "read-only file system",
+            errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+            errno.EISDIR: "a folder is in the way"}
+
+
+class OutputError(OSError):
+    """An output that cannot be written (unwritable or full disk, a file in the way):
+    ``path`` is the target; the message names it and the reason."""
+
+    def __init__(self, message: str, path=None, code: int | None = None):
+        super().__init__(message)
+        self.path = None if path is None else str(path)
+        self.errno = code
+
+
+def _reason(exc: OSError, path: Path) -> str:
+    if exc.errno == errno.ENOTDIR:
+        for parent in (path, *path.parents):
+            if parent.exists() and not parent.is_dir():
+                return f"{parent} is a file, not a folder"
+    return _REASONS.get(exc.errno, exc.strerror or str(exc))
+
+
+def _output_error(path: Path, exc: OSError, what: str = "", kept: bool = False) -> OutputError:
+    lead = f"{what}: " if what else ""
+    tail = f"; {path} is as it was" if kept else ""
+    return OutputError(f"{lead}cannot write {path}: {_reason(exc, path)}{tail}", path, exc.errno)
+
+
+def _is_write_error(exc: BaseException, staging: Path) -> bool:
+    """True for an `OSError` of writing into ``staging`` (by its file name, or its errno
+    where the write reports none, as a full disk does)."""
+    if not isinstance(exc, OSError) or isinstance(exc, OutputError):
+        return False
+    names = [n for n in (exc.filename, exc.filename2) if n is not None]
+    if not names:
+        return exc.errno in WRITE_ERRNOS
+    for name in names:
+        try:
+            Path(os.fsdecode(name)).resolve().relative_to(staging.resolve())
+            return True
+        except (ValueError, OSError, TypeError):
+            pass
+    return False
+
+
+def owner(owned) -> Callable[[Path], bool]:
+    """A predicate on a target's entries from names/glob patterns (``"x/"``: a folder named
+    x), a callable, or ``"*"`` (everything)."""
+    if callable(owned):
+        return owned
+    patterns = [owned] if isinstance(owned, str) else list(owned)
+
+    def owns(entry: Path) -> bool:
+        for pattern in patterns:
+            folder = pattern.endswith("/")
+            if fnmatch.fnmatchcase(entry.name, pattern.rstrip("/")) and (not folder or entry.is_dir()):
+                return True
+        return False
+
+    return owns
+
+
+def _temporary(name: str) -> bool:
+    return name.startswith((".tmp-", ".old-"))
+
+
+def _entries(folder: Path) -> list[Path]:
+    return [p for p in folder.iterdir() if not _temporary(p.name)]
+
+
+def _make_parents(folder: Path, what: str) -> list[Path]:
+    """Create ``folder`` and its missing parents; return those created (outermost first)."""
+    missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _output_error(folder, exc, what) from None
+    if not folder.is_dir():
+        raise OutputError(f"{what + ': ' if what else ''}cannot write {folder}: it is a file, not a folder", folder)
+    return missing
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process
+        return True
+    return True
+
+
+def _clean_stale(folder: Path, name: str) -> None:
+    """Remove the temporaries of ``name`` in ``folder`` left by processes that no longer run."""
+    lead = f".tmp-{name}-"
+    with contextlib.suppress(OSError):
+        for p in [p for p in folder.iterdir() if p.name.startswith(lead)]:
+            pid = p.name[len(lead):].split("-")[0]
+            if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+                _remove(p)
+
+
+def _temp_name(name: str) -> str:
+    return f".tmp-{name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap two folders' names: atomically with Linux's renameat2, else by three renames."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        renameat2 = None
+    if renameat2 is not None:
+        if renameat2(_AT_FDCWD, os.fsencode(str(a)), _AT_FDCWD, os.fsencode(str(b)), _RENAME_EXCHANGE) == 0:
+            return
+        code = ctypes.get_errno()
+        if code not in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+            raise OSError(code, os.strerror(code), str(b))
+    aside = b.with_name(_temp_name(b.name).replace(".tmp-", ".old-", 1))
+    os.rename(b, aside)
+    try:
+        os.rename(a, b)
+    except OSError:
+        os.rename(aside, b)
+        raise
+    os.rename(aside, a)
+
+
+class AtomicFolder:
+    """A temporary folder (``path``) that becomes ``target`` when committed (see the module).
+
+    ``owned``: what of an existing ``target`` this writer replaces (`owner`); ``what``:
+    how the messages name the target (e.g. ``--out``). Use as a context manager (commit
+    on success, remove on any exception) or call `open`, `commit`, `discard`."""
+
+    def __init__(self, target, owned="*", what: str = ""):
+        self.target = Path(target)
+        self.owns = owner(owned)
+        self.what = what
+        self.path: Path | None = None
+        self._created: list[Path] = []
+        self._done = False
+
+    # --- life cycle --------------------------------------------------------------------
+    def open(self) -> Path:
+        """Create the temporary folder: beside the target if it is to be replaced as a
+        whole, inside it if merged into. Tests now that the place can be written."""
+        t = self.target
+        if t.exists() and not t.is_dir():
+            raise OutputError(f"{self.what + ': ' if self.what else ''}cannot write {t}: it is a file, not a folder",
+                              t)
+        self._created = _make_parents(t.parent, self.what)
+        base = t.parent if self._replaces() else t
+        _clean_stale(base, t.name)
+        self.path = base / _temp_name(t.name)
+        try:
+            self.path.mkdir()
+        except OSError as exc:
+            self.path = None
+            self._remove_created()
+            raise _output_error(t, exc, self.what) from None
+        return self.path
+
+    def __enter__(self) -> "AtomicFolder":
+        if self.path is None:
+            self.open()
+        return self
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        if self._done:
+            return False
+        if kind is None:
+            self.commit()
+            return False
+        staging, kept = self.path or self.target, self.target.exists()
+        self.discard()
+        if _is_write_error(exc, staging):
+            raise _output_error(self.target, exc, self.what, kept) from exc
+        return False
+
+    def final(self, path) -> Path:
+        """Where ``path`` (inside the temporary folder) lands once committed."""
+        return self.target / Path(path).relative_to(self.path)
+
+    def holds_result(self) -> bool:
+        """True if the target exists with something in it (an earlier result)."""
+        return self.target.is_dir() and bool(_entries(self.target))
+
+    def _replaces(self) -> bool:
+        return not self.target.exists() or all(self.owns(e) for e in _entries(self.target))
+
+    def commit(self, to=None) -> Path:
+        """Put the written folder in place (at ``to`` instead of the target if given, a
+        folder replaced as a whole); return where it is."""
+        if self._done:
+            raise RuntimeError("AtomicFolder: already committed or discarded")
+        dest = self.target if to is None else Path(to)
+        kept = dest.exists()
+        try:
+            if to is not None or self._replaces():
+                self._swap_in(dest)
+            else:
+                self._merge_in(dest)
+        except OSError as exc:
+            self.discard()
+            raise _output_error(dest, exc, self.what, kept) from None
+        self._done = True
+        return dest
+
+    def discard(self) -> None:
+        """Remove the temporary folder (and the parents made for it); the target is untouched."""
+        self._done = True
+        if self.path is not None:
+            _remove(self.path)
+        self._remove_created()
+
+    # --- the moves ----------------------------------------------------------------------
+    def _swap_in(self, dest: Path) -> None:
+        if self.path.parent != dest.parent:  # staged inside the target: move it beside first
+            beside = dest.parent / self.path.name
+            os.rename(self.path, beside)
+            self.path = beside
+        if not dest.exists():
+            os.rename(self.path, dest)
+            return
+        _exchange(self.path, dest)
+        _remove(self.path)  # the old result
+
+    def _merge_in(self, dest: Path) -> None:
+        written = list(self.path.iterdir())
+        names = {p.name for p in written}
+        for entry in written:
+            there = dest / entry.name
+            if there.is_dir() and not there.is_symlink():
+                if not entry.is_dir():
+                    raise OSError(errno.EISDIR, "a folder is in the way", str(there))
+                _exchange(entry, there)
+                _remove(entry)
+            else:
+                os.replace(entry, there)
+        for old in _entries(dest):
+            if old.name not in names and self.owns(old) and old != self.path:
+                _remove(old)
+        self.path.rmdir()
+
+    def _remove_created(self) -> None:
+        for folder in reversed(self._created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        self._created = []
+
+
+def atomic_folder(target, owned="*", what: str = "") -> AtomicFolder:
+    """An `AtomicFolder` for ``target`` (use ``with``; ``.path`` is where to write)."""
+    return AtomicFolder(target, owned, what)
+
+
+@contextlib.contextmanager
+def atomic_file(path, what: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` (created empty: an unwritable place fails
+    here); on success it replaces ``path`` (`os.replace`), on any exception it is removed
+    and ``path`` untouched. Write errors: `OutputError`."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what + ': ' if what else ''}cannot write {path}: it is a folder", path)
+    created = _make_parents(path.parent, what)
+    tmp = path.with_name(_temp_name(path.name))
+    try:
+        tmp.touch()  # the place is tested now, before the work
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        if _is_write_error(exc, tmp.parent):
+            raise _output_error(path, exc, what, path.exists()) from exc
+        raise
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def check_writable(folder, what: str = "") -> Path:
+    """Create ``folder`` (with its parents) and write and remove a small file in it: an
+    `OutputError` now rather than after the work (a study folder written as it goes)."""
+    folder = Path(folder)
+    _make_parents(folder, what)
+    probe = folder / _temp_name("probe")
+    try:
+        with open(probe, "wb") as f:
+            f.write(b"cvpst")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise _output_error(folder, exc, what) from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink()
+    return folder
