@@ -14,11 +14,11 @@ import json
 import math
 import os
 import re
-import uuid
 from pathlib import Path
 
 import drive_cycles
 from drive_cycles import DriveCycle
+from ocp.files import atomic_file
 from ocp.solution import json_text
 
 
@@ -161,20 +161,13 @@ def read_json(path: Path, error: type[Exception] = ValueError) -> dict:
 
 def write_json_atomic(path: Path, record) -> Path:
     """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and
-    `os.replace`: a reader (or a run killed half-way) sees the old file or the new one,
-    never a part. Temporaries are named ``.tmp-<name>-<pid>-<id>``."""
-    path = Path(path)
-    tmp = path.with_name(f".tmp-{path.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(json_text(record))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    `os.replace` (`ocp.files.atomic_file`): a reader (or a run killed half-way) sees the old
+    file or the new one, never a part."""
+    with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+        f.write(json_text(record))
+        f.flush()
+        os.fsync(f.fileno())
+    return Path(path)
 
 
 def progress(show: bool):

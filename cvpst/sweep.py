@@ -27,7 +27,9 @@ import contextlib
 import dataclasses
 import math
 import os
+import signal
 import socket
+import threading
 import time
 import traceback
 import warnings
@@ -53,14 +55,16 @@ from cvpst.study_io import (
 )
 from drive_cycles import DriveCycle
 from models.compiled import interpreted
-from models.errors import ModelInputError
+from models.checks import flag
+from models.errors import InputTypeError, ModelInputError
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
 from models.powertrain import LOSS_COMPONENTS
 from ocp import OCPSettings, check_solver, optimise
 from ocp import design as D
+from ocp.files import atomic_folder, check_writable
 
-__all__ = ["SWEEP_FORMAT", "CaseTask", "SweepError", "best_designs", "design_points", "factorial", "latin_hypercube",
+__all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_scheduler", "best_designs", "design_points", "factorial", "latin_hypercube",
            "list_params", "local_cluster", "parse_param", "parse_params", "parse_values", "plan", "plot_results",
            "results_table", "run_case", "sweep", "sweep_info", "write_results"]
 
@@ -87,6 +91,55 @@ NUMBERS = (["fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "durati
 class SweepError(ModelInputError):
     """A sweep that cannot run as asked: a bad --param, a sweep directory holding another
     study, a directory that is not a sweep."""
+
+
+class SchedulerError(ConnectionError):
+    """The Dask scheduler of a sweep cannot be reached (an environmental fault, not bad input)."""
+
+
+#: protocols of a scheduler's address that carry a host and a port
+_HOST_PORT_PROTOCOLS = ("tcp", "tls", "ws", "wss")
+#: how long to wait for a scheduler to answer, s
+CONNECT_TIMEOUT_S = 10.0
+
+
+def check_scheduler(scheduler) -> tuple[str, int] | None:
+    """Refuse a ``scheduler`` that is none of 'local', 'serial', a `distributed.Client` or
+    an address ([protocol://]host:port) with `SweepError`; return (host, port) of an address
+    with both, else None."""
+    if not isinstance(scheduler, str):
+        from distributed import Client
+
+        if isinstance(scheduler, Client):
+            return None
+        raise InputTypeError(f"sweep: scheduler must be 'local', 'serial', a scheduler's address or a "
+                             f"distributed.Client, got {type(scheduler).__name__} {scheduler!r}")
+    if scheduler in ("local", "serial"):
+        return None
+    protocol, sep, rest = scheduler.strip().partition("://")
+    if not sep:
+        protocol, rest = "tcp", scheduler.strip()
+    host, colon, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if protocol in _HOST_PORT_PROTOCOLS and colon and host and port.isdigit() and 0 < int(port) < 65536:
+        return host, int(port)
+    if protocol in ("inproc", "ucx") and rest:
+        return None
+    raise SweepError(f"sweep: scheduler must be 'local', 'serial' or a Dask scheduler's address such as "
+                     f"tcp://host:8786, got {scheduler!r}")
+
+
+def _reach(scheduler, where: tuple[str, int] | None) -> None:
+    """A quick connection to the scheduler's host and port (`SchedulerError` within seconds
+    where Dask's client would retry for half a minute)."""
+    if where is None:
+        return
+    try:
+        socket.create_connection(where, timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise SchedulerError(f"sweep: cannot reach the Dask scheduler at {scheduler} ({reason}); start it "
+                             "(`dask scheduler`) or run on this machine with --scheduler local") from None
 
 
 # --- parameters and design points ------------------------------------------------------
@@ -403,6 +456,10 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     is refused. ``report``: results.csv/parquet, best_designs.csv and (``figures``) the
     figures at the end (`write_results`).
     """
+    for name, value in (("allow_trace_miss", allow_trace_miss), ("retry_failed", retry_failed),
+                        ("progress_bar", progress_bar), ("report", report), ("figures", figures)):
+        flag(value, f"sweep: {name}")
+    address = check_scheduler(scheduler)
     if cycles is None and not cycle_files:
         cycles = ["wltc_class3b"]
     definition, tasks = plan(params, cycles, layouts if layouts is not None else ["modified_cvpst"], samples, seed,
@@ -413,8 +470,6 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     out = Path(out_dir)
     study = _open_study(out, definition)
     cases_dir = out / "cases"
-    cases_dir.mkdir(parents=True, exist_ok=True)
-    _clean_temporaries(cases_dir)
     todo = []
     for task in tasks:
         path = cases_dir / f"{task.case_id}.json"
@@ -428,6 +483,10 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
                              f"({'; '.join(diff)}); delete the file to compute it again")
         if retry_failed and not saved.get("success", False):
             todo.append(task)
+    if todo:
+        _reach(scheduler, address)
+    check_writable(cases_dir, "sweep")  # before any case runs
+    _clean_temporaries(cases_dir)
     write_json_atomic(out / "sweep.json", {**study, "updated": now()})
     todo.sort(key=lambda t: (-t.cycle.duration_s, t.point))  # longest first: the last tasks are short ones
     _run(todo, len(tasks), cases_dir, scheduler, workers, progress_bar)
@@ -461,11 +520,27 @@ def _run(todo: list[CaseTask], total: int, cases_dir: Path, scheduler, workers, 
         _run_dask(todo, scheduler, workers, store)
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while the local cluster starts its worker processes, which inherit
+    that: a Ctrl-C then reaches this process alone, which stops the sweep and closes the
+    cluster (the workers would each print a KeyboardInterrupt traceback)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 def local_cluster(workers: int):
     """The `distributed.LocalCluster` of ``scheduler="local"``: ``workers`` processes of one
     thread each, single-threaded BLAS/OpenMP (`WORKER_ENV`) and glibc's mmap threshold at
     its dynamic maximum (`_tune_malloc`) set before the processes start, this module
-    imported at the workers' start (not in the first case), no dashboard, quiet logs."""
+    imported at the workers' start (not in the first case), SIGINT ignored by the workers
+    (`_sigint_ignored`), no dashboard, quiet logs."""
     import logging
 
     import dask.config
@@ -473,7 +548,7 @@ def local_cluster(workers: int):
 
     key = "distributed.nanny.pre-spawn-environ"
     environ = {**dask.config.get(key, {}), **WORKER_ENV, "MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES)}
-    with dask.config.set({key: environ}):  # read by each nanny as the cluster starts
+    with dask.config.set({key: environ}), _sigint_ignored():  # read by each nanny as the cluster starts
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                             silence_logs=logging.ERROR, preload=["cvpst.sweep"])
 
@@ -489,7 +564,11 @@ def _run_dask(todo: list[CaseTask], scheduler, workers, store) -> None:
         cluster = local_cluster(workers or min(os.cpu_count() or 1, len(todo)))
         client = Client(cluster)
     elif isinstance(scheduler, str) and scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerError(f"sweep: cannot connect to the Dask scheduler at {scheduler} ({exc or type(exc).__name__})"
+                                 "; is it a Dask scheduler?") from None
     else:
         raise SweepError(f"sweep: scheduler must be 'local', 'serial', a scheduler address or a Client, "
                          f"got {scheduler!r}")
@@ -585,26 +664,24 @@ def write_results(out_dir, figures: bool = True) -> list[Path]:
     return _write_results(Path(out_dir), figures)[1]
 
 
+#: what the results of a sweep directory are (`write_results`: replaced whole, or kept)
+RESULT_NAMES = ("results.csv", "results.parquet", "best_designs.csv", "fuel_vs_*.png", "losses_vs_*.png")
+
+
 def _write_results(out: Path, figures: bool) -> tuple[pd.DataFrame, list[Path]]:
     study = sweep_info(out)
     table = results_table(out)
     swept = list(study["parameters"])
-    paths = [out / "results.csv", out / "results.parquet", out / "best_designs.csv"]
-    _atomic_frame(table, paths[0], "csv")
-    _atomic_frame(table, paths[1], "parquet")
-    _atomic_frame(best_designs(table, swept), paths[2], "csv")
-    if figures:
-        paths += plot_results(table, study, out)
+    with atomic_folder(out, RESULT_NAMES, "sweep results") as stage:
+        staged = stage.path
+        paths = [staged / "results.csv", staged / "results.parquet", staged / "best_designs.csv"]
+        table.to_csv(paths[0], index=False, float_format="%.17g")
+        table.to_parquet(paths[1], index=False)
+        best_designs(table, swept).to_csv(paths[2], index=False, float_format="%.17g")
+        if figures:
+            paths += plot_results(table, study, staged)
+        paths = [stage.final(p) for p in paths]
     return table, paths
-
-
-def _atomic_frame(frame: pd.DataFrame, path: Path, kind: str) -> None:
-    tmp = path.with_name(f".tmp-{path.name}-{os.getpid()}")
-    if kind == "csv":
-        frame.to_csv(tmp, index=False, float_format="%.17g")
-    else:
-        frame.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
 
 
 def plot_results(table: pd.DataFrame, study: dict, out: Path) -> list[Path]:

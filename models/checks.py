@@ -43,9 +43,9 @@ def number(value, name: str, *, low: float | None = None, high: float | None = N
 
 
 def range_text(low, high, low_open=False, high_open=False) -> str:
-    """``> 0``, ``>= 0``, ``from 0 to 1``, ... for the messages."""
+    """``> 0``, ``>= 0``, ``>= 0 and < 1``, ... for the messages."""
     if low is not None and high is not None:
-        return (f"{'above' if low_open else 'from'} {low:g} {'and below' if high_open else 'to'} {high:g}")
+        return f"{'>' if low_open else '>='} {low:g} and {'<' if high_open else '<='} {high:g}"
     if low is not None:
         return f"{'>' if low_open else '>='} {low:g}"
     if high is not None:

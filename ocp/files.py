@@ -46,14 +46,15 @@ class OutputError(OSError):
     """An output that cannot be written (unwritable or full disk, a file in the way):
     ``path`` is the target; the message names it and the reason."""
 
-    def __init__(self, message: str, path=None, code: int | None = None):
+    def __init__(self, message: str, path=None, code: int | None = None, reason: str | None = None):
         super().__init__(message)
         self.path = None if path is None else str(path)
         self.errno = code
+        self.reason = reason or message
 
 
 def _reason(exc: OSError, path: Path) -> str:
-    if exc.errno == errno.ENOTDIR:
+    if exc.errno in (errno.ENOTDIR, errno.EEXIST):
         for parent in (path, *path.parents):
             if parent.exists() and not parent.is_dir():
                 return f"{parent} is a file, not a folder"
@@ -63,24 +64,29 @@ def _reason(exc: OSError, path: Path) -> str:
 def _output_error(path: Path, exc: OSError, what: str = "", kept: bool = False) -> OutputError:
     lead = f"{what}: " if what else ""
     tail = f"; {path} is as it was" if kept else ""
-    return OutputError(f"{lead}cannot write {path}: {_reason(exc, path)}{tail}", path, exc.errno)
+    reason = exc.reason if isinstance(exc, OutputError) else _reason(exc, path)
+    return OutputError(f"{lead}cannot write {path}: {reason}{tail}", path, exc.errno, reason)
+
+
+def _inside(path, folder: Path) -> bool:
+    try:
+        Path(os.fsdecode(path)).resolve().relative_to(folder.resolve())
+        return True
+    except (ValueError, OSError, TypeError):
+        return False
 
 
 def _is_write_error(exc: BaseException, staging: Path) -> bool:
     """True for an `OSError` of writing into ``staging`` (by its file name, or its errno
     where the write reports none, as a full disk does)."""
-    if not isinstance(exc, OSError) or isinstance(exc, OutputError):
+    if isinstance(exc, OutputError):  # of a writer inside: named again after this target
+        return exc.path is not None and _inside(exc.path, staging)
+    if not isinstance(exc, OSError):
         return False
     names = [n for n in (exc.filename, exc.filename2) if n is not None]
     if not names:
         return exc.errno in WRITE_ERRNOS
-    for name in names:
-        try:
-            Path(os.fsdecode(name)).resolve().relative_to(staging.resolve())
-            return True
-        except (ValueError, OSError, TypeError):
-            pass
-    return False
+    return any(_inside(name, staging) for name in names)
 
 
 def owner(owned) -> Callable[[Path], bool]:
@@ -108,16 +114,27 @@ def _entries(folder: Path) -> list[Path]:
     return [p for p in folder.iterdir() if not _temporary(p.name)]
 
 
-def _make_parents(folder: Path, what: str) -> list[Path]:
-    """Create ``folder`` and its missing parents; return those created (outermost first)."""
+def _make_parents(folder: Path, what: str, target: Path | None = None) -> list[Path]:
+    """Create ``folder`` and its missing parents; return those created (outermost first).
+    The messages name ``target`` (default ``folder``)."""
+    target = folder if target is None else target
     missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise _output_error(folder, exc, what) from None
+        _remove_folders(missing)
+        raise _output_error(target, exc, what) from None
     if not folder.is_dir():
-        raise OutputError(f"{what + ': ' if what else ''}cannot write {folder}: it is a file, not a folder", folder)
+        raise OutputError(f"{what + ': ' if what else ''}cannot write {target}: {folder} is a file, not a folder",
+                          target)
     return missing
+
+
+def _remove_folders(created: list[Path]) -> None:
+    """Remove the (empty) folders of `_make_parents`, innermost first."""
+    for folder in reversed(created):
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def _remove(path: Path) -> None:
@@ -202,7 +219,7 @@ class AtomicFolder:
         if t.exists() and not t.is_dir():
             raise OutputError(f"{self.what + ': ' if self.what else ''}cannot write {t}: it is a file, not a folder",
                               t)
-        self._created = _make_parents(t.parent, self.what)
+        self._created = _make_parents(t.parent, self.what, t)
         base = t.parent if self._replaces() else t
         _clean_stale(base, t.name)
         self.path = base / _temp_name(t.name)
@@ -297,9 +314,7 @@ class AtomicFolder:
         self.path.rmdir()
 
     def _remove_created(self) -> None:
-        for folder in reversed(self._created):
-            with contextlib.suppress(OSError):
-                folder.rmdir()
+        _remove_folders(self._created)
         self._created = []
 
 
@@ -316,7 +331,7 @@ def atomic_file(path, what: str = "") -> Iterator[Path]:
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{what + ': ' if what else ''}cannot write {path}: it is a folder", path)
-    created = _make_parents(path.parent, what)
+    created = _make_parents(path.parent, what, path)
     tmp = path.with_name(_temp_name(path.name))
     try:
         tmp.touch()  # the place is tested now, before the work
@@ -325,9 +340,7 @@ def atomic_file(path, what: str = "") -> Iterator[Path]:
     except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-        for folder in reversed(created):
-            with contextlib.suppress(OSError):
-                folder.rmdir()
+        _remove_folders(created)
         if _is_write_error(exc, tmp.parent):
             raise _output_error(path, exc, what, path.exists()) from exc
         raise
@@ -340,7 +353,7 @@ def check_writable(folder, what: str = "") -> Path:
     """Create ``folder`` (with its parents) and write and remove a small file in it: an
     `OutputError` now rather than after the work (a study folder written as it goes)."""
     folder = Path(folder)
-    _make_parents(folder, what)
+    created = _make_parents(folder, what)
     probe = folder / _temp_name("probe")
     try:
         with open(probe, "wb") as f:
@@ -348,6 +361,9 @@ def check_writable(folder, what: str = "") -> Path:
             f.flush()
             os.fsync(f.fileno())
     except OSError as exc:
+        with contextlib.suppress(OSError):
+            probe.unlink()
+        _remove_folders(created)
         raise _output_error(folder, exc, what) from None
     finally:
         with contextlib.suppress(OSError):

@@ -5,6 +5,8 @@ import os
 import sys
 
 HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/html and figures"
+#: after an interrupt (exit status 130)
+RESUME = "the finished pairs are kept: rerun the same command to resume"
 
 
 def add_arguments(p):

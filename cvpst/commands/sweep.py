@@ -5,6 +5,8 @@ import sys
 
 HELP = ("optimise a full factorial (or Latin hypercube) of design-parameter values per layout and cycle, on Dask; "
         "results.csv/parquet, best_designs.csv, figures")
+#: after an interrupt (exit status 130)
+RESUME = "the finished cases are kept: rerun the same command to resume"
 
 
 def add_arguments(p):

@@ -1,0 +1,86 @@
+"""Helpers of the fault tests: `cvpst` in a subprocess (optionally under a file-size limit,
+a full disk as far as the process can tell), a tiny cycle file, and the checks every fault
+test makes (one line on stderr, no traceback, no temporaries left)."""
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: the `cvpst` command line under RLIMIT_FSIZE (SIGXFSZ ignored: a write beyond the limit
+#: fails with EFBIG, as a write to a full disk fails with ENOSPC)
+LIMITED = ("import resource, signal, sys\n"
+           "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+           "limit = int(sys.argv[1])\n"
+           "resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))\n"
+           "from cvpst.cli import main\n"
+           "sys.exit(main(sys.argv[2:]))\n")
+
+
+def cvpst(*args, cwd, file_size_limit: int | None = None, timeout: float = 600, **popen):
+    """Run ``cvpst ARGS`` in a new interpreter; a `subprocess.CompletedProcess` (text)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    if file_size_limit is None:
+        command = [sys.executable, "-m", "cvpst.cli", *map(str, args)]
+    else:
+        command = [sys.executable, "-c", LIMITED, str(file_size_limit), *map(str, args)]
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, **popen)
+
+
+def popen(*args, cwd):
+    """``cvpst ARGS`` started in a session of its own (a terminal's process group: SIGINT
+    to the group is a Ctrl-C)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.Popen([sys.executable, "-m", "cvpst.cli", *map(str, args)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def one_line(stderr: str) -> str:
+    """The single line a failure prints (asserted: one line, no traceback)."""
+    assert "Traceback" not in stderr, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file under ``folder`` (relative path -> SHA-256): to show nothing changed."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def temporaries(folder: Path) -> list[str]:
+    """Temporary files or folders (``.tmp-*``, ``.old-*``) anywhere under ``folder``."""
+    return [str(p) for p in folder.rglob("*") if p.name.startswith((".tmp-", ".old-"))]
+
+
+def write_cycle(path: Path, repeats: int = 1) -> Path:
+    """A small urban cycle (61 s a repeat: launch to 40 km/h, cruise, stop), t_s + v_kmh."""
+    v = []
+    for _ in range(repeats):
+        v += [0.0] * 5 + [min(40.0, 2.5 * k) for k in range(1, 41)] + [max(0.0, 40.0 - 4.0 * k) for k in range(1, 11)]
+    v += [0.0] * 6
+    t = np.arange(len(v), dtype=float)
+    path.write_text("t_s,v_kmh\n" + "".join(f"{a:g},{b:g}\n" for a, b in zip(t, v)))
+    return path
+
+
+def root_ignores_permissions(tmp_path: Path) -> bool:
+    """True where a folder without write permission can be written all the same (root)."""
+    probe = tmp_path / f"ro-{uuid.uuid4().hex[:6]}"
+    probe.mkdir()
+    probe.chmod(0o555)
+    try:
+        (probe / "x").write_text("x")
+        return True
+    except PermissionError:
+        return False
+    finally:
+        probe.chmod(0o755)

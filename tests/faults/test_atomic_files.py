@@ -1,0 +1,145 @@
+"""`ocp.files`: a folder or file is either the old result or the new one, never a mixture,
+and no temporary survives any exit (an exception, a full disk, Ctrl-C)."""
+import errno
+import os
+import subprocess
+import sys
+
+import pytest
+
+from faults_helpers import LIMITED, ROOT, root_ignores_permissions, snapshot, temporaries
+from ocp.files import OutputError, atomic_file, atomic_folder, check_writable
+
+
+def old_result(folder):
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text("old summary")
+    (folder / "timeseries.csv").write_text("old series")
+    (folder / "schedule.csv").write_text("old schedule")
+    return snapshot(folder)
+
+
+def test_a_folder_of_owned_files_is_replaced_whole(tmp_path):
+    target = tmp_path / "run"
+    old_result(target)
+    with atomic_folder(target, ("summary.json", "timeseries.csv", "schedule.csv")) as stage:
+        assert stage.path.parent == tmp_path and not stage.path.is_relative_to(target)  # beside, not inside
+        (stage.path / "summary.json").write_text("new summary")
+        (stage.path / "timeseries.csv").write_text("new series")
+    # schedule.csv was not written again: an owned leftover of the old result is gone
+    assert snapshot(target).keys() == {"summary.json", "timeseries.csv"}
+    assert (target / "summary.json").read_text() == "new summary"
+    assert temporaries(tmp_path) == []
+
+
+def test_a_failure_while_writing_leaves_the_old_result_whole(tmp_path):
+    target = tmp_path / "run"
+    before = old_result(target)
+    with pytest.raises(RuntimeError, match="half-way"):
+        with atomic_folder(target, "*") as stage:
+            (stage.path / "summary.json").write_text("new summary")
+            raise RuntimeError("half-way")
+    assert snapshot(target) == before
+    assert temporaries(tmp_path) == []
+
+
+def test_an_interrupt_leaves_the_old_result_whole_and_no_temporary(tmp_path):
+    target = tmp_path / "run"
+    before = old_result(target)
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_folder(target, "*") as stage:
+            (stage.path / "summary.json").write_text("new")
+            raise KeyboardInterrupt
+    assert snapshot(target) == before
+    assert temporaries(tmp_path) == []
+
+
+def test_other_files_in_the_target_are_kept_and_owned_leftovers_removed(tmp_path):
+    target = tmp_path / "study"
+    target.mkdir()
+    (target / "notes.txt").write_text("mine")
+    (target / "pairs").mkdir()
+    (target / "pairs" / "p.json").write_text("a pair")
+    (target / "report.md").write_text("old report")
+    (target / "figures").mkdir()
+    (target / "figures" / "old.png").write_text("old figure")
+    with atomic_folder(target, ("report.md", "comparison.csv", "figures/")) as stage:
+        (stage.path / "comparison.csv").write_text("new table")
+        (stage.path / "figures").mkdir()
+        (stage.path / "figures" / "new.png").write_text("new figure")
+    assert snapshot(target).keys() == {"notes.txt", "pairs/p.json", "comparison.csv", "figures/new.png"}
+    assert (target / "notes.txt").read_text() == "mine" and (target / "pairs" / "p.json").read_text() == "a pair"
+    assert not (target / "report.md").exists()  # owned, not written again
+    assert temporaries(tmp_path) == []
+
+
+def test_a_file_in_the_way_is_named_before_anything_is_written(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OutputError, match="afile is a file, not a folder") as info:
+        with atomic_folder(tmp_path / "afile" / "run", "*"):
+            pytest.fail("the body must not run")
+    assert isinstance(info.value, OSError) and info.value.path == str(tmp_path / "afile" / "run")
+    with pytest.raises(OutputError, match="afile is a file"):
+        with atomic_file(tmp_path / "afile" / "x.csv"):
+            pytest.fail("the body must not run")
+    with pytest.raises(OutputError, match="afile is a file"):
+        check_writable(tmp_path / "afile" / "study")
+    assert (tmp_path / "afile").read_text() == "x" and temporaries(tmp_path) == []
+
+
+def test_a_failed_file_write_keeps_the_old_file(tmp_path):
+    path = tmp_path / "table.csv"
+    path.write_text("old")
+    with pytest.raises(OutputError, match="no space left") as info:
+        with atomic_file(path) as tmp:
+            tmp.write_text("new, half")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert info.value.errno == errno.ENOSPC and "table.csv is as it was" in str(info.value)
+    assert path.read_text() == "old" and temporaries(tmp_path) == []
+    with atomic_file(path) as tmp:
+        tmp.write_text("new")
+    assert path.read_text() == "new" and temporaries(tmp_path) == []
+
+
+def test_a_temporary_of_a_dead_process_is_removed_at_the_next_write(tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".tmp-run-{int(dead.stdout)}-deadbeef"
+    stale.mkdir()
+    (stale / "summary.json").write_text("half")
+    with atomic_folder(tmp_path / "run", "*") as stage:
+        (stage.path / "summary.json").write_text("new")
+    assert not stale.exists() and (tmp_path / "run" / "summary.json").read_text() == "new"
+
+
+def test_a_full_disk_in_a_real_process_leaves_the_old_folder_whole(tmp_path):
+    """The file-size limit (RLIMIT_FSIZE) stands in for a disk that fills while writing."""
+    target = tmp_path / "run"
+    before = old_result(target)
+    code = ("import sys\nfrom ocp.files import atomic_folder\n"
+            "with atomic_folder(sys.argv[1], '*') as stage:\n"
+            "    (stage.path / 'summary.json').write_text('new')\n"
+            "    (stage.path / 'timeseries.csv').write_bytes(b'x' * 100000)\n")
+    script = tmp_path / "write.py"
+    script.write_text(code)
+    limited = LIMITED.replace("from cvpst.cli import main\nsys.exit(main(sys.argv[2:]))\n",
+                              "sys.argv = sys.argv[2:]\nexec(open(sys.argv[0]).read())\n")
+    p = subprocess.run([sys.executable, "-c", limited, "20000", str(script), str(target)], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode != 0 and "OutputError" in p.stderr and "file too large" in p.stderr
+    assert snapshot(target) == before and temporaries(tmp_path) == []
+
+
+def test_a_read_only_folder_is_refused_before_the_work(tmp_path):
+    if root_ignores_permissions(tmp_path):
+        pytest.skip("running as root: a folder without write permission can be written (see the file-size tests)")
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o555)
+    try:
+        with pytest.raises(OutputError, match="permission denied"):
+            with atomic_folder(folder / "run", "*"):
+                pytest.fail("the body must not run")
+        with pytest.raises(OutputError, match="permission denied"):
+            check_writable(folder)
+    finally:
+        folder.chmod(0o755)
