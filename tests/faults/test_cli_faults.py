@@ -323,3 +323,30 @@ def test_a_bug_is_one_line_asking_for_debug(monkeypatch, capsys):
                               "--torque-nm", "40")
     line = one_line(err)
     assert status == 1 and "internal error AttributeError" in line and "--debug" in line
+
+
+# --- the other writers on a full disk: the study report, the policy folder -------------------
+def test_the_report_on_a_full_disk_keeps_the_earlier_report_whole(tmp_path, cycle_file):
+    out = tmp_path / "study"
+    first = cvpst("compare", "--cycle-file", cycle_file, "--layouts", "cvpst,modified_cvpst", "--jobs", 1,
+                  "--out", out, "--no-progress", "--maps", "never", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    before = snapshot(out)
+    assert max((out / "figures").iterdir(), key=lambda p: p.stat().st_size).stat().st_size > 20000
+    p = cvpst("report", out, "--maps", "never", cwd=tmp_path, file_size_limit=20000)
+    line = one_line(p.stderr)
+    assert p.returncode == 1 and "file too large" in line and "as it was" in line
+    assert snapshot(out) == before and temporaries(tmp_path) == []
+
+
+def test_a_policy_on_a_full_disk_keeps_the_earlier_policy_whole(tmp_path, cycle_file):
+    out = tmp_path / "map"
+    args = ("schedule-map", "--layout", "modified_cvpst", "--train", cycle_file, "--no-check", "--out", out)
+    first = cvpst(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    before = snapshot(out)
+    assert (out / "mode_regions.png").stat().st_size > 20000
+    p = cvpst(*args, "--lock-engage", 0.6, cwd=tmp_path, file_size_limit=20000)
+    assert p.returncode == 1 and "file too large" in p.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in p.stderr
+    assert snapshot(out) == before and temporaries(tmp_path) == []
