@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_arguments(p)
         # also after the command's name; SUPPRESS: absent there, the main parser's value stays
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
-        p.set_defaults(_run=module.run, _resume=getattr(module, "RESUME", None), _options=getattr(module, "OPTIONS", {}))
+        p.set_defaults(_run=module.run, _resume=getattr(module, "RESUME", None),
+                       _options=getattr(module, "OPTIONS", {}))
     return parser
 
 

@@ -64,7 +64,8 @@ from ocp import OCPSettings, check_solver, optimise
 from ocp import design as D
 from ocp.files import atomic_folder, check_writable
 
-__all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_scheduler", "best_designs", "design_points", "factorial", "latin_hypercube",
+__all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_scheduler", "best_designs",
+           "design_points", "factorial", "latin_hypercube",
            "list_params", "local_cluster", "parse_param", "parse_params", "parse_values", "plan", "plot_results",
            "results_table", "run_case", "sweep", "sweep_info", "write_results"]
 
@@ -567,8 +568,9 @@ def _run_dask(todo: list[CaseTask], scheduler, workers, store) -> None:
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
         except (OSError, TimeoutError) as exc:
-            raise SchedulerError(f"sweep: cannot connect to the Dask scheduler at {scheduler} ({exc or type(exc).__name__})"
-                                 "; is it a Dask scheduler?") from None
+            reason = str(exc) or type(exc).__name__
+            raise SchedulerError(f"sweep: cannot connect to the Dask scheduler at {scheduler} ({reason}); is it a Dask "
+                                 "scheduler?") from None
     else:
         raise SweepError(f"sweep: scheduler must be 'local', 'serial', a scheduler address or a Client, "
                          f"got {scheduler!r}")

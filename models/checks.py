@@ -37,8 +37,8 @@ def number(value, name: str, *, low: float | None = None, high: float | None = N
     below = low is not None and (value <= low if low_open else value < low)
     above = high is not None and (value >= high if high_open else value > high)
     if below or above:
-        raise ModelInputError(f"{name}: must be {range_text(low, high, low_open, high_open)}{' ' + unit if unit else ''}, "
-                              f"got {value!r}")
+        unit = f" {unit}" if unit else ""
+        raise ModelInputError(f"{name}: must be {range_text(low, high, low_open, high_open)}{unit}, got {value!r}")
     return int(value) if integer else float(value)
 
 

@@ -251,8 +251,9 @@ def as_cycle(cycle, what: str = "cycle"):
         return drive_cycles.get(cycle)
     if isinstance(cycle, drive_cycles.DriveCycle):
         return cycle
-    raise InputTypeError(f"{what}: expected a DriveCycle or a shipped cycle's name ({', '.join(drive_cycles.names())}), "
-                         f"got {type(cycle).__name__} {cycle!r}")
+    names = ", ".join(drive_cycles.names())
+    raise InputTypeError(f"{what}: expected a DriveCycle or a shipped cycle's name ({names}), got "
+                         f"{type(cycle).__name__} {cycle!r}")
 
 
 def cycle_meta(cycle) -> dict:

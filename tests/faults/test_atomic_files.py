@@ -123,8 +123,8 @@ def test_a_full_disk_in_a_real_process_leaves_the_old_folder_whole(tmp_path):
     script.write_text(code)
     limited = LIMITED.replace("from cvpst.cli import main\nsys.exit(main(sys.argv[2:]))\n",
                               "sys.argv = sys.argv[2:]\nexec(open(sys.argv[0]).read())\n")
-    p = subprocess.run([sys.executable, "-c", limited, "20000", str(script), str(target)], capture_output=True, text=True,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p = subprocess.run([sys.executable, "-c", limited, "20000", str(script), str(target)], capture_output=True,
+                       text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert p.returncode != 0 and "OutputError" in p.stderr and "file too large" in p.stderr
     assert snapshot(target) == before and temporaries(tmp_path) == []
 

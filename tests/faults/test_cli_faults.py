@@ -350,3 +350,13 @@ def test_a_policy_on_a_full_disk_keeps_the_earlier_policy_whole(tmp_path, cycle_
     assert p.returncode == 1 and "file too large" in p.stderr.strip().splitlines()[-1]
     assert "Traceback" not in p.stderr
     assert snapshot(out) == before and temporaries(tmp_path) == []
+
+
+def test_a_full_disk_while_compare_solves_stops_it_and_records_no_failed_pair(tmp_path, cycle_file):
+    out = tmp_path / "study"
+    p = cvpst("compare", "--cycle-file", cycle_file, "--layouts", "cvpst,modified_cvpst", "--jobs", 2, "--out", out,
+              "--no-progress", "--maps", "never", cwd=tmp_path, file_size_limit=12000)
+    line = one_line(p.stderr)
+    assert p.returncode == 1 and "pair tiny__" in line and "file too large" in line
+    # the disk's fault is not the pair's: nothing recorded as a failed pair, nothing half-written
+    assert not list((out / "pairs").glob("*/pair.json")) and temporaries(tmp_path) == []
