@@ -204,7 +204,8 @@ class AtomicFolder:
     on success, remove on any exception) or call `open`, `commit`, `discard`."""
 
     def __init__(self, target, owned="*", what: str = ""):
-        self.target = Path(target)
+        self.shown = Path(target)  # as given: in the messages and the paths returned
+        self.target = Path(os.path.abspath(target))
         self.owns = owner(owned)
         self.what = what
         self.path: Path | None = None
@@ -217,9 +218,9 @@ class AtomicFolder:
         whole, inside it if merged into. Tests now that the place can be written."""
         t = self.target
         if t.exists() and not t.is_dir():
-            raise OutputError(f"{self.what + ': ' if self.what else ''}cannot write {t}: it is a file, not a folder",
-                              t)
-        self._created = _make_parents(t.parent, self.what, t)
+            raise OutputError(f"{self.what + ': ' if self.what else ''}cannot write {self.shown}: it is a file, not a "
+                              "folder", self.shown)
+        self._created = _make_parents(t.parent, self.what, self.shown)
         base = t.parent if self._replaces() else t
         _clean_stale(base, t.name)
         self.path = base / _temp_name(t.name)
@@ -228,7 +229,7 @@ class AtomicFolder:
         except OSError as exc:
             self.path = None
             self._remove_created()
-            raise _output_error(t, exc, self.what) from None
+            raise _output_error(self.shown, exc, self.what) from None
         return self.path
 
     def __enter__(self) -> "AtomicFolder":
@@ -245,26 +246,34 @@ class AtomicFolder:
         staging, kept = self.path or self.target, self.target.exists()
         self.discard()
         if _is_write_error(exc, staging):
-            raise _output_error(self.target, exc, self.what, kept) from exc
+            raise _output_error(self.shown, exc, self.what, kept) from exc
         return False
 
     def final(self, path) -> Path:
         """Where ``path`` (inside the temporary folder) lands once committed."""
-        return self.target / Path(path).relative_to(self.path)
+        return self.shown / Path(path).relative_to(self.path)
 
     def holds_result(self) -> bool:
         """True if the target exists with something in it (an earlier result)."""
         return self.target.is_dir() and bool(_entries(self.target))
 
     def _replaces(self) -> bool:
-        return not self.target.exists() or all(self.owns(e) for e in _entries(self.target))
+        """Replace the target as a whole (else merge into it): not where it is a link, a
+        mount point, or holds the working directory (which would end up in the old folder)."""
+        t = self.target
+        if not t.exists():
+            return True
+        if t.is_symlink() or os.path.ismount(t) or Path.cwd().is_relative_to(t):
+            return False
+        return all(self.owns(e) for e in _entries(t))
 
     def commit(self, to=None) -> Path:
         """Put the written folder in place (at ``to`` instead of the target if given, a
         folder replaced as a whole); return where it is."""
         if self._done:
             raise RuntimeError("AtomicFolder: already committed or discarded")
-        dest = self.target if to is None else Path(to)
+        dest = self.target if to is None else Path(os.path.abspath(to))
+        shown = self.shown if to is None else Path(to)
         kept = dest.exists()
         try:
             if to is not None or self._replaces():
@@ -273,9 +282,9 @@ class AtomicFolder:
                 self._merge_in(dest)
         except OSError as exc:
             self.discard()
-            raise _output_error(dest, exc, self.what, kept) from None
+            raise _output_error(shown, exc, self.what, kept) from None
         self._done = True
-        return dest
+        return shown
 
     def discard(self) -> None:
         """Remove the temporary folder (and the parents made for it); the target is untouched."""

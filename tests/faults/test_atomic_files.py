@@ -143,3 +143,25 @@ def test_a_read_only_folder_is_refused_before_the_work(tmp_path):
             check_writable(folder)
     finally:
         folder.chmod(0o755)
+
+
+def test_the_working_folder_is_written_into_not_replaced(tmp_path, monkeypatch):
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    inode = os.stat(".").st_ino
+    with atomic_folder(".", ("summary.json",)) as stage:
+        (stage.path / "summary.json").write_text("new")
+    assert os.stat(".").st_ino == inode and os.path.samefile(os.getcwd(), here)  # still the same folder
+    assert (here / "summary.json").read_text() == "new" and temporaries(tmp_path) == []
+
+
+def test_a_linked_target_is_written_through_the_link(tmp_path):
+    real = tmp_path / "real"
+    old_result(real)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    with atomic_folder(link, ("summary.json", "timeseries.csv", "schedule.csv")) as stage:
+        (stage.path / "summary.json").write_text("new")
+    assert link.is_symlink() and (real / "summary.json").read_text() == "new"
+    assert not (real / "timeseries.csv").exists() and temporaries(tmp_path) == []
