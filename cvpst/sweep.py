@@ -55,7 +55,7 @@ from cvpst.study_io import (
 )
 from drive_cycles import DriveCycle
 from models.compiled import interpreted
-from models.checks import flag
+from models.checks import flag, instance, number
 from models.errors import InputTypeError, ModelInputError
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
@@ -358,7 +358,8 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
     if model not in VARIANTS:
         raise SweepError(unknown_name_message(model, list(VARIANTS), "model variant"))
     check_solver(solver, VARIANTS[model], SweepError)
-    settings = settings or OCPSettings()
+    number(seed, "sweep: seed", low=0, integer=True)
+    settings = instance(settings or OCPSettings(), OCPSettings, "sweep: settings", "an OCPSettings")
     vehicle = vehicle_by_name(vehicle, "sweep", SweepError)
     params = _checked(params)
     if samples is not None and (not isinstance(samples, (int, np.integer)) or isinstance(samples, bool)

@@ -7,6 +7,8 @@ HELP = ("optimise a full factorial (or Latin hypercube) of design-parameter valu
         "results.csv/parquet, best_designs.csv, figures")
 #: after an interrupt (exit status 130)
 RESUME = "the finished cases are kept: rerun the same command to resume"
+#: the API's names -> the options that set them (for the messages)
+OPTIONS = {"sweep: seed": "--seed"}
 
 
 def add_arguments(p):

@@ -188,6 +188,7 @@ def test_case_6_optimise_options(tmp_path, cycle_file, capsys, option, value, na
     (("sweep", "--param", "min_dwell_s=-1", "--scheduler", "serial"), "min_dwell_s"),
     (("sweep", "--param", "mode_switch_cost_g=nan", "--scheduler", "serial"), "mode_switch_cost_g"),
     (("sensitivity", "--layout", "cvpst", "--check-fd", "--fd-step=nan"), "--fd-step"),
+    (("sweep", "--param", "pump_power_W=100,200", "--samples", "2", "--seed=-1", "--scheduler", "serial"), "--seed"),
 ])
 def test_case_6_the_same_options_elsewhere(tmp_path, cycle_file, capsys, args, named):
     source = ("--train", cycle_file) if args[0] == "schedule-map" else ("--cycle-file", cycle_file)
