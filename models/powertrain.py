@@ -89,9 +89,7 @@ class Powertrain:
 
     def __post_init__(self):
         layouts.layout(self.layout)
-        if not isinstance(self.model_variant, (str, TransmissionParameters)):
-            raise InputTypeError(f"model: expected a model variant's name or TransmissionParameters, got "
-                                 f"{type(self.model_variant).__name__} {self.model_variant!r}")
+        _check_model(self.model_variant)
         for what, value, kind in (("engine", self.engine, EngineParameters),
                                   ("vehicle", self.vehicle, VehicleParameters),
                                   ("clutch", self.clutch, LaunchClutchParameters)):
@@ -170,6 +168,7 @@ def powertrain(layout: str, model: str | TransmissionParameters = "default",
     road-load parameters alone (`models.vehicle_file.vehicle_spec`). ``engine`` and
     ``driveline_`` replace the vehicle's own. A vehicle whose engine asks more than the
     transmission's rating is refused (`models.vehicle_file.check_rating`)."""
+    _check_model(model)
     spec = vehicle_spec(vehicle)
     transmission = spec.transmission(model)
     if engine is None:
@@ -179,6 +178,12 @@ def powertrain(layout: str, model: str | TransmissionParameters = "default",
         driveline_ = spec.driveline.parameters(layout, engine, spec.vehicle, _parameters(transmission))
     return Powertrain(layout, transmission, engine, spec.vehicle, driveline_, clutch or LaunchClutchParameters(),
                       vehicle_spec=spec)
+
+
+def _check_model(model) -> None:
+    if not isinstance(model, (str, TransmissionParameters)):
+        raise InputTypeError(f"model: expected a model variant's name or TransmissionParameters, got "
+                             f"{type(model).__name__} {model!r}")
 
 
 def _parameters(transmission: str | TransmissionParameters) -> TransmissionParameters:

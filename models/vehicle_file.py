@@ -45,7 +45,7 @@ except ModuleNotFoundError:  # Python < 3.11
 
 from models.driveline import DrivelineSpec
 from models.engine import EngineParameters
-from models.errors import ModelInputError
+from models.errors import InputTypeError, ModelInputError
 from models.parameters import (CVT_RATED_TORQUE_RANGE_NM, VARIANTS, TransmissionParameters, variant,
                                with_cvt_rated_torque)
 from models.parameters import DEFAULT as DEFAULT_TRANSMISSION
@@ -473,7 +473,7 @@ def vehicle_spec(value: "VehicleSpec | VehicleParameters | str | os.PathLike" = 
             return read_vehicle_file(value)
         raise ModelInputError(unknown_name_message(value, list(shipped_vehicles()), "vehicle")
                               + "; or give a vehicle file (.toml, docs/vehicles.md)")
-    raise ModelInputError(f"vehicle: expected a name, a vehicle file or a VehicleSpec, got {value!r}")
+    raise InputTypeError(f"vehicle: expected a name, a vehicle file or a VehicleSpec, got {type(value).__name__} {value!r}")
 
 
 # --- what a result records ----------------------------------------------------------------
