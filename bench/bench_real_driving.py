@@ -1,7 +1,7 @@
 """Benchmark: the causal controllers on the shipped cycles and their variants against the DP
 (run by hand; the table of bench/README.md, issue #14 C).
 
-    .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
+    .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter] [--csv PATH [--resume]]
 
 For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
 the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
@@ -11,6 +11,7 @@ then a summary; `--csv PATH` writes the lines (as it goes). A case that fails is
 left out of the summary.
 """
 import argparse
+import os
 import time
 
 import numpy as np
@@ -59,15 +60,21 @@ def main():
     ap.add_argument("--cycles", default="all")
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--csv")
+    ap.add_argument("--resume", action="store_true", help="keep the cases already in --csv and run the rest")
     args = ap.parse_args()
     layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
     cycles = drive_cycles.names(extra=True) if args.cycles == "all" else args.cycles.split(",")
     rows = []
+    if args.resume and args.csv and os.path.exists(args.csv):
+        rows = pd.read_csv(args.csv).to_dict("records")
+    done = {(r["layout"], r["cycle"], r["variant"]) for r in rows}
     for layout in layouts:
         pt = powertrain(layout)
         policy, _, _ = train_policy(["wltc3b", "udds", "hwfet"], layout, check=False)
         for name in cycles:
             for kind in args.kinds.split(","):
+                if (layout, name, kind) in done:
+                    continue
                 cycle = KINDS[kind](drive_cycles.get(name))
                 demand = wheel_demand(cycle, pt.vehicle)
                 row = {"layout": layout, "cycle": name, "variant": kind, "steps": len(demand.dt_s)}
@@ -92,7 +99,7 @@ def main():
                 except Exception as exc:  # a failure is a result too: name it, go on
                     row["error"] = f"{type(exc).__name__}: {exc}"[:200]
                 rows.append(row)
-                if args.csv:  # written as it goes: a long run cut off keeps what it measured
+                if args.csv:  # written as it goes: a long run cut off keeps what it measured (`--resume` goes on)
                     pd.DataFrame(rows).to_csv(args.csv, index=False)
                 print(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
                       flush=True)
