@@ -27,6 +27,7 @@ COMMANDS = {
     "schedule-map": "schedule_map",
     "sensitivity": "sensitivity",
     "vehicles": "vehicles",
+    "performance": "performance",
 }
 
 

@@ -30,12 +30,14 @@ import casadi as ca
 import numpy as np
 
 from models import driveline, vehicle as road
+from models.forward import simulate_forward
 from models.errors import ModelInputError
 from models.powertrain import DRIVE_MODES, Powertrain, point
 from models.units import M_S_PER_KMH
 from ocp.delivery import bounded
 
 __all__ = ["max_wheel_force", "tractive_effort", "TractiveEffort", "top_speed_m_s", "max_grade", "min_time",
+           "forward_time_s", "cruise_state", "launch_accel_m_s2", "performance", "Performance", "RUNS_KMH",
            "MinTime", "GRADES_PERCENT"]
 
 #: nominal sizes of the decisions
@@ -45,6 +47,15 @@ GRADES_PERCENT = (0.0, 5.0, 10.0, 20.0)
 _IPOPT = {"print_level": 0, "sb": "yes", "tol": 1e-9, "max_iter": 500}
 #: the last interval of a minimum time's first phase over its first (`_grid`)
 LAUNCH_GRID_GROWTH = 30.0
+#: intervals of the coarse minimum time that starts a finer one
+COARSE_INTERVALS = 40
+#: restarts of a minimum-time solve from a feasible last iterate (`_solve`), and the
+#: largest constraint violation that counts as feasible
+MIN_TIME_RESTARTS, FEASIBLE_VIOLATION = 2, 1e-6
+#: intervals of a minimum time by default (`cvpst performance --intervals`)
+DEFAULT_INTERVALS = 100
+#: the ratio of one grid of the ladder to the next (`min_time`)
+GRID_LADDER_GROWTH = 1.25
 
 
 def _engaged_modes(pt: Powertrain) -> list[str]:
@@ -254,7 +265,7 @@ def _speed_guess(pt: Powertrain, v_start: float, v_end: float, effort: TractiveE
     return t, v
 
 
-def min_time(pt: Powertrain, v_start_m_s: float, v_end_m_s: float, intervals: int = 100,
+def min_time(pt: Powertrain, v_start_m_s: float, v_end_m_s: float, intervals: int = DEFAULT_INTERVALS,
              start: dict | None = None, sequence: tuple[str, ...] | None = None,
              effort: TractiveEffort | None = None) -> MinTime:
     """The minimum time from ``v_start_m_s`` to ``v_end_m_s`` (module docstring) over
@@ -273,7 +284,16 @@ def min_time(pt: Powertrain, v_start_m_s: float, v_end_m_s: float, intervals: in
         solved = [min_time(pt, v_start_m_s, v_end_m_s, intervals, start, s, effort) for s in sequences(pt)]
         good = [s for s in solved if s.success] or solved
         return min(good, key=lambda s: s.time_s)
-    return _solve_min_time(pt, v_start_m_s, v_end_m_s, intervals, start, tuple(sequence), effort)
+    # a ladder of grids, each solution the start of the next finer one (a fine grid from the
+    # steady envelope alone does not always converge)
+    sizes = [intervals]
+    while sizes[0] > COARSE_INTERVALS:
+        sizes.insert(0, max(COARSE_INTERVALS, int(sizes[0] / GRID_LADDER_GROWTH)))
+    solution = None
+    for size in sizes:
+        trial = _solve_min_time(pt, v_start_m_s, v_end_m_s, size, start, tuple(sequence), effort, solution)
+        solution = trial if trial.success else solution
+    return trial
 
 
 def _grid(count: int, growth: float) -> np.ndarray:
@@ -284,7 +304,49 @@ def _grid(count: int, growth: float) -> np.ndarray:
     return f / f.sum()
 
 
-def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort) -> MinTime:
+def _phase_times(counts, fractions):
+    """Interval midpoints and instants as phase index + share of the phase's time (a
+    coordinate in which grids of different sizes line up)."""
+    mids, ends = [], [0.0]
+    for p, c in enumerate(counts):
+        edges = np.concatenate([[0.0], np.cumsum(fractions[p])])
+        mids += list(p + 0.5 * (edges[:-1] + edges[1:]))
+        ends += list(p + edges[1:])
+    return np.array(mids), np.array(ends)
+
+
+def _moving_road_load_N(v_m_s, a_m_s2, pt: Powertrain):
+    """The level road load of a car that moves (`models.vehicle.road_load_force_N` with the
+    rolling resistance of v > 0 at every speed): the speed is a decision here, and the
+    jump of the rolling force at v = 0 would be a discontinuity in the NLP. An interval at
+    rest is thereby asked the rolling force too (a few N m at the wheels: conservative)."""
+    return (road.inertia_force_N(a_m_s2, pt.vehicle) + road.aerodynamic_force_N(v_m_s, pt.vehicle)
+            + road.rolling_force_N(1.0, 0.0, pt.vehicle))
+
+
+def _violation(opti: ca.Opti) -> float:
+    """The largest constraint violation of the last iterate."""
+    g, lower, upper = (np.asarray(opti.debug.value(x), dtype=float).ravel() for x in (opti.g, opti.lbg, opti.ubg))
+    return float(np.max(np.maximum(lower - g, g - upper), initial=0.0))
+
+
+def _solve(opti: ca.Opti, restarts: int = MIN_TIME_RESTARTS):
+    """Solve; where IPOPT stops on a point that satisfies the constraints (it declares a
+    local infeasibility from its restoration phase, or runs out of iterations, on a
+    feasible point), start it again from there. Returns (value, success, status)."""
+    for attempt in range(restarts + 1):
+        try:
+            sol = opti.solve()
+            return sol.value, True, sol.stats()["return_status"]
+        except RuntimeError:
+            status = opti.debug.stats()["return_status"]
+            if attempt == restarts or not _violation(opti) <= FEASIBLE_VIOLATION:
+                return opti.debug.value, False, status
+            opti.set_initial(opti.debug.value_variables())
+    raise AssertionError("unreachable")
+
+
+def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort, coarse: MinTime | None = None) -> MinTime:
     radius = pt.vehicle.wheel_radius_m
     lo, hi = pt.ratio_range(pt.drive_mode)
     t_path, v_path = _speed_guess(pt, v_start, v_end, effort)
@@ -310,7 +372,7 @@ def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort) -> MinTime:
             dt = durations[p] * fractions[p][i]
             mode = str(modes[k])
             v_mean, accel = 0.5 * (v[k] + v[k + 1]), (v[k + 1] - v[k]) / dt
-            wheel_torque = road.road_load_force_N(v_mean, accel, 0.0, pt.vehicle) * radius
+            wheel_torque = _moving_road_load_N(v_mean, accel, pt) * radius
             ratio = 1.0 if mode == "lock" else r[k]
             if mode == "lock":
                 opti.subject_to(r[k] == 1.0)
@@ -324,35 +386,42 @@ def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort) -> MinTime:
             fields["engine_torque_Nm"].append(q.engine_torque_Nm)
             fields["slip_rad_s"].append(q.slip_speed_rad_s)
             fields["clutch_torque_Nm"].append(q.clutch_torque_Nm)
+            opti.subject_to(w_e >= w_prev)  # the launch rule: the engine speed never falls (module docstring)
             r_prev, w_prev = ratio, w_e
             k += 1
     opti.minimize(ca.sum1(durations))
-    # the start: the steady envelope's speeds over time, the phases split as `counts`
-    t_guess = float(t_path[-1])
-    shares = np.array(counts, dtype=float) / n
-    dt_guess = np.concatenate([t_guess * shares[p] * fractions[p] for p in range(len(counts))])
-    v_guess = np.interp(np.concatenate([[0.0], np.cumsum(dt_guess)]), t_path, v_path)
-    mid = 0.5 * (v_guess[1:] + v_guess[:-1])
-    r0 = np.empty(n)
-    w0 = np.empty(n)
-    k = 0
-    for mode, c in zip(sequence, counts):
-        rr, ww = _interval_guess(pt, mode, mid[k:k + c])
-        r0[k:k + c], w0[k:k + c] = rr, ww
-        k += c
-    opti.set_initial(v, v_guess)
-    opti.set_initial(durations, t_guess * shares)
-    opti.set_initial(r, r0)
-    opti.set_initial(w, w0 / _SPEED_RAD_S)
-    opti.set_initial(t, np.full(n, 30.0 / _TORQUE_NM))
+    if coarse is not None:  # the start: the coarse solution, phase by phase in the share of its time
+        mids, ends = _phase_times(counts, fractions)
+        c_counts = [int((coarse.modes == m).sum()) for m in sequence] if len(sequence) > 1 else [coarse.modes.size]
+        c_mids, c_ends = _phase_times(c_counts, [_grid(c, LAUNCH_GRID_GROWTH if p == 0 else 1.0)
+                                                 for p, c in enumerate(c_counts)])
+        opti.set_initial(v, np.interp(ends, c_ends, coarse.v_m_s))
+        c_dt = np.diff(coarse.t_s)
+        c_durations, k = [], 0
+        for c in c_counts:
+            c_durations.append(float(c_dt[k:k + c].sum()))
+            k += c
+        opti.set_initial(durations, c_durations)
+        opti.set_initial(r, np.interp(mids, c_mids, coarse.ratio))
+        opti.set_initial(w, np.interp(mids, c_mids, coarse.engine_speed_rad_s) / _SPEED_RAD_S)
+        opti.set_initial(t, np.interp(mids, c_mids, coarse.cvt_torque_in_Nm) / _TORQUE_NM)
+    else:  # the start: the steady envelope's speeds over time, the phases split as `counts`
+        t_guess = float(t_path[-1])
+        shares = np.array(counts, dtype=float) / n
+        dt_guess = np.concatenate([t_guess * shares[p] * fractions[p] for p in range(len(counts))])
+        v_guess = np.interp(np.concatenate([[0.0], np.cumsum(dt_guess)]), t_path, v_path)
+        mid = 0.5 * (v_guess[1:] + v_guess[:-1])
+        r0, w0, k = np.empty(n), np.empty(n), 0
+        for mode, c in zip(sequence, counts):
+            r0[k:k + c], w0[k:k + c] = _interval_guess(pt, mode, mid[k:k + c])
+            k += c
+        opti.set_initial(v, v_guess)
+        opti.set_initial(durations, t_guess * shares)
+        opti.set_initial(r, r0)
+        opti.set_initial(w, w0 / _SPEED_RAD_S)
+        opti.set_initial(t, np.full(n, 30.0 / _TORQUE_NM))
     opti.solver("ipopt", {"print_time": False}, {**_IPOPT, "max_iter": 3000, "tol": 1e-8})
-    try:
-        sol = opti.solve()
-        value, success = sol.value, True
-        status = sol.stats()["return_status"]
-    except RuntimeError:
-        value, success = opti.debug.value, False
-        status = opti.debug.stats()["return_status"]
+    value, success, status = _solve(opti)
     dts = np.concatenate([float(value(durations[p])) * fractions[p] for p in range(len(counts))])
     t_s = np.concatenate([[0.0], np.cumsum(dts)])
     ratio = np.asarray(value(r), dtype=float).ravel()
@@ -361,3 +430,87 @@ def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort) -> MinTime:
                    np.asarray(value(w), dtype=float).ravel() * _SPEED_RAD_S, numbers["engine_torque_Nm"],
                    numbers["clutch_torque_Nm"], numbers["slip_rad_s"],
                    np.asarray(value(t), dtype=float).ravel() * _TORQUE_NM, sequence, success, status, start)
+
+
+# --- the figures of a layout in its vehicle -----------------------------------------------
+
+def forward_time_s(pt: Powertrain, solution: MinTime) -> float:
+    """The time at which a forward simulation of ``solution``'s controls (`models.forward`)
+    first reaches its target speed, s (NaN if it does not within 20 % more time)."""
+    f = simulate_forward(pt, solution.t_s, solution.modes, solution.ratio, solution.engine_torque_Nm,
+                         solution.engine_speed_rad_s, solution.slip_rad_s, float(solution.v_m_s[0]),
+                         float(solution.start["engine_speed_rad_s"]), float(solution.start["ratio"]),
+                         extend_s=0.2 * solution.time_s)
+    target = float(solution.v_m_s[-1])
+    above = np.flatnonzero(f["v_m_s"] >= target)
+    if above.size == 0:
+        return math.nan
+    i = int(above[0])
+    if i == 0:
+        return float(f["t_s"][0])
+    (t0, t1), (v0, v1) = f["t_s"][i - 1:i + 1], f["v_m_s"][i - 1:i + 1]
+    return float(t0 + (t1 - t0) * (target - v0) / (v1 - v0))
+
+
+def cruise_state(pt: Powertrain, v_m_s: float, seconds: float = 20.0) -> dict:
+    """The chain's state in steady cruise at ``v_m_s`` on a level road: the last interval
+    of the causal baseline (`ocp.control.baseline`, lowest engine speed) driven at that
+    speed. Returns ``mode``, ``ratio``, ``engine_speed_rad_s`` (a `min_time` start)."""
+    from drive_cycles import DriveCycle
+    from models.vehicle import wheel_demand
+    from ocp.control import baseline
+
+    t = np.arange(0.0, seconds + 1.0)
+    frame = baseline.drive(pt, wheel_demand(DriveCycle(f"cruise at {v_m_s / M_S_PER_KMH:g} km/h", t,
+                                                       np.full(t.size, float(v_m_s))), pt.vehicle))
+    last = frame.iloc[-1]
+    return {"mode": str(last["mode"]), "ratio": float(last["ratio"]),
+            "engine_speed_rad_s": float(last["engine_speed_rad_s"])}
+
+
+def launch_accel_m_s2(pt: Powertrain, effort: TractiveEffort) -> float:
+    """The largest acceleration from standstill on a level road, m/s^2: the largest steady
+    wheel force at rest (the launch clutch slipping) less the rolling resistance, over the
+    equivalent mass (`models.vehicle`). The CVPST layouts' launch limit: their CVT's rated
+    torque at the low ratio, where the shaft CVT's is the engine's."""
+    force = _best_force_N(pt, 0.0) if effort.v_m_s[0] != 0.0 else float(effort.envelope_N[0])
+    return float((force - road_load_N(0.0, 0.0, pt)) / pt.vehicle.equivalent_mass_kg)
+
+
+#: the speeds of the tractive-effort diagram, m/s (0 to 200 km/h)
+DIAGRAM_SPEEDS_M_S = np.linspace(0.0, 200.0, 81) * M_S_PER_KMH
+#: the minimum-time runs of a performance table: name -> (from, to) in km/h
+RUNS_KMH = {"0_100": (0.0, 100.0), "80_120": (80.0, 120.0)}
+
+
+@dataclass(frozen=True)
+class Performance:
+    """What a layout does in its vehicle (`performance`): the table's ``row``, the
+    tractive-effort diagram, and the minimum-time solutions by run name (`RUNS_KMH`)."""
+
+    row: dict
+    effort: TractiveEffort
+    runs: dict
+
+
+def performance(pt: Powertrain, intervals: int = DEFAULT_INTERVALS) -> Performance:
+    """The performance figures of ``pt`` (the columns of `cvpst performance`): launch,
+    top speed, gradeability at 50 km/h and the minimum times of `RUNS_KMH` (0-100 from rest
+    with the engine at idle; 80-120 from a steady cruise, `cruise_state`), each checked by a
+    forward simulation of its controls (``*_forward_s``, ``*_forward_gap_percent``)."""
+    effort = tractive_effort(pt, DIAGRAM_SPEEDS_M_S)
+    row = {"layout": pt.layout, "final_drive_ratio": float(pt.driveline.final_drive_ratio),
+           "max_launch_accel_m_s2": launch_accel_m_s2(pt, effort),
+           "top_speed_kmh": top_speed_m_s(pt, effort) / M_S_PER_KMH,
+           "max_grade_percent_at_50kmh": max_grade(pt, 50.0 * M_S_PER_KMH),
+           "max_wheel_power_kW": effort.power_max_W() / 1e3}
+    runs = {}
+    for name, (a_kmh, b_kmh) in RUNS_KMH.items():
+        start = None if a_kmh == 0.0 else cruise_state(pt, a_kmh * M_S_PER_KMH)
+        sol = min_time(pt, a_kmh * M_S_PER_KMH, b_kmh * M_S_PER_KMH, intervals, start, effort=effort)
+        runs[name] = sol
+        forward = forward_time_s(pt, sol)
+        row.update({f"t_{name}_s": sol.time_s if sol.success else math.nan, f"t_{name}_forward_s": forward,
+                    f"t_{name}_forward_gap_percent": 100.0 * (forward / sol.time_s - 1.0),
+                    f"t_{name}_modes": "+".join(sol.sequence), f"t_{name}_status": sol.status})
+    return Performance(row, effort, runs)

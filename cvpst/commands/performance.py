@@ -1,0 +1,37 @@
+"""`cvpst performance`: what each layout can do in a vehicle (docs/performance.md)."""
+from __future__ import annotations
+
+import sys
+
+HELP = ("launch, 0-100 and 80-120 km/h at minimum time (optimal control, checked by forward simulation), top "
+        "speed and gradeability of each layout in a vehicle: performance.csv and figures")
+
+
+def add_arguments(p) -> None:
+    from cvpst.commands.common import add_vehicle_argument
+    from models.layouts import LAYOUTS
+
+    p.add_argument("--layouts", metavar="LIST", default="all",
+                   help=f"comma-separated layouts or 'all' (default: all; {', '.join(LAYOUTS)})")
+    add_vehicle_argument(p)
+    p.add_argument("--model", default="default", help="transmission model variant (default: default)")
+    p.add_argument("--intervals", type=int, default=None, metavar="N",
+                   help="intervals of each minimum-time problem (default: ocp.performance.DEFAULT_INTERVALS)")
+    p.add_argument("--out", metavar="DIR", default="out/performance", help="folder (default out/performance)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+def run(args) -> int:
+    from cvpst.commands.common import vehicle_from_args
+    from cvpst.performance import COLUMNS, performance_study
+    from ocp.performance import DEFAULT_INTERVALS
+
+    def progress(row):
+        print(f"{row['layout']}: 0-100 {row['t_0_100_s']:.2f} s, 80-120 {row['t_80_120_s']:.2f} s, launch "
+              f"{row['max_launch_accel_m_s2']:.2f} m/s^2, top {row['top_speed_kmh']:.1f} km/h", file=sys.stderr)
+
+    table = performance_study(args.layouts, vehicle_from_args(args), args.out, args.model,
+                              args.intervals or DEFAULT_INTERVALS, plots=not args.no_plots, progress=progress)
+    print(table[list(COLUMNS[:8])].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(f"{args.out}/performance.csv, summary.json, tractive_effort.png, acceleration.png, traces/")
+    return 0
