@@ -18,8 +18,19 @@ optimal-control problems, all on the chain's one constraint set (`models.powertr
   the chain. The mode is free by enumeration: each sequence of phases the layout allows
   (its drive mode; the drive mode, then the lock) is solved, the fastest kept.
 
+  Two rules beyond the chain's, both departures to state: **the engine speed never falls**
+  during a run (a launch control holds it while the clutch slips; without the rule the
+  quasi-static steps let the optimiser pump the engine's inertia up and dump it through
+  the clutch from one interval to the next, a chattering no clutch and no forward
+  simulation follows, bench/README.md); and **the rolling resistance of a moving car in every interval** (the speed is
+  a decision here, and the jump of the rolling force at v = 0, `models.vehicle`, is a
+  discontinuity the NLP's restoration phase stalls on). The grid grows linearly towards
+  the end of the first phase (short steps where the engine spins up); the NLP is solved
+  on a ladder of grids from `COARSE_INTERVALS`, each solution the start of the next, and
+  restarted from its last iterate where IPOPT stops on a feasible point.
+
 The minimum times are checked against a forward simulation of their controls
-(`models.forward`).
+(`models.forward`): the same time within 1 % at the default grid (bench/README.md).
 """
 from __future__ import annotations
 
