@@ -283,7 +283,9 @@ def _clean_temporaries(pairs_dir: Path) -> None:
 def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, solver: str = "dp",
             models="default", *, cycle_files=(), vehicle="reference", settings: OCPSettings | None = None,
             allow_trace_miss: bool | None = None, retry_failed: bool = False, trace_cycle: str | None = None,
-            progress: bool = False, report: bool = True, thesis_maps: str = "missing") -> pd.DataFrame:
+            progress: bool = False, report: bool = True, thesis_maps: str = "missing", final_drive="rule",
+            min_top_speed_kmh: float | None = None, final_drive_reference: str = "shaft_cvt",
+            final_drives: dict | None = None) -> pd.DataFrame:
     """Optimise every (cycle, layout, model) pair into ``out_dir``; return comparison.csv's table.
 
     ``cycles``: shipped names, `DriveCycle` objects, ``"all"`` or None (all shipped
@@ -296,7 +298,27 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     solves pairs in that many processes. ``report``: write report.md/html and figures
     (`write_report`, ``thesis_maps`` passed on). The returned table holds every pair of
     the directory, those of earlier runs included.
+
+    ``final_drive``: ``"rule"`` (the vehicle's own final drive, default), a ratio for every
+    layout, or ``"equal:METRIC"``: each layout's final drive sized for equal performance
+    (`cvpst.equal_performance.compare_at_equal`: the rule's pairs here, the sized ones in a
+    sub-folder, and the report beside each other; ``min_top_speed_kmh`` and
+    ``final_drive_reference`` go there). ``final_drives``: layout -> a fixed final drive
+    for that layout (the sized study's own).
     """
+    from ocp.final_drive import parse_final_drive, with_final_drive
+
+    kind, value = parse_final_drive(final_drive)
+    if kind == "equal":
+        from cvpst.equal_performance import compare_at_equal
+
+        return compare_at_equal(cycles, layouts, out_dir, value, reference=final_drive_reference,
+                                min_top_speed_kmh=min_top_speed_kmh, jobs=jobs, solver=solver, models=models,
+                                cycle_files=cycle_files, vehicle=vehicle, settings=settings,
+                                allow_trace_miss=allow_trace_miss, retry_failed=retry_failed,
+                                trace_cycle=trace_cycle, progress=progress, report=report, thesis_maps=thesis_maps)
+    if min_top_speed_kmh is not None:
+        raise CompareError("compare: min_top_speed_kmh (--min-top-speed-kmh) goes with final_drive equal:METRIC")
     check_solver(solver, error=CompareError)
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise CompareError(f"compare: jobs must be a whole number >= 1, got {jobs!r}")
@@ -313,11 +335,22 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     if trace_cycle is not None:
         trace_cycle = _canonical_cycle(trace_cycle)
     vehicle = study_vehicle(vehicle)
+    final_drives = dict(final_drives or {})
+    if kind == "value":
+        final_drives = {lay: value for lay in layout_list}
+    for lay, ratio in final_drives.items():
+        if lay not in layout_list:
+            raise CompareError(f"compare: final_drives names {lay!r}, not one of the layouts {layout_list}")
+        parse_final_drive(ratio)  # a finite ratio > 0
+    vehicles = {lay: with_final_drive(vehicle, final_drives[lay]) if lay in final_drives else vehicle
+                for lay in layout_list}
     out = Path(out_dir)
     pairs_dir = check_writable(out / "pairs", "compare")  # before any solve
     config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings)}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
     study["vehicle_spec"] = vehicle.to_dict()  # for the record (the key is its digest)
+    if final_drives:  # for the record (each pair's key holds its own vehicle's digest)
+        study["final_drives"] = {**study.get("final_drives", {}), **{k: float(v) for k, v in final_drives.items()}}
     _clean_temporaries(pairs_dir)
 
     tasks = []
@@ -325,7 +358,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         miss = (c.name in TRACE_MISS_CYCLES) if allow_trace_miss is None else bool(allow_trace_miss)
         for model in model_list:
             for lay in layout_list:
-                tasks.append(_Task(pair_name(c.name, lay, model), c, lay, model, solver, vehicle, settings, miss,
+                tasks.append(_Task(pair_name(c.name, lay, model), c, lay, model, solver, vehicles[lay], settings, miss,
                                    str(pairs_dir)))
     todo, stale = [], []
     for task in tasks:

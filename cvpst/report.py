@@ -577,6 +577,11 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
     linked = {k: ([out / p.relative_to(staged) for p in v] if isinstance(v, list) else out / v.relative_to(staged))
               for k, v in figures.items()}
     text = _markdown(out, study, table, steady, linked, trace)
+    from cvpst.equal_performance import section_lines
+
+    extra = section_lines(out, table)  # compare --final-drive equal:METRIC
+    if extra:
+        text = text.replace("## Method and caveats", "\n".join(extra) + "\n## Method and caveats", 1)
     if trace != wanted:
         text = text.replace("## Figures\n", f"## Figures\n\n(The trace cycle {wanted} is not in this study; the "
                                             f"traces are of {trace}.)\n", 1)

@@ -479,12 +479,13 @@ def cruise_state(pt: Powertrain, v_m_s: float, seconds: float = 20.0) -> dict:
             "engine_speed_rad_s": float(last["engine_speed_rad_s"])}
 
 
-def launch_accel_m_s2(pt: Powertrain, effort: TractiveEffort) -> float:
+def launch_accel_m_s2(pt: Powertrain, effort: TractiveEffort | None = None) -> float:
     """The largest acceleration from standstill on a level road, m/s^2: the largest steady
     wheel force at rest (the launch clutch slipping) less the rolling resistance, over the
     equivalent mass (`models.vehicle`). The CVPST layouts' launch limit: their CVT's rated
     torque at the low ratio, where the shaft CVT's is the engine's."""
-    force = _best_force_N(pt, 0.0) if effort.v_m_s[0] != 0.0 else float(effort.envelope_N[0])
+    at_rest = effort is not None and effort.v_m_s[0] == 0.0
+    force = float(effort.envelope_N[0]) if at_rest else _best_force_N(pt, 0.0)
     return float((force - road_load_N(0.0, 0.0, pt)) / pt.vehicle.equivalent_mass_kg)
 
 

@@ -35,6 +35,15 @@ def add_arguments(p):
     p.add_argument("--maps", default="missing", choices=["missing", "always", "never"],
                    help="thesis-style efficiency maps: draw when missing (default), always, never")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--final-drive", default="rule", metavar="rule|VALUE|equal:METRIC",
+                   help="the final drive of every layout: the vehicle's rule (default), one ratio for all, or sized "
+                        "for equal performance, e.g. equal:max_launch_accel_m_s2 or equal:t_0_100_s (both comparisons "
+                        "then side by side in the report; docs/performance.md)")
+    p.add_argument("--min-top-speed-kmh", type=float, default=None, metavar="KMH",
+                   help="with equal:METRIC: the lowest top speed a sized final drive may leave (default: the largest "
+                        "speed of the cycles)")
+    p.add_argument("--final-drive-reference", default="shaft_cvt", metavar="LAYOUT",
+                   help="with equal:METRIC: the layout whose figure the others are sized to (default shaft_cvt)")
 
 
 def print_table(table) -> None:
@@ -52,7 +61,9 @@ def run(args) -> int:
     table = compare(cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
                     cycle_files=cycle_files, vehicle=vehicle,
                     allow_trace_miss=True if args.allow_trace_miss else None, retry_failed=args.retry_failed,
-                    trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps)
+                    trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps,
+                    final_drive=args.final_drive, min_top_speed_kmh=args.min_top_speed_kmh,
+                    final_drive_reference=args.final_drive_reference)
     print_table(table)
     print(f"{args.out}/report.md, report.html, comparison.csv, figures/")
     failed = table[~table["success"]]

@@ -1,0 +1,175 @@
+"""The final drive of each layout sized for equal performance (`cvpst compare --final-drive
+equal:METRIC`, docs/performance.md).
+
+The vehicle's rule (`models.driveline.final_drive_ratio`: the engine's maximum speed at the
+design top speed in the smallest ratio) gives a CVPST, whose CVT spans 3:1 at the input, an
+overall low ratio about half the shaft CVT's: it launches at half the acceleration. Here
+each layout's final drive is chosen instead so that a performance figure (`METRICS`, from
+`ocp.performance`) equals the reference layout's at the vehicle's own final drive, or
+comes as near as it can while the top speed stays at or above a floor: the final drive is
+searched between `LOWEST_SHARE` of the rule's and the rule's ratio at the floor speed (the
+largest that still turns the engine below its maximum speed at the floor), by bisection on
+the figure (taken as monotone in the final drive over that range). Where the floor binds,
+the layout is marked ``floor_hit``: with a 3:1 range a CVPST cannot have both the shaft
+CVT's launch and its top speed, and the table says so.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pandas as pd
+
+from models.driveline import DrivelineSpec
+from models.errors import ModelInputError
+from models.parameters_base import unknown_name_message
+from models.powertrain import powertrain
+from models.units import M_S_PER_KMH
+from models.vehicle_file import VehicleSpec, vehicle_spec
+from ocp import performance as P
+
+__all__ = ["METRICS", "size_final_drives", "with_final_drive", "parse_final_drive", "COLUMNS"]
+
+
+def _launch(pt):
+    return P.launch_accel_m_s2(pt)
+
+
+def _grade(pt):
+    return P.max_grade(pt, 50.0 * M_S_PER_KMH)
+
+
+def _top(pt):
+    return P.top_speed_m_s(pt, P.tractive_effort(pt, P.DIAGRAM_SPEEDS_M_S)) / M_S_PER_KMH
+
+
+def _time(run):
+    def figure(pt):
+        a_kmh, b_kmh = P.RUNS_KMH[run]
+        start = None if a_kmh == 0.0 else P.cruise_state(pt, a_kmh * M_S_PER_KMH)
+        sol = P.min_time(pt, a_kmh * M_S_PER_KMH, b_kmh * M_S_PER_KMH, start=start)
+        if not sol.success:
+            raise ModelInputError(f"final drive: the minimum time {run} of {pt.layout} at final drive "
+                                  f"{pt.driveline.final_drive_ratio:.4g} did not converge ({sol.status})")
+        return sol.time_s
+    return figure
+
+
+#: the figures a final drive can be sized on: name -> (the figure of a powertrain, +1 where a
+#: larger final drive raises it, -1 where it lowers it). The times take minutes per layout.
+METRICS = {"max_launch_accel_m_s2": (_launch, +1), "max_grade_percent_at_50kmh": (_grade, +1),
+           "t_0_100_s": (_time("0_100"), -1), "t_80_120_s": (_time("80_120"), -1)}
+#: the smallest final drive searched, as a share of the rule's
+LOWEST_SHARE = 0.3
+#: relative tolerance of the final drive found
+RATIO_TOLERANCE = 1e-3
+#: the columns of the sizing table (final_drive.csv)
+COLUMNS = ("layout", "metric", "target", "rule_final_drive_ratio", "final_drive_ratio", "max_final_drive_ratio",
+           "metric_at_rule", "metric_value", "floor_kmh", "floor_hit", "top_speed_kmh")
+
+
+def parse_final_drive(text) -> tuple[str, float | str | None]:
+    """``rule``, a number, or ``equal:METRIC`` -> ("rule", None), ("value", ratio) or
+    ("equal", metric); anything else: `ModelInputError` naming the choices."""
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        text = str(text)
+    if not isinstance(text, str):
+        raise ModelInputError(f"final drive: expected rule, a ratio or equal:METRIC, got {text!r}")
+    if text == "rule":
+        return "rule", None
+    if text.startswith("equal:"):
+        metric = text[len("equal:"):]
+        if metric not in METRICS:
+            raise ModelInputError("final drive: " + unknown_name_message("metric", metric, list(METRICS)))
+        return "equal", metric
+    try:
+        ratio = float(text)
+    except ValueError:
+        raise ModelInputError(f"final drive: {text!r} is none of rule, a ratio (e.g. 4.1) or equal:METRIC "
+                              f"({', '.join(METRICS)})") from None
+    if not (math.isfinite(ratio) and ratio > 0):
+        raise ModelInputError(f"final drive: a ratio must be a finite number > 0, got {text!r}")
+    return "value", ratio
+
+
+def with_final_drive(spec: VehicleSpec, ratio: float) -> VehicleSpec:
+    """``spec`` with a fixed final drive ``ratio`` (its final-drive efficiency kept)."""
+    return dataclasses.replace(spec, driveline=DrivelineSpec(final_drive_ratio=float(ratio),
+                                                             final_drive_efficiency=spec.driveline.final_drive_efficiency))
+
+
+def _rule_ratio(layout: str, spec: VehicleSpec, model, top_speed_m_s: float) -> float:
+    """The rule's final drive of ``layout`` for a design top speed."""
+    rule = dataclasses.replace(spec, driveline=DrivelineSpec(
+        top_speed_m_s=float(top_speed_m_s), final_drive_efficiency=spec.driveline.final_drive_efficiency))
+    return float(powertrain(layout, model, rule).driveline.final_drive_ratio)
+
+
+def size_final_drives(layouts, metric: str, vehicle="reference", model="default", reference: str = "shaft_cvt",
+                      floor_kmh: float = 0.0, progress=None) -> pd.DataFrame:
+    """Each of ``layouts`` with the final drive at which ``metric`` equals ``reference``'s at
+    the vehicle's own final drive (module docstring); one row per layout, `COLUMNS`.
+    ``floor_kmh``: the lowest top speed allowed (0: none beyond the rule's range)."""
+    if metric not in METRICS:
+        raise ModelInputError("final drive: " + unknown_name_message("metric", metric, list(METRICS)))
+    if not (isinstance(floor_kmh, (int, float)) and math.isfinite(floor_kmh) and floor_kmh >= 0):
+        raise ModelInputError(f"final drive: the top-speed floor must be a number >= 0 km/h, got {floor_kmh!r}")
+    figure, sign = METRICS[metric]
+    spec = vehicle_spec(vehicle)
+    layouts = list(layouts)
+    ref_pt = powertrain(reference, model, spec)
+    target = float(figure(ref_pt))
+    rows = []
+    for layout in layouts:
+        pt = powertrain(layout, model, spec)
+        own = float(pt.driveline.final_drive_ratio)
+        at_own = target if layout == reference else float(figure(pt))
+        floor_m_s = floor_kmh * M_S_PER_KMH
+        highest = _rule_ratio(layout, spec, model, floor_m_s) if floor_kmh > 0 else math.inf
+        lowest = LOWEST_SHARE * own
+
+        def value(ratio):
+            return float(figure(powertrain(layout, model, with_final_drive(spec, ratio))))
+
+        if layout == reference:
+            ratio, reached = own, at_own
+        else:
+            ratio, reached = _solve(value, target, sign, lowest, min(highest, own / LOWEST_SHARE), own, at_own)
+        floor_hit = bool(math.isfinite(highest) and ratio >= highest * (1 - RATIO_TOLERANCE)
+                         and sign * (reached - target) < -1e-9 * max(abs(target), 1.0))
+        top = _top(powertrain(layout, model, with_final_drive(spec, ratio)))
+        rows.append({"layout": layout, "metric": metric, "target": target, "rule_final_drive_ratio": own,
+                     "final_drive_ratio": ratio, "max_final_drive_ratio": highest, "metric_at_rule": at_own,
+                     "metric_value": reached, "floor_kmh": floor_kmh, "floor_hit": floor_hit, "top_speed_kmh": top})
+        if progress:
+            progress(rows[-1])
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _solve(value, target: float, sign: int, lo: float, hi: float, own: float, at_own: float):
+    """The ratio in [lo, hi] where ``value`` meets ``target`` (``sign``: +1 rising with the
+    ratio), bisected on log ratio; an end where it cannot be met. Returns (ratio, value)."""
+    def short(v):  # how far below the target, in the figure's good direction
+        return sign * (target - v)
+
+    if own > hi:  # the vehicle's own final drive is above what the floor allows
+        own, at_own = hi, value(hi)
+    a, fa = own, at_own
+    if short(fa) > 0:  # need a larger ratio
+        b, fb = hi, value(hi)
+        if short(fb) > 0:
+            return b, fb
+    else:  # a smaller ratio is enough
+        b, fb = a, fa
+        a, fa = lo, value(lo)
+        if short(fa) <= 0:
+            return a, fa
+    while b / a - 1 > RATIO_TOLERANCE:
+        m = math.sqrt(a * b)
+        fm = value(m)
+        if short(fm) > 0:
+            a, fa = m, fm
+        else:
+            b, fb = m, fm
+    return b, fb
