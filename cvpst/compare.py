@@ -308,11 +308,11 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     """
     from ocp.final_drive import parse_final_drive, with_final_drive
 
-    kind, value = parse_final_drive(final_drive)
+    kind, fd_value = parse_final_drive(final_drive)
     if kind == "equal":
         from cvpst.equal_performance import compare_at_equal
 
-        return compare_at_equal(cycles, layouts, out_dir, value, reference=final_drive_reference,
+        return compare_at_equal(cycles, layouts, out_dir, fd_value, reference=final_drive_reference,
                                 min_top_speed_kmh=min_top_speed_kmh, jobs=jobs, solver=solver, models=models,
                                 cycle_files=cycle_files, vehicle=vehicle, settings=settings,
                                 allow_trace_miss=allow_trace_miss, retry_failed=retry_failed,
@@ -337,7 +337,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     vehicle = study_vehicle(vehicle)
     final_drives = dict(final_drives or {})
     if kind == "value":
-        final_drives = {lay: value for lay in layout_list}
+        final_drives = {lay: fd_value for lay in layout_list}
     for lay, ratio in final_drives.items():
         if lay not in layout_list:
             raise CompareError(f"compare: final_drives names {lay!r}, not one of the layouts {layout_list}")
