@@ -64,6 +64,7 @@ from models.vehicle_file import VehicleSpec
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
 from models.powertrain import LOSS_COMPONENTS
+from models.units import M_S_PER_KMH
 from ocp import OCPSettings, check_solver, optimise
 from ocp import design as D
 from ocp.files import atomic_folder, check_writable
@@ -77,7 +78,7 @@ __all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_sc
 SWEEP_FORMAT = 1
 #: keys of sweep.json that a resumed sweep must ask for unchanged
 STUDY_KEY = ("format", "parameters", "samples", "seed", "cycles", "layouts", "solver", "model", "vehicle",
-             "vehicle_sha256", "settings", "allow_trace_miss")
+             "vehicle_sha256", "settings", "allow_trace_miss", "performance")
 #: environment of the local cluster's workers: one BLAS/OpenMP thread per process (one
 #: case per worker process; more threads would oversubscribe the cores)
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -86,11 +87,18 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 #: the workers (see `_tune_malloc`)
 MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024
 #: number columns of a case record and of results.csv, after the parameters
+#: the performance figures a case may carry (`performance`: "steady" the first three, "all"
+#: with the minimum times; `ocp.performance`); NaN where not computed
+PERFORMANCE_NUMBERS = ("max_launch_accel_m_s2", "top_speed_kmh", "max_grade_percent_at_50kmh", "t_0_100_s",
+                       "t_80_120_s")
+#: the levels of performance figures a sweep computes per case
+PERFORMANCE_LEVELS = ("none", "steady", "all")
 NUMBERS = (["fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "duration_s"]
            + [f"loss_{c}_kJ" for c in LOSS_COMPONENTS]
            + ["loss_total_kJ", "friction_brakes_kJ", "engine_work_kJ", "engine_work_positive_kJ", "engine_inertia_kJ",
               "wheel_traction_kJ", "fuel_energy_kJ", "mode_switches", "trace_miss_count", "trace_miss_energy_kJ",
-              "final_drive_ratio", "solve_time_s", "energy_balance_residual_J"])
+              "final_drive_ratio", "solve_time_s", "energy_balance_residual_J"]
+           + list(PERFORMANCE_NUMBERS))
 
 
 class SweepError(ModelInputError):
@@ -264,17 +272,44 @@ class CaseTask:
     vehicle: VehicleSpec
     settings: OCPSettings
     allow_trace_miss: bool
+    #: the performance figures to compute with the case (`PERFORMANCE_LEVELS`)
+    performance: str = "none"
 
     def key(self) -> dict:
         """What a stored case must agree on to be reused."""
-        return {"case_id": self.case_id, "point": self.point, "layout": self.layout, "cycle": self.cycle.name,
-                "cycle_sha256": self.cycle_sha256, "parameters": self.parameters}
+        key = {"case_id": self.case_id, "point": self.point, "layout": self.layout, "cycle": self.cycle.name,
+               "cycle_sha256": self.cycle_sha256, "parameters": self.parameters}
+        if self.performance != "none":  # cases stored before the performance figures keep their key
+            key["performance"] = self.performance
+        return key
 
 
 def _solve(task: CaseTask, design: D.Design):
     """The optimisation of one case (`ocp.optimise`)."""
     return optimise(task.cycle, design.powertrain, solver=task.solver, settings=design.settings,
                     allow_trace_miss=task.allow_trace_miss)
+
+
+#: a worker's performance figures by design (they depend on the design, not on the cycle)
+_PERFORMANCE_CACHE: dict = {}
+
+
+def _performance(task: CaseTask, design: D.Design) -> dict:
+    """The case's performance figures (`PERFORMANCE_NUMBERS`) at ``task.performance``."""
+    from ocp import performance as P
+
+    key = (task.layout, repr(sorted(task.parameters.items())), task.model, task.vehicle.digest, task.performance)
+    if key not in _PERFORMANCE_CACHE:
+        pt = design.powertrain
+        if task.performance == "all":
+            row = P.performance(pt).row
+        else:
+            effort = P.tractive_effort(pt, P.DIAGRAM_SPEEDS_M_S)
+            row = {"max_launch_accel_m_s2": P.launch_accel_m_s2(pt, effort),
+                   "top_speed_kmh": P.top_speed_m_s(pt, effort) / M_S_PER_KMH,
+                   "max_grade_percent_at_50kmh": P.max_grade(pt, 50.0 * M_S_PER_KMH)}
+        _PERFORMANCE_CACHE[key] = {k: float(row[k]) for k in PERFORMANCE_NUMBERS if k in row}
+    return dict(_PERFORMANCE_CACHE[key])
 
 
 def _numbers(summary: dict) -> dict:
@@ -336,6 +371,8 @@ def run_case(task: CaseTask) -> dict:
             summary = _solve(task, design).summary
         record.update(success=bool(summary.get("success", True)), error=None, error_type=None, traceback=None,
                       **_numbers(summary))
+        if task.performance != "none":
+            record.update(_performance(task, design))
     except Exception as exc:  # noqa: BLE001 - a failed case is a result, not a crash
         record.update(success=False, error=str(exc) or type(exc).__name__, error_type=type(exc).__name__,
                       traceback=traceback.format_exc())
@@ -355,13 +392,15 @@ def _lost(task: CaseTask, exc: BaseException) -> dict:
 
 def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: int = 0, solver: str = "dp", *,
          cycle_files=(), model: str = "default", vehicle="reference", settings: OCPSettings | None = None,
-         allow_trace_miss: bool = False) -> tuple[dict, list[CaseTask]]:
+         allow_trace_miss: bool = False, performance: str = "none") -> tuple[dict, list[CaseTask]]:
     """The study definition (the content of sweep.json, without timestamps) and its cases.
 
     Every case's design is built here, so a bad value (out of a parameter's range, a gear
     train without its 1:1 point) is refused before anything runs, naming the case."""
     if model not in VARIANTS:
         raise SweepError(unknown_name_message(model, list(VARIANTS), "model variant"))
+    if performance not in PERFORMANCE_LEVELS:
+        raise SweepError("sweep: " + unknown_name_message(performance, list(PERFORMANCE_LEVELS), "performance level"))
     check_solver(solver, VARIANTS[model], SweepError)
     number(seed, "sweep: seed", low=0, integer=True)
     settings = instance(settings or OCPSettings(), OCPSettings, "sweep: settings", "an OCPSettings")
@@ -385,7 +424,8 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
                 raise SweepError(f"sweep: design point {i} ({shown}) for {lay}: {exc}") from None
             for c in cycle_list:
                 tasks.append(CaseTask(f"{i:0{width}d}__{safe_name(c.name)}__{lay}", i, lay, c, digests[c.name],
-                                      point, values, solver, model, vehicle, settings, bool(allow_trace_miss)))
+                                      point, values, solver, model, vehicle, settings, bool(allow_trace_miss),
+                                      performance))
     definition = {
         "format": SWEEP_FORMAT, "parameters": params, "samples": None if samples is None else int(samples),
         "seed": int(seed), "cycles": [{"name": c.name, "sha256": digests[c.name], "duration_s": float(c.duration_s)}
@@ -394,6 +434,7 @@ def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: in
         "vehicle_spec": vehicle.to_dict(),
         "settings": settings_dict(settings), "allow_trace_miss": bool(allow_trace_miss),
         "units": {name: D.parameter(name).unit for name in params},
+        **({"performance": performance} if performance != "none" else {}),
         "cases": [{"case_id": t.case_id, "point": t.point, "layout": t.layout, "cycle": t.cycle.name,
                    "parameters": t.parameters} for t in tasks],
     }
@@ -449,7 +490,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
           samples: int | None = None, seed: int = 0, solver: str = "dp", *, cycle_files=(), model: str = "default",
           vehicle="reference", settings: OCPSettings | None = None, allow_trace_miss: bool = False,
           retry_failed: bool = False, progress_bar: bool = False, report: bool = True,
-          figures: bool = True) -> pd.DataFrame:
+          figures: bool = True, performance: str = "none", require=()) -> pd.DataFrame:
     """Optimise every case of the sweep into ``out_dir``; return the results table.
 
     ``params``: {name: values} (`ocp.design.PARAMETERS` names; values a list, or a string
@@ -462,8 +503,13 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     `distributed.Client`, or ``"serial"`` (this process, no Dask). Stored cases are reused
     (``retry_failed``: failed ones are computed again); a directory holding another sweep
     is refused. ``report``: results.csv/parquet, best_designs.csv and (``figures``) the
-    figures at the end (`write_results`).
+    figures at the end (`write_results`). ``performance``: the performance figures each
+    case carries too (`PERFORMANCE_LEVELS`: "steady" launch, top speed and gradeability in
+    seconds per design; "all" with the minimum times, minutes per design); ``require``:
+    constraints on the results such as ``"t_0_100_s<=12"`` that best_designs.csv keeps to
+    (`parse_requirement`; recorded in sweep.json, outside the study's key).
     """
+    requirements = [parse_requirement(r) for r in require]
     for name, value in (("allow_trace_miss", allow_trace_miss), ("retry_failed", retry_failed),
                         ("progress_bar", progress_bar), ("report", report), ("figures", figures)):
         flag(value, f"sweep: {name}")
@@ -472,7 +518,8 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
         cycles = ["wltc_class3b"]
     definition, tasks = plan(params, cycles, layouts if layouts is not None else ["modified_cvpst"], samples, seed,
                              solver, cycle_files=cycle_files, model=model, vehicle=vehicle, settings=settings,
-                             allow_trace_miss=allow_trace_miss)
+                             allow_trace_miss=allow_trace_miss, performance=performance)
+    _check_computed(requirements, definition)
     if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
         raise SweepError(f"sweep: workers must be a whole number >= 1, got {workers!r}")
     out = Path(out_dir)
@@ -495,7 +542,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
         _reach(scheduler, address)
     check_writable(cases_dir, "sweep")  # before any case runs
     _clean_temporaries(cases_dir)
-    write_json_atomic(out / "sweep.json", {**study, "updated": now()})
+    write_json_atomic(out / "sweep.json", {**study, "require": [r.text for r in requirements], "updated": now()})
     todo.sort(key=lambda t: (-t.cycle.duration_s, t.point))  # longest first: the last tasks are short ones
     _run(todo, len(tasks), cases_dir, scheduler, workers, progress_bar)
     versions = {read_json(p, SweepError).get("code_sha256") for p in cases_dir.glob("*.json")} - {None}
@@ -503,7 +550,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
         warnings.warn(f"{out}: its cases were computed with {len(versions)} versions of the code (code_sha256 in "
                       "results.csv); delete the cases of the old version to compute them again", stacklevel=2)
     if report:
-        return _write_results(out, figures)[0]
+        return _write_results(out, figures, [r.text for r in requirements])[0]
     return results_table(out)
 
 
@@ -647,38 +694,99 @@ def results_table(out_dir) -> pd.DataFrame:
     return table
 
 
-def best_designs(table: pd.DataFrame, swept: list[str]) -> pd.DataFrame:
-    """The lowest-fuel successful case of every (layout, cycle): its parameters, fuel and
-    losses, how many cases there were and failed, and the spread of fuel over the sweep."""
+@dataclasses.dataclass(frozen=True)
+class Requirement:
+    """A constraint on a sweep's results: ``column op value`` (op ``<=`` or ``>=``)."""
+
+    column: str
+    op: str
+    value: float
+
+    @property
+    def text(self) -> str:
+        return f"{self.column}{self.op}{self.value:g}"
+
+    def holds(self, table: pd.DataFrame) -> pd.Series:
+        x = pd.to_numeric(table[self.column], errors="coerce")
+        return (x <= self.value) if self.op == "<=" else (x >= self.value)
+
+
+def parse_requirement(text) -> Requirement:
+    """``"t_0_100_s<=12"`` -> `Requirement` (a column of results.csv, ``<=`` or ``>=``, a
+    number); anything else: `SweepError` naming the columns."""
+    if isinstance(text, Requirement):
+        return text
+    if not isinstance(text, str):
+        raise SweepError(f"sweep: a requirement is a text such as t_0_100_s<=12, got {text!r}")
+    for op in ("<=", ">="):
+        name, sep, value = text.partition(op)
+        if sep:
+            name = name.strip()
+            if name not in NUMBERS:
+                raise SweepError("sweep: requirement " + unknown_name_message(name, list(NUMBERS), "results column"))
+            try:
+                number_ = float(value)
+            except ValueError:
+                raise SweepError(f"sweep: requirement {text!r}: {value.strip()!r} is not a number") from None
+            if not math.isfinite(number_):
+                raise SweepError(f"sweep: requirement {text!r}: the bound must be finite")
+            return Requirement(name, op, number_)
+    raise SweepError(f"sweep: requirement {text!r}: give COLUMN<=VALUE or COLUMN>=VALUE, e.g. t_0_100_s<=12")
+
+
+def _check_computed(requirements, definition: dict) -> None:
+    """A requirement on a performance figure the sweep does not compute is refused."""
+    level = definition.get("performance", "none")
+    computed = {"none": (), "steady": PERFORMANCE_NUMBERS[:3], "all": PERFORMANCE_NUMBERS}[level]
+    for r in requirements:
+        if r.column in PERFORMANCE_NUMBERS and r.column not in computed:
+            need = "all" if r.column.startswith("t_") else "steady"
+            raise SweepError(f"sweep: requirement {r.text}: {r.column} is not computed at performance level "
+                             f"{level!r}; run the sweep with --performance {need}")
+
+
+def best_designs(table: pd.DataFrame, swept: list[str], require=()) -> pd.DataFrame:
+    """The lowest-fuel successful case of every (layout, cycle) that meets ``require``
+    (`parse_requirement`): its parameters, fuel and losses, how many cases there were,
+    failed and met the requirements, and the spread of fuel over the sweep."""
+    requirements = [parse_requirement(r) for r in require]
     rows = []
     for (lay, cyc), group in table.groupby(["layout", "cycle"], sort=False):
         ok = group[group["success"]]
-        row = {"layout": lay, "cycle": cyc, "cases": len(group), "failed": int((~group["success"]).sum())}
+        for r in requirements:
+            ok = ok[r.holds(ok)]
+        row = {"layout": lay, "cycle": cyc, "cases": len(group), "failed": int((~group["success"]).sum()),
+               "meeting_requirements": len(ok), "require": " and ".join(r.text for r in requirements)}
         if len(ok):
             best = ok.loc[ok["fuel_g"].idxmin()]
             worst = ok["fuel_g"].max()
             row.update(case_id=best["case_id"], **{name: best[name] for name in swept},
                        fuel_g=best["fuel_g"], fuel_L_per_100km=best["fuel_L_per_100km"],
                        co2_g_per_km=best["co2_g_per_km"], loss_total_kJ=best["loss_total_kJ"],
-                       fuel_g_worst=worst, saving_vs_worst_percent=100.0 * (1.0 - best["fuel_g"] / worst))
+                       fuel_g_worst=worst, saving_vs_worst_percent=100.0 * (1.0 - best["fuel_g"] / worst),
+                       **{k: best[k] for k in PERFORMANCE_NUMBERS})
         rows.append(row)
     columns = ["layout", "cycle", "case_id", *swept, "fuel_g", "fuel_L_per_100km", "co2_g_per_km", "loss_total_kJ",
-               "fuel_g_worst", "saving_vs_worst_percent", "cases", "failed"]
+               "fuel_g_worst", "saving_vs_worst_percent", *PERFORMANCE_NUMBERS, "cases", "failed",
+               "meeting_requirements", "require"]
     return pd.DataFrame(rows, columns=columns)
 
 
-def write_results(out_dir, figures: bool = True) -> list[Path]:
+def write_results(out_dir, figures: bool = True, require=None) -> list[Path]:
     """results.csv, results.parquet, best_designs.csv and the figures of a sweep directory,
-    from its stored cases only (no solving); returns the paths written."""
-    return _write_results(Path(out_dir), figures)[1]
+    from its stored cases only (no solving); returns the paths written. ``require``: the
+    requirements of best_designs.csv (None: those sweep.json records)."""
+    return _write_results(Path(out_dir), figures, require)[1]
 
 
 #: what the results of a sweep directory are (`write_results`: replaced whole, or kept)
 RESULT_NAMES = ("results.csv", "results.parquet", "best_designs.csv", "fuel_vs_*.png", "losses_vs_*.png")
 
 
-def _write_results(out: Path, figures: bool) -> tuple[pd.DataFrame, list[Path]]:
+def _write_results(out: Path, figures: bool, require=None) -> tuple[pd.DataFrame, list[Path]]:
     study = sweep_info(out)
+    require = study.get("require", []) if require is None else list(require)
+    _check_computed([parse_requirement(r) for r in require], study)
     table = results_table(out)
     swept = list(study["parameters"])
     with atomic_folder(out, RESULT_NAMES, "sweep results") as stage:
@@ -686,7 +794,7 @@ def _write_results(out: Path, figures: bool) -> tuple[pd.DataFrame, list[Path]]:
         paths = [staged / "results.csv", staged / "results.parquet", staged / "best_designs.csv"]
         table.to_csv(paths[0], index=False, float_format="%.17g")
         table.to_parquet(paths[1], index=False)
-        best_designs(table, swept).to_csv(paths[2], index=False, float_format="%.17g")
+        best_designs(table, swept, require).to_csv(paths[2], index=False, float_format="%.17g")
         if figures:
             paths += plot_results(table, study, staged)
         paths = [stage.final(p) for p in paths]

@@ -34,8 +34,9 @@ from ocp.settings import OCPSettings
 
 #: where a parameter acts: "powertrain" (transmission, final drive: inside the NLP's
 #: interval functions), "vehicle" (the road load, i.e. the cycle's wheel demand),
-#: "integer" (the mode decisions: switch cost and dwell time; no derivative)
-Kind = Literal["powertrain", "vehicle", "integer"]
+#: "integer" (the mode decisions: switch cost and dwell time; no derivative), "engine" (the
+#: engine's size: its map, which the NLP holds as numbers; swept, not differentiated)
+Kind = Literal["powertrain", "vehicle", "integer", "engine"]
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,8 @@ class DesignParameter:
 
     @property
     def continuous(self) -> bool:
-        """True where the optimum is differentiable in it (modes held)."""
-        return self.kind != "integer"
+        """True where the optimum is differentiable in it (modes held; `ocp.sensitivity`)."""
+        return self.kind in ("powertrain", "vehicle")
 
 
 # --- setters: a new design with one value changed ----------------------------------------
@@ -129,6 +130,24 @@ def _set_cvt_rated_torque(d: Design, value) -> Design:
     term of Eq. 3-31 is proportional to T_rated): `models.parameters.with_cvt_rated_torque`,
     the rule a vehicle file's ``[transmission] rated_torque_Nm`` uses too."""
     return dataclasses.replace(d, transmission=with_cvt_rated_torque(d.transmission, value))
+
+
+#: CO2MPAS's engine inertia correlation, J = a + b V_d (``calculate_engine_moment_inertia``:
+#: 0.05 kg m^2 + 0.1 kg m^2 per litre)
+_INERTIA_KG_M2, _INERTIA_KG_M2_PER_M3 = 0.05, 100.0
+
+
+def _set_displacement(d: Design, value) -> Design:
+    """The engine scaled to another swept volume at the same mean effective pressures: the
+    full-load torques in proportion (the torque cap, the CVT's rating, stays), the inertia
+    by CO2MPAS's correlation, the Willans map per displacement as it is (`models.engine`)."""
+    e = d.engine
+    share = value / e.displacement_m3
+    inertia = e.inertia_kg_m2 * ((_INERTIA_KG_M2 + _INERTIA_KG_M2_PER_M3 * value)
+                                 / (_INERTIA_KG_M2 + _INERTIA_KG_M2_PER_M3 * e.displacement_m3))
+    return dataclasses.replace(d, engine=dataclasses.replace(
+        e, displacement_m3=value, full_load_peak_torque_Nm=e.full_load_peak_torque_Nm * share,
+        full_load_idle_torque_Nm=e.full_load_idle_torque_Nm * share, inertia_kg_m2=inertia))
 
 
 def _field(group: str, name: str):
@@ -192,6 +211,10 @@ PARAMETERS: dict[str, DesignParameter] = {p.name: p for p in (
                     lower=100.0, upper=10000.0),
     DesignParameter("drag_area_m2", "m^2", "vehicle", "aerodynamic drag area c_d A", *_vehicle_field("drag_area_m2"),
                     upper=10.0),
+    DesignParameter("engine_displacement_m3", "m^3", "engine",
+                    "engine swept volume: full-load torques in proportion (the CVT's 120 N m cap stays), inertia "
+                    "by CO2MPAS's correlation", lambda d: d.engine.displacement_m3, _set_displacement,
+                    lower=3e-4, upper=8e-3),
     DesignParameter("rolling_coefficient", "-", "vehicle", "rolling-resistance coefficient c_r",
                     *_vehicle_field("rolling_coefficient"), upper=0.1),
     DesignParameter("ratio_rate_max_per_s", "1/s", "powertrain", "largest rate of change of the overall ratio",

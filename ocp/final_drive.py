@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
 import pandas as pd
 
 from models.driveline import DrivelineSpec

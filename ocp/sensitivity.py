@@ -209,7 +209,9 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
                              elasticity=dv * value / fuel if fuel else np.nan, note=""))
         else:
             note = (f"acts on the modes only: d(objective)/d(cost) = {switches} switches, d(fuel) = 0 with the modes "
-                    "held" if nm == "mode_switch_cost_g" else "acts on the modes only (integer): no derivative")
+                    "held" if nm == "mode_switch_cost_g" else
+                    "acts on the engine's map (held as numbers in the NLP): no derivative here; sweep it"
+                    if p.kind == "engine" else "acts on the modes only (integer): no derivative")
             rows.append(dict(parameter=nm, unit=p.unit, kind=p.kind, value=value, dfuel_dparam_g_per_unit=np.nan,
                              elasticity=np.nan, note=note))
     table = pd.DataFrame(rows, columns=COLUMNS)

@@ -43,6 +43,11 @@ def add_arguments(p):
     p.add_argument("--report-only", action="store_true",
                    help="only rewrite results.csv/parquet, best_designs.csv and figures from DIR's stored cases")
     p.add_argument("--no-figures", action="store_true", help="no PNG figures")
+    p.add_argument("--performance", default="none", choices=["none", "steady", "all"],
+                   help="performance figures per case as results columns: steady (launch, top speed, grade; seconds "
+                        "per design) or all (with the 0-100 and 80-120 km/h minimum times; minutes per design)")
+    p.add_argument("--require", action="append", default=[], metavar="COLUMN<=VALUE",
+                   help="a constraint best_designs.csv keeps to, e.g. t_0_100_s<=12 (repeatable; >= too)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -75,7 +80,7 @@ def run(args) -> int:
     if not args.out:
         raise SweepError("sweep: give --out DIR (the sweep directory)")
     if args.report_only:
-        write_results(args.out, figures=not args.no_figures)
+        write_results(args.out, figures=not args.no_figures, require=args.require or None)
         table = results_table(args.out)
     else:
         from cvpst.commands.common import study_cycles, vehicle_from_args
@@ -86,9 +91,11 @@ def run(args) -> int:
         table = sweep(params, cycles, args.layouts, args.out, scheduler=args.scheduler, workers=args.workers,
                       samples=args.samples, seed=args.seed, solver=args.solver, cycle_files=cycle_files,
                       model=args.model, vehicle=vehicle, allow_trace_miss=args.allow_trace_miss,
-                      retry_failed=args.retry_failed, progress_bar=not args.no_progress, figures=not args.no_figures)
-    swept = list(sweep_info(args.out)["parameters"])
-    best = best_designs(table, swept)
+                      retry_failed=args.retry_failed, progress_bar=not args.no_progress, figures=not args.no_figures,
+                      performance=args.performance, require=args.require)
+    info = sweep_info(args.out)
+    swept = list(info["parameters"])
+    best = best_designs(table, swept, args.require or info.get("require", []))
     print(f"{len(table)} case(s) stored, {int((~table['success'].astype(bool)).sum())} failed; best design per layout "
           "and cycle:")
     print(best.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
