@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cvpst.plots import _pyplot
 from cvpst.study_io import resolve_layouts
 from models.errors import ModelInputError
 from models.powertrain import powertrain
@@ -49,13 +50,13 @@ def _trace(solution) -> pd.DataFrame:
                          "slip_rad_s": solution.slip_rad_s, "cvt_torque_in_Nm": solution.cvt_torque_in_Nm})
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def _save(fig, ax, path: Path) -> Path:
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    _pyplot().close(fig)
+    return path
 
 
 def _tractive_effort_figure(results, pt, path: Path) -> Path:
@@ -78,12 +79,7 @@ def _tractive_effort_figure(results, pt, path: Path) -> Path:
     ax.set(xlabel="vehicle speed [km/h]", ylabel="largest steady wheel force [kN]",
            title=f"Tractive effort ({pt.vehicle_spec.name}); dashed: road load at the grades; dotted: the modes")
     ax.set_ylim(bottom=0.0)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)
 
 
 def _acceleration_figure(results, forwards, path: Path) -> Path:
@@ -99,12 +95,7 @@ def _acceleration_figure(results, forwards, path: Path) -> Path:
     ax.axhline(RUNS_KMH["0_100"][1], color="0.6", lw=0.8)
     ax.set(xlabel="time [s]", ylabel="vehicle speed [km/h]",
            title="0-100 km/h at minimum time (solid) and the forward simulation of its controls (dashed)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)
 
 
 def performance_study(layouts=None, vehicle="reference", out_dir="out/performance", model: str = "default",
