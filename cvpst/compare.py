@@ -285,7 +285,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
             allow_trace_miss: bool | None = None, retry_failed: bool = False, trace_cycle: str | None = None,
             progress: bool = False, report: bool = True, thesis_maps: str = "missing", final_drive="rule",
             min_top_speed_kmh: float | None = None, final_drive_reference: str = "shaft_cvt",
-            final_drives: dict | None = None) -> pd.DataFrame:
+            final_drives: dict | None = None, skipped_cycles=(), fleet_reference: str | None = None) -> pd.DataFrame:
     """Optimise every (cycle, layout, model) pair into ``out_dir``; return comparison.csv's table.
 
     ``cycles``: shipped names, `DriveCycle` objects, ``"all"`` or None (all shipped
@@ -304,7 +304,10 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     (`cvpst.equal_performance.compare_at_equal`: the rule's pairs here, the sized ones in a
     sub-folder, and the report beside each other; ``min_top_speed_kmh`` and
     ``final_drive_reference`` go there). ``final_drives``: layout -> a fixed final drive
-    for that layout (the sized study's own).
+    for that layout (the sized study's own). ``skipped_cycles``: the trip files that could
+    not be read (``{"file", "reason"}``, `drive_cycles.load_dir`), recorded in the study
+    and its report; ``fleet_reference``: the layout fleet.csv's savings are taken against
+    (`cvpst.fleet.reference_layout`).
     """
     from ocp.final_drive import parse_final_drive, with_final_drive
 
@@ -313,6 +316,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         from cvpst.equal_performance import compare_at_equal
 
         return compare_at_equal(cycles, layouts, out_dir, fd_value, reference=final_drive_reference,
+                                skipped_cycles=skipped_cycles, fleet_reference=fleet_reference,
                                 min_top_speed_kmh=min_top_speed_kmh, jobs=jobs, solver=solver, models=models,
                                 cycle_files=cycle_files, vehicle=vehicle, settings=settings,
                                 allow_trace_miss=allow_trace_miss, retry_failed=retry_failed,
@@ -349,6 +353,15 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings)}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
     study["vehicle_spec"] = vehicle.to_dict()  # for the record (the key is its digest)
+    if fleet_reference is not None:
+        if fleet_reference not in layout_list:
+            raise CompareError(f"compare: the fleet reference {fleet_reference!r} (--fleet-reference) is not among "
+                               f"the layouts compared ({', '.join(layout_list)})")
+        study["fleet_reference"] = fleet_reference
+    if skipped_cycles:  # the trips that could not be read: named in the study and its report
+        known = {p["file"]: p for p in study.get("skipped_cycles", [])}
+        known.update({str(p["file"]): {"file": str(p["file"]), "reason": str(p["reason"])} for p in skipped_cycles})
+        study["skipped_cycles"] = list(known.values())
     if final_drives:  # for the record (each pair's key holds its own vehicle's digest)
         study["final_drives"] = {**study.get("final_drives", {}), **{k: float(v) for k, v in final_drives.items()}}
     _clean_temporaries(pairs_dir)

@@ -34,7 +34,7 @@ CVPST_LAYOUTS = ("cvpst", "modified_cvpst", "direct_drive_cvpst")
 THESIS_MAPS = ("fox2003", "default")
 MODE_LEVELS = {"neutral": 0, "drive": 1, "split": 1, "lock": 2}
 #: what the report writes into the study directory (`write_report`: replaced whole, or kept)
-REPORT_NAMES = ("comparison.csv", "report.md", "report.html", "figures/")
+REPORT_NAMES = ("comparison.csv", "fleet.csv", "report.md", "report.html", "figures/")
 
 
 def _title(layout: str) -> str:
@@ -463,6 +463,26 @@ def _markdown(out: Path, study: dict, table: pd.DataFrame, steady: pd.DataFrame,
     return "\n".join(lines)
 
 
+def _fleet_lines(study: dict, fleet: pd.DataFrame, reference: str, figure, out: Path) -> list[str]:
+    """The report's section "Fleet" (fleet.csv, the savings figure, the trips skipped)."""
+    skipped = study.get("skipped_cycles", [])
+    lines = ["## Over all cycles: the fleet", "",
+             f"Per layout over every cycle (trip) it followed (fleet.csv; distance-weighted; savings per trip against "
+             f"{reference}; trips with a trace miss counted apart):", ""]
+    lines += _md_table(["layout", "trips", "km", "L/100 km", "CO2 g/km", "saving median %", "p10 %", "p90 %",
+                        "trips with a miss"],
+                       [[r.layout, str(r.trips), _f(r.distance_km, ".1f"), _f(r.fuel_L_per_100km, ".3f"),
+                         _f(r.co2_g_per_km, ".1f"), _f(r.saving_median_percent, ".1f"), _f(r.saving_p10_percent, ".1f"),
+                         _f(r.saving_p90_percent, ".1f"), str(r.trips_with_miss)] for r in fleet.itertuples()])
+    lines.append("")
+    if figure is not None:
+        lines += [f"![Savings over the fleet]({figure.relative_to(out).as_posix()})", ""]
+    if skipped:
+        lines += [f"{len(skipped)} trip file(s) could not be read and were skipped:", ""]
+        lines += [f"- `{p['file']}`: {_first_line(p['reason'], 300)}" for p in skipped] + [""]
+    return lines
+
+
 def _inline(text: str) -> str:
     text = html.escape(text, quote=False)
     text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
@@ -539,8 +559,13 @@ def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "mi
 def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, trace_cycle, thesis_maps,
                   executor) -> list[Path]:
     """The report of the study in ``out``, written into ``staged`` (the pairs read from ``out``)."""
-    paths = [staged / "comparison.csv"]
+    from cvpst.fleet import fleet_figure, fleet_table, reference_layout
+
+    paths = [staged / "comparison.csv", staged / "fleet.csv"]
     table.to_csv(paths[0], index=False, float_format="%.17g")
+    reference = reference_layout(dict.fromkeys(table["layout"]), study.get("fleet_reference"))
+    fleet = fleet_table(table, reference)
+    fleet.to_csv(paths[1], index=False, float_format="%.17g")
     steady_path = out / "steady_1to1.csv"
     if not steady_path.exists():  # a model table, not a solve; saved so that the report reads it
         steady_path = staged / "steady_1to1.csv"
@@ -567,6 +592,7 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
         jobs[("lock", model)] = (_fig_lock, part, model, fig_dir / f"lock_{model}.png")
         jobs[("traces", model)] = (_fig_traces, out, part, trace, model, fig_dir / f"traces_{trace}_{model}.png")
     jobs[("maps", None)] = (draw_thesis_maps, fig_dir, thesis_maps)
+    jobs[("fleet", None)] = (fleet_figure, table, reference, fig_dir / "fleet_savings.png")
     if executor is None:
         figures = {key: f(*args) for key, (f, *args) in jobs.items()}
     else:
@@ -580,6 +606,7 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
     from cvpst.equal_performance import section_lines
 
     extra = section_lines(out, table)  # compare --final-drive equal:METRIC
+    extra += _fleet_lines(study, fleet, reference, linked.get(("fleet", None)), out)
     if extra:
         text = text.replace("## Method and caveats", "\n".join(extra) + "\n## Method and caveats", 1)
     if trace != wanted:

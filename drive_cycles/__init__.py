@@ -18,13 +18,13 @@ from drive_cycles.logged import (
     speed_noise_m_s, split_at_gaps, time_gaps,
 )
 from drive_cycles.nedc import nedc, nedc_breakpoints
-from drive_cycles.reader import MAX_ACCEL_M_S2, accepted_headers, load_csv
+from drive_cycles.reader import MAX_ACCEL_M_S2, accepted_headers, cycle_files, load_csv, load_dir
 from drive_cycles.registry import all_names, canonical_name, get, manifest, names
 from drive_cycles.variants import jittered, noisy, resampled, test_set
 
 __all__ = [
     "CycleError", "DEFAULT_MAX_GAP_S", "DriveCycle", "IDLE_SPEED_M_S", "MAX_ACCEL_M_S2",
     "TimeGap", "TraceReport", "accepted_headers", "all_names", "canonical_name", "describe", "get", "jittered",
-    "load_csv", "manifest", "names", "nedc", "nedc_breakpoints", "noisy", "prepare", "refuse_gaps",
+    "cycle_files", "load_csv", "load_dir", "manifest", "names", "nedc", "nedc_breakpoints", "noisy", "prepare", "refuse_gaps",
     "resample", "resampled", "smooth", "speed_noise_m_s", "split_at_gaps", "test_set", "time_gaps",
 ]

@@ -221,3 +221,32 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
     info = {"file": str(path), "columns": {q: c[1] for q, c in columns.items()}, "file_lines": lines,
             **(metadata or {})}
     return DriveCycle(name or path.stem, t_s, v_m_s, grade_rad, info)
+
+
+def cycle_files(pattern) -> list[Path]:
+    """The trace files of ``pattern``: a folder (its ``*.csv``, sorted by name) or a glob
+    (``trips/2026-*.csv``); `CycleError` where it names nothing."""
+    import glob
+
+    text = str(pattern)
+    path = Path(text)
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() == ".csv" and p.is_file())
+    else:
+        files = sorted(Path(p) for p in glob.glob(text) if Path(p).is_file())
+    if not files:
+        raise CycleError(f"{text}: no cycle file there (a folder of .csv files or a glob such as 'trips/*.csv')")
+    return files
+
+
+def load_dir(pattern, **options) -> tuple[list[DriveCycle], list[dict]]:
+    """Every trace of ``pattern`` (`cycle_files`), read with `load_csv` (``options``); a file
+    that cannot be read does not stop the rest: returns (cycles, problems), each problem
+    ``{"file": path, "reason": the CycleError's message (file, line, column)}``."""
+    cycles, problems = [], []
+    for path in cycle_files(pattern):
+        try:
+            cycles.append(load_csv(path, **options))
+        except CycleError as exc:
+            problems.append({"file": str(path), "reason": str(exc)})
+    return cycles, problems

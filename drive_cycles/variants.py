@@ -83,3 +83,54 @@ def test_set(names=None) -> list[tuple[str, DriveCycle]]:
 
 
 test_set.__test__ = False  # not a pytest test, whatever imports it
+
+
+def _stops(cycle: DriveCycle) -> np.ndarray:
+    """Indices of the samples at rest (where a trip may start or end)."""
+    return np.flatnonzero(cycle.v_m_s == 0.0)
+
+
+def _stretch(source: DriveCycle, rng, max_duration_s: float) -> tuple[int, int]:
+    """A stretch of ``source`` from one stop to a later one, at most ``max_duration_s``
+    long and with some driving in it (the first try that has, else the whole cycle)."""
+    stops = _stops(source)
+    for _ in range(50):
+        start = int(stops[rng.integers(len(stops))])
+        ends = stops[(stops > start) & (source.t_s[stops] - source.t_s[start] <= max_duration_s)]
+        if ends.size:
+            end = int(ends[rng.integers(ends.size)])
+            if source.t_s[end] - source.t_s[start] >= 30.0 and source.v_m_s[start:end + 1].max() > 0:
+                return start, end
+    return 0, len(source.t_s) - 1
+
+
+def trip(seed: int, names=None, max_duration_s: float = 1200.0) -> DriveCycle:
+    """A synthetic trip, deterministic in ``seed``: a stretch between two stops of a shipped
+    cycle (``names``: default all nine) of 30 s to ``max_duration_s``, its speed scaled by
+    0.8-1.05, sometimes joined to a second stretch, sometimes with GPS-like noise. Named
+    ``trip<seed>``; ``metadata["variant"]`` says how it was made."""
+    rng = np.random.default_rng(seed)
+    pool = list(names or shipped_names())
+    t_all, v_all, parts = [], [], []
+    for _ in range(1 + int(rng.random() < 0.3)):
+        source = get(pool[int(rng.integers(len(pool)))])
+        start, end = _stretch(source, rng, max_duration_s)
+        scale = float(rng.uniform(0.8, 1.05))
+        t_all.append(source.t_s[start:end + 1] - source.t_s[start] + (t_all[-1][-1] + 1.0 if t_all else 0.0))
+        v_all.append(source.v_m_s[start:end + 1] * scale)
+        parts.append({"of": source.name, "from_s": float(source.t_s[start]), "to_s": float(source.t_s[end]),
+                      "speed_scale": scale})
+    v = np.concatenate(v_all)
+    noise_kmh = TEST_SET_NOISE_KMH if rng.random() < 0.3 else 0.0
+    if noise_kmh:
+        v = np.where(v > 0, np.maximum(v + rng.normal(0.0, noise_kmh / KMH_PER_M_S, size=v.size), 0.0), 0.0)
+    return DriveCycle(f"trip{seed}", np.concatenate(t_all), v,
+                      metadata={"variant": {"op": "trip", "seed": int(seed), "parts": parts, "noise_kmh": noise_kmh}})
+
+
+def write_csv(cycle: DriveCycle, path) -> None:
+    """``cycle`` as a cycle file (``t_s,v_kmh``, docs/cycles.md) that `load_csv` reads back."""
+    from pathlib import Path
+
+    rows = "\n".join(f"{t:.3f},{v * KMH_PER_M_S:.4f}" for t, v in zip(cycle.t_s, cycle.v_m_s))
+    Path(path).write_text("t_s,v_kmh\n" + rows + "\n", encoding="utf-8")

@@ -153,6 +153,26 @@ def study_cycles(args) -> tuple[list, list]:
     return [piece for name in names for piece in prepared(args, drive_cycles.get(name))], files
 
 
+def cycle_dir_from_args(args) -> tuple[list, list[dict]]:
+    """The traces of --cycle-dir (a folder or a glob), each prepared as the trace options
+    say; a file that cannot be read or prepared is a problem ``{"file", "reason"}``, and
+    the rest go on. A note on stderr per problem."""
+    import drive_cycles
+
+    if not getattr(args, "cycle_dir", None):
+        return [], []
+    cycles, problems = drive_cycles.load_dir(args.cycle_dir)
+    pieces = []
+    for cycle in cycles:
+        try:
+            pieces += prepared(args, cycle)
+        except drive_cycles.CycleError as exc:
+            problems.append({"file": cycle.metadata.get("file", cycle.name), "reason": str(exc)})
+    for p in problems:
+        print(f"cvpst: skipped {p['file']}: {p['reason']}", file=sys.stderr)
+    return pieces, problems
+
+
 def cycle_from_args(args):
     """The one cycle of --cycle/--cycle-file (prepared); a trace split into several pieces is
     refused here, naming them."""

@@ -35,6 +35,13 @@ def add_arguments(p):
     p.add_argument("--maps", default="missing", choices=["missing", "always", "never"],
                    help="thesis-style efficiency maps: draw when missing (default), always, never")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--cycle-dir", metavar="DIR|GLOB", default=None,
+                   help="every trace of a folder (its *.csv) or a glob ('trips/*.csv'), e.g. a fleet's logged trips; "
+                        "a file that cannot be read is reported in the study and skipped; the trips are followed as "
+                        "closely as the car can (--allow-trace-miss), those with a miss counted apart in fleet.csv")
+    p.add_argument("--fleet-reference", metavar="LAYOUT", default=None,
+                   help="the layout each trip's saving is taken against in fleet.csv (default: shaft_cvt if "
+                        "compared, else the first of --layouts)")
     p.add_argument("--final-drive", default="rule", metavar="rule|VALUE|equal:METRIC",
                    help="the final drive of every layout: the vehicle's rule (default), one ratio for all, or sized "
                         "for equal performance, e.g. equal:max_launch_accel_m_s2 or equal:t_0_100_s (both comparisons "
@@ -56,14 +63,22 @@ def run(args) -> int:
     from cvpst.commands.common import study_cycles, vehicle_from_args
     from cvpst.compare import compare
 
+    from cvpst.commands.common import cycle_dir_from_args
+
     vehicle = vehicle_from_args(args)
     cycles, cycle_files = study_cycles(args)
+    trips, skipped = cycle_dir_from_args(args)
+    if args.cycle_dir and not trips:
+        from cvpst.compare import CompareError
+        raise CompareError(f"compare: no usable trace in --cycle-dir {args.cycle_dir} ({len(skipped)} skipped)")
+    cycle_files = [*cycle_files, *trips]
     table = compare(cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
                     cycle_files=cycle_files, vehicle=vehicle,
-                    allow_trace_miss=True if args.allow_trace_miss else None, retry_failed=args.retry_failed,
+                    allow_trace_miss=True if args.allow_trace_miss or args.cycle_dir else None, retry_failed=args.retry_failed,
                     trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps,
                     final_drive=args.final_drive, min_top_speed_kmh=args.min_top_speed_kmh,
-                    final_drive_reference=args.final_drive_reference)
+                    final_drive_reference=args.final_drive_reference, skipped_cycles=skipped,
+                    fleet_reference=args.fleet_reference)
     print_table(table)
     print(f"{args.out}/report.md, report.html, comparison.csv, figures/")
     failed = table[~table["success"]]

@@ -1,0 +1,89 @@
+"""A fleet of logged trips through `cvpst compare --cycle-dir` (issue #16 B): a bad file
+skipped and named, fleet.csv equal to the figures recomputed from the per-trip rows, and a
+rerun that reuses every trip and counts none twice."""
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cvpst.cli import main
+from cvpst.fleet import COLUMNS
+from drive_cycles.variants import trip, write_csv
+
+SEEDS = (0, 5, 7, 9, 12)  # short trips (83-250 s): a quick study
+LAYOUTS = ("modified_cvpst", "direct_drive_cvpst")
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("fleet")
+    trips = root / "trips"
+    trips.mkdir()
+    for seed in SEEDS:
+        write_csv(trip(seed), trips / f"trip{seed}.csv")
+    (trips / "broken.csv").write_text("t_s,v_kmh\n0,0\n1,abc\n2,3\n", encoding="utf-8")
+    out = root / "out"
+    argv = ["compare", "--cycle-dir", str(trips), "--layouts", ",".join(LAYOUTS), "--out", str(out),
+            "--no-progress", "--jobs", "1", "--maps", "never"]
+    assert main(argv) == 0
+    return out, argv
+
+
+def test_every_readable_trip_is_compared_and_the_bad_file_named(study):
+    out, _ = study
+    table = pd.read_csv(out / "comparison.csv")
+    assert sorted(set(table.cycle)) == sorted(f"trip{s}" for s in SEEDS)
+    assert len(table) == len(SEEDS) * len(LAYOUTS) and table.success.all()
+    # trips 9 and 12 launch more steeply than a CVPST can: followed as closely as it can, counted apart
+    missed = table[table.trace_miss_count > 0]
+    assert set(missed.cycle) == {"trip9", "trip12"}
+    fleet = pd.read_csv(out / "fleet.csv").set_index("layout")
+    assert (fleet.trips_with_miss == 2).all() and (fleet.trips == len(SEEDS) - 2).all()
+    skipped = json.loads((out / "study.json").read_text())["skipped_cycles"]
+    assert [p["file"].endswith("broken.csv") for p in skipped] == [True]
+    assert "line 3" in skipped[0]["reason"]  # the row of the problem
+    assert "broken.csv" in (out / "report.md").read_text()
+
+
+def test_fleet_figures_are_the_totals_over_the_trips(study):
+    out, _ = study
+    table = pd.read_csv(out / "comparison.csv")
+    fleet = pd.read_csv(out / "fleet.csv").set_index("layout")
+    assert list(pd.read_csv(out / "fleet.csv").columns) == list(COLUMNS)
+    # litres per gram of fuel, from any one row (the table's own unit conversion)
+    r = table.iloc[0]
+    litres_per_g = r.fuel_L_per_100km / 100.0 * r.distance_km / r.fuel_g
+    reference = "modified_cvpst"  # no shaft_cvt in the study: the first layout
+    ref = table[table.layout == reference].set_index("cycle").fuel_g
+    for layout in LAYOUTS:
+        rows = table[(table.layout == layout) & (table.trace_miss_count == 0)]
+        assert fleet.loc[layout, "trips"] == len(rows)
+        assert fleet.loc[layout, "distance_km"] == pytest.approx(rows.distance_km.sum())
+        total = 100.0 * rows.fuel_g.sum() * litres_per_g / rows.distance_km.sum()
+        assert fleet.loc[layout, "fuel_L_per_100km"] == pytest.approx(total, rel=1e-9)
+        saving = 100.0 * (1.0 - rows.fuel_g.to_numpy() / ref.loc[rows.cycle].to_numpy())
+        assert fleet.loc[layout, "saving_median_percent"] == pytest.approx(np.median(saving), abs=1e-9)
+    assert fleet.loc[reference, "saving_median_percent"] == pytest.approx(0.0, abs=1e-12)
+    assert fleet.loc["direct_drive_cvpst", "saving_median_percent"] > 0  # the direct drive wastes less
+
+
+def test_a_rerun_after_a_lost_trip_gives_the_same_numbers_and_no_duplicate(study):
+    out, argv = study
+    before = pd.read_csv(out / "fleet.csv")
+    lost = next((out / "pairs").glob("trip5__direct_drive_cvpst*"))
+    shutil.rmtree(lost)  # a trip whose worker was killed: its folder never completed
+    assert main(argv) == 0
+    after = pd.read_csv(out / "fleet.csv")
+    pd.testing.assert_frame_equal(before, after)
+    table = pd.read_csv(out / "comparison.csv")
+    assert not table.duplicated(["cycle", "layout"]).any() and len(table) == len(SEEDS) * len(LAYOUTS)
+
+
+def test_a_cycle_dir_with_nothing_usable_is_refused(tmp_path, capsys):
+    (tmp_path / "t").mkdir()
+    (tmp_path / "t" / "bad.csv").write_text("nonsense\n", encoding="utf-8")
+    assert main(["compare", "--cycle-dir", str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    assert "no usable trace" in capsys.readouterr().err
+    assert main(["compare", "--cycle-dir", str(tmp_path / "none"), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
