@@ -12,6 +12,8 @@ comparison.csv. Per layout (`fleet_table`):
   the trips both followed;
 * ``trips_with_miss``: trips on which the layout missed the trace, counted apart (left out
   of every figure above, where the fuel of a missed demand would flatter it).
+
+A study of several model variants aggregates its first (`--model`'s first name).
 """
 from __future__ import annotations
 
@@ -32,9 +34,18 @@ def reference_layout(layouts, wanted: str | None = None) -> str:
     return "shaft_cvt" if "shaft_cvt" in layouts else layouts[0]
 
 
+def _one_model(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the study's first model variant (a fleet is of one model; comparing
+    model variants is comparison.csv's job)."""
+    if "model" not in table or table.empty:
+        return table
+    return table[table["model"] == table["model"].iloc[0]]
+
+
 def trip_savings(table: pd.DataFrame, reference: str) -> pd.DataFrame:
     """Per (trip, layout) followed by both it and the reference: the saving against the
-    reference, % and the trip's mean speed, km/h."""
+    reference, % and the trip's mean speed, km/h (the first model variant's rows)."""
+    table = _one_model(table)
     ok = table[table["success"] & (table["trace_miss_count"].fillna(0) == 0)]
     ref = ok[ok["layout"] == reference].set_index("cycle")["fuel_L_per_100km"]
     rows = ok[ok["cycle"].isin(ref.index)].copy()
@@ -44,7 +55,8 @@ def trip_savings(table: pd.DataFrame, reference: str) -> pd.DataFrame:
 
 
 def fleet_table(table: pd.DataFrame, reference: str) -> pd.DataFrame:
-    """fleet.csv from comparison.csv's rows (module docstring)."""
+    """fleet.csv from comparison.csv's rows (module docstring; the first model variant's)."""
+    table = _one_model(table)
     savings = trip_savings(table, reference)
     rows = []
     for layout, group in table.groupby("layout", sort=False):
