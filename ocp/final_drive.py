@@ -80,7 +80,7 @@ def parse_final_drive(text) -> tuple[str, float | str | None]:
     if text.startswith("equal:"):
         metric = text[len("equal:"):]
         if metric not in METRICS:
-            raise ModelInputError("final drive: " + unknown_name_message("metric", metric, list(METRICS)))
+            raise ModelInputError("final drive: " + unknown_name_message(metric, list(METRICS), "performance metric"))
         return "equal", metric
     try:
         ratio = float(text)
@@ -111,7 +111,7 @@ def size_final_drives(layouts, metric: str, vehicle="reference", model="default"
     the vehicle's own final drive (module docstring); one row per layout, `COLUMNS`.
     ``floor_kmh``: the lowest top speed allowed (0: none beyond the rule's range)."""
     if metric not in METRICS:
-        raise ModelInputError("final drive: " + unknown_name_message("metric", metric, list(METRICS)))
+        raise ModelInputError("final drive: " + unknown_name_message(metric, list(METRICS), "performance metric"))
     if not (isinstance(floor_kmh, (int, float)) and math.isfinite(floor_kmh) and floor_kmh >= 0):
         raise ModelInputError(f"final drive: the top-speed floor must be a number >= 0 km/h, got {floor_kmh!r}")
     figure, sign = METRICS[metric]

@@ -16,7 +16,7 @@ def test_parse_final_drive_names_the_choices():
     assert parse_final_drive("rule") == ("rule", None)
     assert parse_final_drive("4.1") == ("value", 4.1)
     assert parse_final_drive("equal:t_0_100_s") == ("equal", "t_0_100_s")
-    with pytest.raises(ModelInputError, match="max_launch_accel_m_s2"):
+    with pytest.raises(ModelInputError, match="did you mean max_launch_accel_m_s2"):
         parse_final_drive("equal:max_launch_accel")  # the nearest name
     for bad in ("-2", "nan", "fast"):
         with pytest.raises(ModelInputError, match="final drive"):
