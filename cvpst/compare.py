@@ -23,22 +23,20 @@ and settings; a run asking for others is refused
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import os
 import shutil
-import signal
+import socket
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 import drive_cycles
+from cvpst.executor import StudyInputError, check_scheduler, reach, run_dask
 from cvpst.study_io import as_list as _as_list, code_sha256, \
     differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
     safe_name, settings_dict as _settings_dict, study_vehicle, summary_columns, vehicle_record, with_vehicle_digest, \
@@ -128,34 +126,6 @@ class _Task:
                 "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": self.cycle.trace_sha256}
 
 
-#: in a worker process of the pool: solving a pair now / interrupted (Ctrl-C), take no more
-_BUSY = False
-_STOPPING = False
-
-
-def _on_interrupt(signum, frame) -> None:
-    """SIGINT in a worker: the pair being solved stops (its temporary folder is removed) and
-    no other starts; an idle worker ignores it (the parent shuts the pool down)."""
-    global _BUSY, _STOPPING
-    _STOPPING = True
-    if _BUSY:
-        _BUSY = False
-        raise KeyboardInterrupt
-
-
-def _worker_init() -> None:
-    signal.signal(signal.SIGINT, _on_interrupt)
-
-
-def _interrupt_workers(pool: ProcessPoolExecutor | None) -> None:
-    """Pass an interrupt of this process on to the pool's workers (a terminal's Ctrl-C
-    reaches them itself; ``kill -INT`` of this process does not)."""
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, ValueError, AttributeError):
-            if process.is_alive():
-                os.kill(process.pid, signal.SIGINT)
-
-
 def _write_pair(task: _Task, write) -> dict:
     """``write(folder) -> record`` into a temporary folder that becomes the pair's folder
     when complete (`ocp.files.atomic_folder`; pair.json is written last)."""
@@ -169,19 +139,12 @@ def _run_pair(task: _Task) -> dict:
     """Optimise one pair into its folder. An exception of the solve is the pair's result
     (recorded); one of the disk (`OSError`, an `ocp.files.OutputError` naming the pair) or
     an interrupt stops the study, nothing recorded."""
-    global _BUSY
-    if _STOPPING:
-        raise KeyboardInterrupt
-    _BUSY = True
-    try:
-        return _write_pair(task, lambda tmp: _solve_pair(task, tmp))
-    finally:
-        _BUSY = False
+    return _write_pair(task, lambda tmp: _solve_pair(task, tmp))
 
 
 def _solve_pair(task: _Task, tmp: Path) -> dict:
     record = {"format": STUDY_FORMAT, **task.key(), "pair": task.name, "started": _now(),
-              "code_sha256": code_sha256()}
+              "code_sha256": code_sha256(), "worker": f"{socket.gethostname()}:{os.getpid()}"}
     t0 = time.perf_counter()
     try:
         solution = optimise(task.cycle, task.layout, solver=task.solver, model=task.model, vehicle=task.vehicle,
@@ -208,22 +171,6 @@ def _record_crash(task: _Task, message: str) -> dict:
     record = {"format": STUDY_FORMAT, **task.key(), "pair": task.name, "success": False,
               "error": message, "error_type": "WorkerCrash", "wall_time_s": math.nan, "finished": _now()}
     return _write_pair(task, lambda tmp: record)
-
-
-def _run_isolated(task: _Task) -> dict:
-    """One pair in a process of its own (after a crash broke the shared pool)."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=_context(), initializer=_worker_init) as pool:
-        try:
-            return pool.submit(_run_pair, task).result()
-        except BrokenProcessPool:
-            return _record_crash(task, "the worker process died while solving this pair (crash in native code?)")
-
-
-def _context():
-    import multiprocessing
-
-    # spawn: a clean interpreter per worker (no forked CasADi/BLAS threads)
-    return multiprocessing.get_context("spawn")
 
 
 # --- the study -----------------------------------------------------------------------
@@ -280,12 +227,13 @@ def _clean_temporaries(pairs_dir: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
-def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, solver: str = "dp",
+def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None = None, solver: str = "dp",
             models="default", *, cycle_files=(), vehicle="reference", settings: OCPSettings | None = None,
             allow_trace_miss: bool | None = None, retry_failed: bool = False, trace_cycle: str | None = None,
             progress: bool = False, report: bool = True, thesis_maps: str = "missing", final_drive="rule",
             min_top_speed_kmh: float | None = None, final_drive_reference: str = "shaft_cvt",
-            final_drives: dict | None = None, skipped_cycles=(), fleet_reference: str | None = None) -> pd.DataFrame:
+            final_drives: dict | None = None, skipped_cycles=(), fleet_reference: str | None = None,
+            scheduler="local", workers: int | None = None) -> pd.DataFrame:
     """Optimise every (cycle, layout, model) pair into ``out_dir``; return comparison.csv's table.
 
     ``cycles``: shipped names, `DriveCycle` objects, ``"all"`` or None (all shipped
@@ -294,8 +242,12 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
     included); ``models``: ``"default"``, ``"fox2003"`` or a list. ``allow_trace_miss``:
     None lets `TRACE_MISS_CYCLES` (US06) follow the trace as closely as the car can and
     refuses a miss on every other cycle (a failed pair); True/False for every cycle.
-    Saved pairs are reused (``retry_failed``: failed ones are solved again); ``jobs`` > 1
-    solves pairs in that many processes. ``report``: write report.md/html and figures
+    Saved pairs are reused (``retry_failed``: failed ones are solved again). The pairs run
+    on Dask as a sweep's cases do (`cvpst.executor`): ``scheduler`` "local" (a local
+    cluster of ``workers`` processes; one worker: in this process), "serial" (this
+    process), a scheduler's address or a `distributed.Client`; ``jobs``: the older name of
+    ``workers``. Remote workers write the pair folders themselves: ``out_dir`` must be on
+    a file system they share. ``report``: write report.md/html and figures
     (`write_report`, ``thesis_maps`` passed on). The returned table holds every pair of
     the directory, those of earlier runs included.
 
@@ -320,12 +272,22 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
                                 min_top_speed_kmh=min_top_speed_kmh, jobs=jobs, solver=solver, models=models,
                                 cycle_files=cycle_files, vehicle=vehicle, settings=settings,
                                 allow_trace_miss=allow_trace_miss, retry_failed=retry_failed,
-                                trace_cycle=trace_cycle, progress=progress, report=report, thesis_maps=thesis_maps)
+                                trace_cycle=trace_cycle, progress=progress, report=report, thesis_maps=thesis_maps,
+                                scheduler=scheduler, workers=workers)
     if min_top_speed_kmh is not None:
         raise CompareError("compare: min_top_speed_kmh (--min-top-speed-kmh) goes with final_drive equal:METRIC")
     check_solver(solver, error=CompareError)
-    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
-        raise CompareError(f"compare: jobs must be a whole number >= 1, got {jobs!r}")
+    if jobs is not None and workers is not None and jobs != workers:
+        raise CompareError(f"compare: jobs ({jobs!r}) and workers ({workers!r}) name one thing; give one")
+    workers = workers if workers is not None else jobs if jobs is not None else 1
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise CompareError(f"compare: workers must be a whole number >= 1, got {workers!r}")
+    try:
+        address = check_scheduler(scheduler, "compare")
+    except StudyInputError as exc:
+        raise CompareError(str(exc)) from None
+    # one worker on this machine: the pairs in this process (no cluster to start)
+    serial = scheduler == "serial" or (scheduler == "local" and workers == 1)
     if allow_trace_miss is not None:
         flag(allow_trace_miss, "compare: allow_trace_miss")
     for name, value in (("retry_failed", retry_failed), ("progress", progress), ("report", report)):
@@ -400,39 +362,30 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int = 1, sol
         with atomic_file(out / "steady_1to1.csv") as tmp:
             steady_table().to_csv(tmp, index=False, float_format="%.17g")
 
-    # longest cycles first: the pool's last pairs are then the short ones
+    # longest cycles first: the last tasks are then the short ones
     todo.sort(key=lambda t: -t.cycle.duration_s)
-    pool = (ProcessPoolExecutor(max_workers=jobs, mp_context=_context(), initializer=_worker_init)
-            if jobs > 1 and todo else None)
+    if todo and not serial:
+        reach(scheduler, address, "compare")
     try:
-        maps = None
-        if pool is not None and report and thesis_maps != "never":
-            # the thesis-style maps are model maps, not results: drawn while the pairs solve
-            from cvpst.report import draw_thesis_maps
-
-            maps = pool.submit(draw_thesis_maps, out / "figures", thesis_maps)
-        usable = _run_all(todo, len(tasks), pool, progress)
-        if maps is not None:
-            try:
-                maps.result()
-                thesis_maps = "missing"  # drawn: the report takes them as they are
-            except Exception:  # noqa: BLE001 - the report draws them itself then
-                pass
-        if report:
-            write_report(out, thesis_maps=thesis_maps, executor=pool if usable else None)
+        _run_all(todo, len(tasks), scheduler if not serial else "serial", workers, progress)
     except KeyboardInterrupt:
-        _interrupt_workers(pool)
+        _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
         raise
-    finally:
-        if pool is not None:
-            # on an interrupt (Ctrl-C) drop the queued pairs instead of solving them all first;
-            # the running ones stop on their own SIGINT and leave only temporaries
-            pool.shutdown(wait=False, cancel_futures=True)
+    if report:
+        write_report(out, thesis_maps=thesis_maps)
     return results_table(out)
 
 
-def _run_all(todo: list[_Task], total: int, pool: ProcessPoolExecutor | None, show: bool) -> bool:
-    """Solve the pairs (in ``pool`` if given, else here); False if a worker process died."""
+def _lost_pair(task: _Task, exc: BaseException) -> dict:
+    """A pair whose task did not return (its worker died, the scheduler gave up): recorded
+    from the client, as failed."""
+    reason = str(exc) or type(exc).__name__
+    return _record_crash(task, f"the worker died or the task was lost while solving this pair ({reason})")
+
+
+def _run_all(todo: list[_Task], total: int, scheduler, workers, show: bool) -> None:
+    """Solve the pairs: here (``scheduler`` "serial"), else on Dask (`cvpst.executor.run_dask`,
+    the engine of the sweeps); a disk's fault in a worker stops the study."""
     with _progress(show) as bar:
         done0 = total - len(todo)
         job = bar.add_task(f"pairs ({done0} reused)" if done0 else "pairs", total=total, completed=done0)
@@ -441,27 +394,15 @@ def _run_all(todo: list[_Task], total: int, pool: ProcessPoolExecutor | None, sh
             state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
             bar.update(job, advance=1, description=f"{record['pair']}: {state}")
 
-        if pool is None or len(todo) <= 1:
+        if not todo:
+            return
+        if scheduler == "serial":
             for task in todo:
                 bar.update(job, description=f"{task.name} ...")
                 finished(_run_pair(task))
-            return True
-        unfinished = list(todo)
-        futures = {pool.submit(_run_pair, task): task for task in todo}
-        for future in as_completed(futures):
-            try:
-                record = future.result()
-            except BrokenProcessPool:
-                break
-            unfinished.remove(futures[future])
-            finished(record)
-        # a worker died (native crash): the rest one by one, each in its own process
-        for task in unfinished:
-            if (Path(task.pairs_dir) / task.name / "pair.json").exists():
-                finished(_read_json(Path(task.pairs_dir) / task.name / "pair.json"))
-                continue
-            finished(_run_isolated(task))
-        return not unfinished
+            return
+        run_dask(todo, _run_pair, finished, _lost_pair, scheduler, workers, name=lambda t: f"pair-{t.name}",
+                 who="compare", preload="cvpst.compare", raising=(OSError,))
 
 
 def _canonical_cycle(name: str) -> str:

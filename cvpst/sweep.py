@@ -28,9 +28,7 @@ import contextlib
 import dataclasses
 import math
 import os
-import signal
 import socket
-import threading
 import time
 import traceback
 import warnings
@@ -56,10 +54,12 @@ from cvpst.study_io import (
     with_vehicle_digest,
     write_json_atomic,
 )
+from cvpst.executor import (MMAP_THRESHOLD_BYTES, WORKER_ENV, SchedulerError, StudyInputError,
+                            check_scheduler as _check_scheduler, local_cluster, reach, run_dask)
 from drive_cycles import DriveCycle
 from models.compiled import interpreted
 from models.checks import flag, instance, number
-from models.errors import InputTypeError, ModelInputError
+from models.errors import ModelInputError
 from models.vehicle_file import VehicleSpec
 from models.parameters import VARIANTS
 from models.parameters_base import unknown_name_message
@@ -69,7 +69,8 @@ from ocp import OCPSettings, check_solver, optimise
 from ocp import design as D
 from ocp.files import atomic_folder, check_writable
 
-__all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_scheduler", "best_designs",
+__all__ = ["SWEEP_FORMAT", "CaseTask", "SchedulerError", "SweepError", "check_scheduler", "local_cluster",
+           "best_designs",
            "design_points", "factorial", "latin_hypercube",
            "list_params", "local_cluster", "parse_param", "parse_params", "parse_values", "plan", "plot_results",
            "results_table", "run_case", "sweep", "sweep_info", "write_results"]
@@ -79,13 +80,6 @@ SWEEP_FORMAT = 1
 #: keys of sweep.json that a resumed sweep must ask for unchanged
 STUDY_KEY = ("format", "parameters", "samples", "seed", "cycles", "layouts", "solver", "model", "vehicle",
              "vehicle_sha256", "settings", "allow_trace_miss", "performance")
-#: environment of the local cluster's workers: one BLAS/OpenMP thread per process (one
-#: case per worker process; more threads would oversubscribe the cores)
-WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-              "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
-#: glibc's mmap threshold, bytes: its dynamic maximum on 64-bit systems (32 MiB), fixed in
-#: the workers (see `_tune_malloc`)
-MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024
 #: number columns of a case record and of results.csv, after the parameters
 #: the performance figures a case may carry (`performance`: "steady" the first three, "all"
 #: with the minimum times; `ocp.performance`); NaN where not computed
@@ -101,58 +95,19 @@ NUMBERS = (["fuel_g", "fuel_L_per_100km", "co2_g_per_km", "distance_km", "durati
            + list(PERFORMANCE_NUMBERS))
 
 
-class SweepError(ModelInputError):
+class SweepError(StudyInputError):
     """A sweep that cannot run as asked: a bad --param, a sweep directory holding another
     study, a directory that is not a sweep."""
 
 
-class SchedulerError(ConnectionError):
-    """The Dask scheduler of a sweep cannot be reached (an environmental fault, not bad input)."""
-
-
-#: protocols of a scheduler's address that carry a host and a port
-_HOST_PORT_PROTOCOLS = ("tcp", "tls", "ws", "wss")
-#: how long to wait for a scheduler to answer, s
-CONNECT_TIMEOUT_S = 10.0
-
-
 def check_scheduler(scheduler) -> tuple[str, int] | None:
-    """Refuse a ``scheduler`` that is none of 'local', 'serial', a `distributed.Client` or
-    an address ([protocol://]host:port) with `SweepError`; return (host, port) of an address
-    with both, else None."""
-    if not isinstance(scheduler, str):
-        from distributed import Client
-
-        if isinstance(scheduler, Client):
-            return None
-        raise InputTypeError(f"sweep: scheduler must be 'local', 'serial', a scheduler's address or a "
-                             f"distributed.Client, got {type(scheduler).__name__} {scheduler!r}")
-    if scheduler in ("local", "serial"):
-        return None
-    protocol, sep, rest = scheduler.strip().partition("://")
-    if not sep:
-        protocol, rest = "tcp", scheduler.strip()
-    host, colon, port = rest.rpartition(":")
-    host = host.strip("[]")
-    if protocol in _HOST_PORT_PROTOCOLS and colon and host and port.isdigit() and 0 < int(port) < 65536:
-        return host, int(port)
-    if protocol in ("inproc", "ucx") and rest:
-        return None
-    raise SweepError(f"sweep: scheduler must be 'local', 'serial' or a Dask scheduler's address such as "
-                     f"tcp://host:8786, got {scheduler!r}")
-
-
-def _reach(scheduler, where: tuple[str, int] | None) -> None:
-    """A quick connection to the scheduler's host and port (`SchedulerError` within seconds
-    where Dask's client would retry for half a minute)."""
-    if where is None:
-        return
+    """`cvpst.executor.check_scheduler` for a sweep (its errors `SweepError`)."""
     try:
-        socket.create_connection(where, timeout=CONNECT_TIMEOUT_S).close()
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise SchedulerError(f"sweep: cannot reach the Dask scheduler at {scheduler} ({reason}); start it "
-                             "(`dask scheduler`) or run on this machine with --scheduler local") from None
+        return _check_scheduler(scheduler, "sweep")
+    except StudyInputError as exc:
+        if isinstance(exc, SweepError):
+            raise
+        raise SweepError(str(exc)) from None
 
 
 # --- parameters and design points ------------------------------------------------------
@@ -539,7 +494,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
         if retry_failed and not saved.get("success", False):
             todo.append(task)
     if todo:
-        _reach(scheduler, address)
+        reach(scheduler, address, "sweep")
     check_writable(cases_dir, "sweep")  # before any case runs
     _clean_temporaries(cases_dir)
     write_json_atomic(out / "sweep.json", {**study, "require": [r.text for r in requirements], "updated": now()})
@@ -572,85 +527,7 @@ def _run(todo: list[CaseTask], total: int, cases_dir: Path, scheduler, workers, 
                 bar.update(job, description=f"{task.case_id} ...")
                 store(run_case(task))
             return
-        _run_dask(todo, scheduler, workers, store)
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    """SIGINT ignored while the local cluster starts its worker processes, which inherit
-    that: a Ctrl-C then reaches this process alone, which stops the sweep and closes the
-    cluster (the workers would each print a KeyboardInterrupt traceback)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, before)
-
-
-def local_cluster(workers: int):
-    """The `distributed.LocalCluster` of ``scheduler="local"``: ``workers`` processes of one
-    thread each, single-threaded BLAS/OpenMP (`WORKER_ENV`) and glibc's mmap threshold at
-    its dynamic maximum (`_tune_malloc`) set before the processes start, this module
-    imported at the workers' start (not in the first case), SIGINT ignored by the workers
-    (`_sigint_ignored`), no dashboard, quiet logs."""
-    import logging
-
-    import dask.config
-    from distributed import LocalCluster
-
-    key = "distributed.nanny.pre-spawn-environ"
-    environ = {**dask.config.get(key, {}), **WORKER_ENV, "MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES)}
-    with dask.config.set({key: environ}), _sigint_ignored():  # read by each nanny as the cluster starts
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                            silence_logs=logging.ERROR, preload=["cvpst.sweep"])
-
-
-def _run_dask(todo: list[CaseTask], scheduler, workers, store) -> None:
-    """One Dask task per case, gathered with `as_completed`; a cluster made here is closed here."""
-    from distributed import Client, as_completed
-
-    cluster = client = None
-    if isinstance(scheduler, Client):
-        client = scheduler
-    elif isinstance(scheduler, str) and scheduler == "local":
-        cluster = local_cluster(workers or min(os.cpu_count() or 1, len(todo)))
-        client = Client(cluster)
-    elif isinstance(scheduler, str) and scheduler:
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
-        except (OSError, TimeoutError) as exc:
-            reason = str(exc) or type(exc).__name__
-            raise SchedulerError(f"sweep: cannot connect to the Dask scheduler at {scheduler} ({reason}); is it a Dask "
-                                 "scheduler?") from None
-    else:
-        raise SweepError(f"sweep: scheduler must be 'local', 'serial', a scheduler address or a Client, "
-                         f"got {scheduler!r}")
-    futures = {}
-    try:
-        for task in todo:
-            futures[client.submit(run_case, task, pure=False, key=f"sweep-case-{task.case_id}-{os.urandom(4).hex()}")] \
-                = task
-        for future in as_completed(futures):
-            task = futures.pop(future)
-            if future.status == "finished":
-                store(future.result())
-            else:  # the task raised outside run_case (its worker died, ...) or was cancelled
-                try:
-                    exc = future.exception()
-                except BaseException as cancelled:  # noqa: BLE001 - CancelledError
-                    exc = cancelled
-                store(_lost(task, exc))
-            future.release()
-    finally:
-        if futures:  # interrupted: drop what is queued (the stored cases stay)
-            client.cancel(list(futures))
-        if client is not scheduler:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        run_dask(todo, run_case, store, _lost, scheduler, workers, name=lambda t: f"case-{t.case_id}", who="sweep")
 
 
 # --- results from the stored cases ---------------------------------------------------------

@@ -23,9 +23,13 @@ def add_arguments(p):
     add_vehicle_argument(p, " of every pair")
     p.add_argument("--out", metavar="DIR", default="out/compare",
                    help="study directory (default out/compare); finished pairs in it are reused")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
-                   help="pairs solved in parallel processes (default: the machine's CPU count, here "
-                        f"{os.cpu_count() or 1}; 1: in this process)")
+    p.add_argument("--workers", "--jobs", dest="workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="worker processes of the local Dask cluster (default: the machine's CPU count, here "
+                        f"{os.cpu_count() or 1}; 1: in this process); --jobs is its older name")
+    p.add_argument("--scheduler", default="local", metavar="local|serial|ADDRESS",
+                   help="where the pairs run: a local Dask cluster (default), this process (serial), or a running "
+                        "Dask scheduler's address, e.g. tcp://host:8786 (workers started with `dask worker`; the "
+                        "study folder on a file system they share)")
     p.add_argument("--allow-trace-miss", action="store_true",
                    help="follow every cycle as closely as the car can (default: only us06; a miss elsewhere fails "
                         "the pair)")
@@ -72,7 +76,7 @@ def run(args) -> int:
         from cvpst.compare import CompareError
         raise CompareError(f"compare: no usable trace in --cycle-dir {args.cycle_dir} ({len(skipped)} skipped)")
     cycle_files = [*cycle_files, *trips]
-    table = compare(cycles, args.layouts, args.out, jobs=args.jobs, solver=args.solver, models=args.model,
+    table = compare(cycles, args.layouts, args.out, workers=args.workers, scheduler=args.scheduler, solver=args.solver, models=args.model,
                     cycle_files=cycle_files, vehicle=vehicle,
                     allow_trace_miss=True if args.allow_trace_miss or args.cycle_dir else None, retry_failed=args.retry_failed,
                     trace_cycle=args.trace_cycle, progress=not args.no_progress, thesis_maps=args.maps,

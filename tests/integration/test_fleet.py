@@ -87,3 +87,49 @@ def test_a_cycle_dir_with_nothing_usable_is_refused(tmp_path, capsys):
     assert main(["compare", "--cycle-dir", str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
     assert "no usable trace" in capsys.readouterr().err
     assert main(["compare", "--cycle-dir", str(tmp_path / "none"), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+
+
+def _wait_for(path, seconds=60.0):
+    import time
+
+    t0 = time.monotonic()
+    while not path.exists():
+        assert time.monotonic() - t0 < seconds, f"{path} did not appear"
+        time.sleep(0.2)
+
+
+def test_the_same_study_through_a_scheduler_and_workers_started_apart(study, tmp_path):
+    """A Dask scheduler and two workers started as separate processes with Dask's own
+    commands (the way a cluster is used); the study through --scheduler ADDRESS gives the
+    same numbers as in one process."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out, argv = study
+    dask = str(Path(sys.executable).with_name("dask"))
+    info = tmp_path / "scheduler.json"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(info), "--no-dashboard", "--port", "0"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)]
+    try:
+        _wait_for(info)
+        address = json.loads(info.read_text())["address"]
+        procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      env=env, start_new_session=True))
+        remote = tmp_path / "remote"
+        args = [a if a != str(out) else str(remote) for a in argv]
+        i = args.index("--jobs")
+        args[i:i + 2] = ["--scheduler", address]
+        assert main(args) == 0
+        local, far = (pd.read_csv(d / "fleet.csv") for d in (out, remote))
+        pd.testing.assert_frame_equal(local, far)
+        workers = {json.loads(p.read_text())["worker"] for p in (remote / "pairs").glob("*/pair.json")}
+        assert workers and not any(w.endswith(f":{os.getpid()}") for w in workers)  # solved in the workers
+    finally:
+        for p in reversed(procs):
+            os.killpg(p.pid, signal.SIGTERM)
+            p.wait(timeout=30)
