@@ -122,10 +122,16 @@ def test_cli_performance_all_layouts_meets_the_issue(tmp_path):
     assert table.t_0_100_s.between(9.0, 18.0).all()
     assert (table[["t_0_100_forward_gap_percent", "t_80_120_forward_gap_percent"]].abs() <= 1.0).all().all()
     assert (table.max_launch_accel_m_s2 > 0).all()
-    for row in table.itertuples():  # the top speed where the road load meets the largest wheel power, within 5 %
+    for row in table.itertuples():
+        # the top speed: where the road load meets the largest wheel power (within 5 %), unless the
+        # engine reaches its maximum speed in the smallest ratio first (the final-drive rule puts
+        # that at 160 km/h; the lock-mode layouts' 50 kW would carry them to about 170 km/h)
         pt = powertrain(row.layout)
         a, b = 1.0, 100.0
         while b - a > 1e-4:
             m = 0.5 * (a + b)
             a, b = (m, b) if float(P.road_load_N(m, 0.0, pt)) * m < row.max_wheel_power_kW * 1e3 else (a, m)
-        assert row.top_speed_kmh == pytest.approx(a / M_S_PER_KMH, rel=0.05)
+        smallest = min(pt.ratio_range(m)[0] for m in pt.modes if m != "neutral")
+        geared = pt.engine.max_speed_rad_s * pt.vehicle.wheel_radius_m / (smallest * pt.driveline.final_drive_ratio)
+        assert row.top_speed_kmh == pytest.approx(min(a, geared) / M_S_PER_KMH, rel=0.05)
+        assert row.top_speed_kmh <= geared / M_S_PER_KMH * (1 + 1e-6)
