@@ -9,6 +9,7 @@ both give the same fleet.csv.
 """
 import argparse
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -16,6 +17,19 @@ import pandas as pd
 
 from cvpst.cli import main as cvpst
 from drive_cycles.variants import trip, write_csv
+
+
+def _peak_child_rss(stop: threading.Event, peak: dict) -> None:
+    """The largest resident memory of any child process (a Dask worker), sampled every 0.5 s."""
+    import psutil
+
+    me = psutil.Process()
+    while not stop.wait(0.5):
+        for child in me.children(recursive=True):
+            try:
+                peak["rss"] = max(peak.get("rss", 0), child.memory_info().rss)
+            except psutil.Error:
+                pass
 
 
 def main():
@@ -38,10 +52,15 @@ def main():
     times, fleets = {}, {}
     for jobs in (int(j) for j in args.jobs.split(",")):
         out = root / f"out{jobs}"
+        stop, peak = threading.Event(), {}
+        sampler = threading.Thread(target=_peak_child_rss, args=(stop, peak), daemon=True)
+        sampler.start()
         t0 = time.perf_counter()
         code = cvpst(["compare", "--cycle-dir", str(trips), "--layouts", args.layouts, "--out", str(out),
-                      "--jobs", str(jobs), "--no-progress", "--maps", "never"])
+                      "--workers", str(jobs), "--no-progress", "--maps", "never"])
         times[jobs] = time.perf_counter() - t0
+        stop.set()
+        print(f"jobs={jobs}: peak worker RSS {peak.get('rss', 0) / 2**20:.0f} MiB (0: solved in this process)")
         fleets[jobs] = pd.read_csv(out / "fleet.csv")
         print(f"jobs={jobs}: exit {code}, {times[jobs]:.0f} s", flush=True)
         print(fleets[jobs].to_string(index=False), flush=True)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import sys
 
 HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/html and figures"
@@ -57,7 +58,17 @@ def add_arguments(p):
                    help="with equal:METRIC: the layout whose figure the others are sized to (default shaft_cvt)")
 
 
-def print_table(table) -> None:
+#: the most pairs printed one by one; a larger study (a fleet) prints its fleet.csv
+PRINTED_PAIRS = 60
+
+
+def print_table(table, out) -> None:
+    if len(table) > PRINTED_PAIRS and (Path(out) / "fleet.csv").exists():
+        import pandas as pd
+
+        print(f"{len(table)} pairs; per layout (fleet.csv; every pair in comparison.csv):")
+        print(pd.read_csv(Path(out) / "fleet.csv").to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        return
     cols = ["cycle", "layout", "model", "success", "fuel_L_per_100km", "co2_g_per_km", "loss_total_kJ",
             "lock_time_fraction", "mode_switches", "trace_miss_count"]
     print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
@@ -83,7 +94,7 @@ def run(args) -> int:
                     final_drive=args.final_drive, min_top_speed_kmh=args.min_top_speed_kmh,
                     final_drive_reference=args.final_drive_reference, skipped_cycles=skipped,
                     fleet_reference=args.fleet_reference)
-    print_table(table)
+    print_table(table, args.out)
     print(f"{args.out}/report.md, report.html, comparison.csv, figures/")
     failed = table[~table["success"]]
     if len(failed):
