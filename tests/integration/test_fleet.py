@@ -133,3 +133,41 @@ def test_the_same_study_through_a_scheduler_and_workers_started_apart(study, tmp
         for p in reversed(procs):
             os.killpg(p.pid, signal.SIGTERM)
             p.wait(timeout=30)
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_fleet_study_killed_hard_part_way_resumes_to_the_same_numbers(study, tmp_path, workers):
+    """SIGKILL of the whole study (client and workers: no chance to clean up) once some trips
+    are done; the same command again finishes with the uninterrupted study's fleet.csv, no
+    trip twice and nothing half-written left."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.faults.faults_helpers import ROOT, cvpst, temporaries
+
+    out, argv = study
+    killed = tmp_path / "killed"
+    args = [a if a != str(out) else str(killed) for a in argv[1:]]
+    args[args.index("--jobs") + 1] = workers
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "cvpst.cli", "compare", *args], cwd=tmp_path, env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    pairs = killed / "pairs"
+    t0 = time.monotonic()
+    while not (pairs.is_dir() and len(list(pairs.glob("*/pair.json"))) >= 2):
+        assert p.poll() is None, "the study ended before it could be killed"
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+    done = len(list(pairs.glob("*/pair.json")))
+    assert done < len(SEEDS) * len(LAYOUTS)  # killed part way
+    again = cvpst("compare", *args, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(out / "fleet.csv"), pd.read_csv(killed / "fleet.csv"))
+    table = pd.read_csv(killed / "comparison.csv")
+    assert len(table) == len(SEEDS) * len(LAYOUTS) and not table.duplicated(["cycle", "layout"]).any()
+    assert temporaries(killed) == []
