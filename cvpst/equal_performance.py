@@ -92,12 +92,15 @@ def section_lines(out: Path, rule: pd.DataFrame) -> list[str]:
              f"or comes as near as it can with the top speed at or above {record['floor_kmh']:.1f} km/h (the floor: "
              "`--min-top-speed-kmh`, default the largest speed of the cycles). Sized pairs: "
              f"[{record['folder']}/]({record['folder']}/report.md).", "",
-             "| layout | final drive, rule | final drive, sized | " + f"{metric}, rule | {metric}, sized | "
-             "top speed sized, km/h | floor hit |", "|---|---|---|---|---|---|---|"]
+             "| layout | final drive, rule -> sized | " + f"{metric}, rule -> sized | "
+             "launch m/s^2, rule -> sized | grade at 50 km/h %, rule -> sized | top speed km/h, rule -> sized | "
+             "floor hit |", "|---|---|---|---|---|---|---|"]
     for r in sizing.itertuples():
-        lines.append(f"| {r.layout} | {r.rule_final_drive_ratio:.3f} | {r.final_drive_ratio:.3f} | "
-                     f"{r.metric_at_rule:.3f} | {r.metric_value:.3f} | {r.top_speed_kmh:.1f} | "
-                     f"{'yes' if r.floor_hit else 'no'} |")
+        lines.append(f"| {r.layout} | {r.rule_final_drive_ratio:.3f} -> {r.final_drive_ratio:.3f} | "
+                     f"{r.metric_at_rule:.3f} -> {r.metric_value:.3f} | "
+                     f"{r.launch_at_rule_m_s2:.2f} -> {r.launch_sized_m_s2:.2f} | "
+                     f"{r.grade_at_rule_percent:.1f} -> {r.grade_sized_percent:.1f} | "
+                     f"{r.top_speed_at_rule_kmh:.1f} -> {r.top_speed_kmh:.1f} | {'yes' if r.floor_hit else 'no'} |")
     lines += ["", f"Target: {float(sizing.target.iloc[0]):.3f} ({reference})." if len(sizing) else "", ""]
     # the fuel tables side by side
     lines += ["Fuel, L/100 km, at the rule's final drive and at the sized one:", "",

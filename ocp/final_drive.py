@@ -65,7 +65,8 @@ LOWEST_SHARE = 0.3
 RATIO_TOLERANCE = 1e-3
 #: the columns of the sizing table (final_drive.csv)
 COLUMNS = ("layout", "metric", "target", "rule_final_drive_ratio", "final_drive_ratio", "max_final_drive_ratio",
-           "metric_at_rule", "metric_value", "floor_kmh", "floor_hit", "top_speed_kmh")
+           "metric_at_rule", "metric_value", "floor_kmh", "floor_hit", "top_speed_kmh", "top_speed_at_rule_kmh",
+           "launch_at_rule_m_s2", "launch_sized_m_s2", "grade_at_rule_percent", "grade_sized_percent")
 
 
 def parse_final_drive(text) -> tuple[str, float | str | None]:
@@ -137,10 +138,14 @@ def size_final_drives(layouts, metric: str, vehicle="reference", model="default"
             ratio, reached = _solve(value, target, sign, lowest, min(highest, own / LOWEST_SHARE), own, at_own)
         floor_hit = bool(math.isfinite(highest) and ratio >= highest * (1 - RATIO_TOLERANCE)
                          and sign * (reached - target) < -1e-9 * max(abs(target), 1.0))
-        top = _top(powertrain(layout, model, with_final_drive(spec, ratio)))
+        sized = powertrain(layout, model, with_final_drive(spec, ratio))
         rows.append({"layout": layout, "metric": metric, "target": target, "rule_final_drive_ratio": own,
                      "final_drive_ratio": ratio, "max_final_drive_ratio": highest, "metric_at_rule": at_own,
-                     "metric_value": reached, "floor_kmh": floor_kmh, "floor_hit": floor_hit, "top_speed_kmh": top})
+                     "metric_value": reached, "floor_kmh": floor_kmh, "floor_hit": floor_hit, "top_speed_kmh": _top(sized),
+                     # the steady figures at both final drives: the performance table beside the fuel table
+                     "top_speed_at_rule_kmh": _top(pt), "launch_at_rule_m_s2": _launch(pt),
+                     "launch_sized_m_s2": _launch(sized), "grade_at_rule_percent": _grade(pt),
+                     "grade_sized_percent": _grade(sized)})
         if progress:
             progress(rows[-1])
     return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -43,6 +43,10 @@ def test_the_top_speed_floor_stops_the_final_drive_and_says_so():
     assert row.metric_value < row.target
     assert row.top_speed_kmh >= 120.0 - 0.05  # the floor holds (bisection tolerance of the top speed)
     assert row.metric_value > row.metric_at_rule  # and it comes as near as it can
+    # the performance table's launch is the one sized on, and the steeper grade comes with it
+    assert row.launch_sized_m_s2 == pytest.approx(row.metric_value)
+    assert row.grade_sized_percent > row.grade_at_rule_percent
+    assert row.top_speed_at_rule_kmh > row.top_speed_kmh
 
 
 def test_cli_compare_at_equal_launch_reports_both_rankings(tmp_path):
