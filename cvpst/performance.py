@@ -82,13 +82,13 @@ def _tractive_effort_figure(results, pt, path: Path) -> Path:
     return _save(fig, ax, path)
 
 
-def _acceleration_figure(results, forwards, path: Path) -> Path:
+def _acceleration_figure(results, path: Path) -> Path:
     from ocp.performance import RUNS_KMH
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
-    for i, (r, f) in enumerate(zip(results, forwards)):
-        s = r.runs["0_100"]
+    for i, r in enumerate(results):
+        s, f = r.runs["0_100"], r.forwards["0_100"]
         ax.plot(s.t_s, s.v_m_s / M_S_PER_KMH, color=f"C{i}", lw=2,
                 label=f"{s.layout}: {s.time_s:.2f} s ({'+'.join(s.sequence)})")
         ax.plot(f["t_s"], f["v_m_s"] / M_S_PER_KMH, color=f"C{i}", lw=1, ls="--")
@@ -103,8 +103,6 @@ def performance_study(layouts=None, vehicle="reference", out_dir="out/performanc
     """The performance of each of ``layouts`` (default: all) in ``vehicle``, written to
     ``out_dir`` at once (`ocp.files.atomic_folder`); returns the table of performance.csv.
     ``progress``: called with each layout's row as it is done."""
-    from models.forward import simulate_forward
-
     layouts = resolve_layouts(layouts, "performance", ModelInputError)
     if not (isinstance(intervals, int) and intervals >= 10):
         raise ModelInputError(f"performance: intervals must be an integer >= 10, got {intervals!r}")
@@ -112,14 +110,10 @@ def performance_study(layouts=None, vehicle="reference", out_dir="out/performanc
     pts = [powertrain(layout, model, spec) for layout in layouts]  # bad input refused before the work
     with atomic_folder(Path(out_dir), PERFORMANCE_NAMES, "cvpst performance") as stage:
         out = stage.path
-        results, forwards = [], []
+        results = []
         for pt in pts:
             r = performance(pt, intervals)
             results.append(r)
-            s = r.runs["0_100"]
-            forwards.append(simulate_forward(pt, s.t_s, s.modes, s.ratio, s.engine_torque_Nm, s.engine_speed_rad_s,
-                                             s.slip_rad_s, float(s.v_m_s[0]), float(s.start["engine_speed_rad_s"]),
-                                             float(s.start["ratio"]), extend_s=0.1 * s.time_s))
             if progress:
                 progress(r.row)
         table = pd.DataFrame([r.row for r in results])[list(COLUMNS)]
@@ -136,5 +130,5 @@ def performance_study(layouts=None, vehicle="reference", out_dir="out/performanc
         (out / "summary.json").write_text(json_text(meta), encoding="utf-8")
         if plots:
             _tractive_effort_figure(results, pts[0], out / "tractive_effort.png")
-            _acceleration_figure(results, forwards, out / "acceleration.png")
+            _acceleration_figure(results, out / "acceleration.png")
     return table

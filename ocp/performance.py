@@ -48,7 +48,7 @@ from models.units import M_S_PER_KMH
 from ocp.delivery import bounded
 
 __all__ = ["max_wheel_force", "tractive_effort", "TractiveEffort", "top_speed_m_s", "max_grade", "min_time",
-           "forward_time_s", "cruise_state", "launch_accel_m_s2", "performance", "Performance", "RUNS_KMH",
+           "forward_time_s", "simulate_controls", "cruise_state", "launch_accel_m_s2", "performance", "Performance", "RUNS_KMH",
            "MinTime", "GRADES_PERCENT"]
 
 #: nominal sizes of the decisions
@@ -360,7 +360,6 @@ def _solve(opti: ca.Opti, restarts: int = MIN_TIME_RESTARTS):
 def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort, coarse: MinTime | None = None) -> MinTime:
     radius = pt.vehicle.wheel_radius_m
     lo, hi = pt.ratio_range(pt.drive_mode)
-    t_path, v_path = _speed_guess(pt, v_start, v_end, effort)
     # phases: the drive mode over the first part of the speeds, the lock over the rest
     # (start: the lock from where its steady force beats the drive mode's)
     counts = [n] if len(sequence) == 1 else [n - n // 3, n // 3]
@@ -417,6 +416,7 @@ def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort, coarse: MinT
         opti.set_initial(w, np.interp(mids, c_mids, coarse.engine_speed_rad_s) / _SPEED_RAD_S)
         opti.set_initial(t, np.interp(mids, c_mids, coarse.cvt_torque_in_Nm) / _TORQUE_NM)
     else:  # the start: the steady envelope's speeds over time, the phases split as `counts`
+        t_path, v_path = _speed_guess(pt, v_start, v_end, effort)
         t_guess = float(t_path[-1])
         shares = np.array(counts, dtype=float) / n
         dt_guess = np.concatenate([t_guess * shares[p] * fractions[p] for p in range(len(counts))])
@@ -445,13 +445,20 @@ def _solve_min_time(pt, v_start, v_end, n, start, sequence, effort, coarse: MinT
 
 # --- the figures of a layout in its vehicle -----------------------------------------------
 
-def forward_time_s(pt: Powertrain, solution: MinTime) -> float:
-    """The time at which a forward simulation of ``solution``'s controls (`models.forward`)
-    first reaches its target speed, s (NaN if it does not within 20 % more time)."""
-    f = simulate_forward(pt, solution.t_s, solution.modes, solution.ratio, solution.engine_torque_Nm,
-                         solution.engine_speed_rad_s, solution.slip_rad_s, float(solution.v_m_s[0]),
-                         float(solution.start["engine_speed_rad_s"]), float(solution.start["ratio"]),
-                         extend_s=0.2 * solution.time_s)
+def simulate_controls(pt: Powertrain, solution: MinTime) -> dict:
+    """A forward simulation of ``solution``'s controls (`models.forward`), run on 20 % past
+    its time (to see when it reaches the target)."""
+    return simulate_forward(pt, solution.t_s, solution.modes, solution.ratio, solution.engine_torque_Nm,
+                            solution.engine_speed_rad_s, solution.slip_rad_s, float(solution.v_m_s[0]),
+                            float(solution.start["engine_speed_rad_s"]), float(solution.start["ratio"]),
+                            extend_s=0.2 * solution.time_s)
+
+
+def forward_time_s(pt: Powertrain, solution: MinTime, forward: dict | None = None) -> float:
+    """The time at which the forward simulation of ``solution``'s controls (``forward``, or
+    `simulate_controls`) first reaches its target speed, s (NaN if it does not within 20 %
+    more time)."""
+    f = forward if forward is not None else simulate_controls(pt, solution)
     target = float(solution.v_m_s[-1])
     above = np.flatnonzero(f["v_m_s"] >= target)
     if above.size == 0:
@@ -498,11 +505,13 @@ RUNS_KMH = {"0_100": (0.0, 100.0), "80_120": (80.0, 120.0)}
 @dataclass(frozen=True)
 class Performance:
     """What a layout does in its vehicle (`performance`): the table's ``row``, the
-    tractive-effort diagram, and the minimum-time solutions by run name (`RUNS_KMH`)."""
+    tractive-effort diagram, the minimum-time solutions by run name (`RUNS_KMH`) and the
+    forward simulations of their controls (`simulate_controls`)."""
 
     row: dict
     effort: TractiveEffort
     runs: dict
+    forwards: dict
 
 
 def performance(pt: Powertrain, intervals: int = DEFAULT_INTERVALS) -> Performance:
@@ -516,13 +525,13 @@ def performance(pt: Powertrain, intervals: int = DEFAULT_INTERVALS) -> Performan
            "top_speed_kmh": top_speed_m_s(pt, effort) / M_S_PER_KMH,
            "max_grade_percent_at_50kmh": max_grade(pt, 50.0 * M_S_PER_KMH),
            "max_wheel_power_kW": effort.power_max_W() / 1e3}
-    runs = {}
+    runs, forwards = {}, {}
     for name, (a_kmh, b_kmh) in RUNS_KMH.items():
         start = None if a_kmh == 0.0 else cruise_state(pt, a_kmh * M_S_PER_KMH)
         sol = min_time(pt, a_kmh * M_S_PER_KMH, b_kmh * M_S_PER_KMH, intervals, start, effort=effort)
-        runs[name] = sol
-        forward = forward_time_s(pt, sol)
+        runs[name], forwards[name] = sol, simulate_controls(pt, sol)
+        forward = forward_time_s(pt, sol, forwards[name])
         row.update({f"t_{name}_s": sol.time_s if sol.success else math.nan, f"t_{name}_forward_s": forward,
                     f"t_{name}_forward_gap_percent": 100.0 * (forward / sol.time_s - 1.0),
                     f"t_{name}_modes": "+".join(sol.sequence), f"t_{name}_status": sol.status})
-    return Performance(row, effort, runs)
+    return Performance(row, effort, runs, forwards)
