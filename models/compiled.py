@@ -13,12 +13,15 @@ itself costs.
 The cache key is the SHA-256 of the generated C source, the compiler command and the
 CasADi version, so a changed model or parameter (both are constants in the code) gets a
 new library. Libraries land in ``$CVPST_CACHE_DIR`` (default
-``$XDG_CACHE_HOME/cvpst`` or ``~/.cache/cvpst``), written atomically, so parallel
-workers may share the directory. ``CVPST_COMPILE=0`` turns compiling off; ``CC`` names
-the compiler (default ``cc``).
+``$XDG_CACHE_HOME/cvpst`` or ``~/.cache/cvpst``; a temporary folder where that cannot be
+written), written atomically, so parallel workers may share the directory.
+``CVPST_COMPILE=0`` turns compiling off; ``CC`` names the compiler (default ``cc``).
+Without a working compiler everything still runs, after one warning: CasADi's interpreter
+for the Functions, NumPy for the DP's sweep (`ocp.dp_numpy`).
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import functools
@@ -65,11 +68,31 @@ def interpreted():
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept."""
+    """Where compiled libraries are kept: the configured folder (module docstring), or, where
+    that cannot be written (a read-only home, ``XDG_CACHE_HOME`` naming a file), a temporary
+    folder of this process, removed when it ends (libraries are then built once per process)."""
     if os.environ.get("CVPST_CACHE_DIR"):
-        return Path(os.environ["CVPST_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "cvpst"
+        wanted = Path(os.environ["CVPST_CACHE_DIR"])
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        wanted = Path(base) / "cvpst"
+    return _usable(wanted)
+
+
+@functools.lru_cache(maxsize=8)
+def _usable(wanted: Path) -> Path:
+    try:
+        wanted.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=wanted)
+        os.close(fd)
+        os.unlink(probe)
+        return wanted
+    except OSError as exc:
+        fallback = Path(tempfile.mkdtemp(prefix="cvpst-cache-"))
+        atexit.register(shutil.rmtree, fallback, True)
+        warnings.warn(f"cvpst: the cache folder {wanted} cannot be written ({exc.strerror or exc}); compiled "
+                      f"code is kept in {fallback} for this run only", RuntimeWarning, stacklevel=3)
+        return fallback
 
 
 def compiled(f: ca.Function, derivatives: bool = False, background: bool = False):
@@ -195,11 +218,17 @@ class Lazy:
 
 
 def _warn(exc) -> None:
+    """One warning per process that C code cannot be compiled, whichever code met it first."""
     global _warned
     if not _warned:
-        warnings.warn(f"cvpst: compiling CasADi functions failed ({exc}); using CasADi's interpreter "
-                      "(slower, same numbers). Set CVPST_COMPILE=0 to silence this.", RuntimeWarning, stacklevel=3)
+        warnings.warn(f"cvpst: C code cannot be compiled ({exc}); running CasADi's interpreter and NumPy instead "
+                      "(the same numbers, slower)", RuntimeWarning, stacklevel=3)
         _warned = True
+
+
+def fallback_warning(exc) -> None:
+    """The warning of :func:`_warn`, for code that falls back on its own (the DP's NumPy sweep)."""
+    _warn(exc)
 
 
 class Batch:
@@ -277,8 +306,9 @@ class CompilerError(RuntimeError):
 
 def library(name: str, source: bytes) -> Path:
     """The shared library of the C ``source`` (built once, cached as the Functions' are),
-    for code that has no CasADi twin (the DP's sweep); compiled whatever ``CVPST_COMPILE``
-    says. Raises `CompilerError` naming the compiler if it cannot be built."""
+    for code whose twin is not CasADi's interpreter (the DP's sweep, whose twin is NumPy).
+    Compiled whatever ``CVPST_COMPILE`` says; raises `CompilerError` naming the compiler
+    if it cannot be built."""
     target = _cached_path(name, source)
     if not target.exists():
         try:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.compiled import library
+from models.compiled import CompilerError, fallback_warning, library
 from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.vehicle import WheelDemand
@@ -57,7 +57,9 @@ class NoAdmissibleState(ValueError):
 @functools.cache
 def _kernel():
     """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
-    arguments are passed by `_Sweep.run` in the order of the C signature."""
+    arguments are passed by `_Sweep.run` in the order of the C signature. None where it
+    cannot be compiled (no C compiler): the sweep is then its NumPy twin (`ocp.dp_numpy`),
+    after one warning."""
     # the generated rule as a static inline function of this library (so that the compiler
     # inlines it into the sweep's loop; an exported function could be interposed), and the
     # positions of its arguments by name
@@ -66,7 +68,11 @@ def _kernel():
     names += [f"#define RULE_N_IN {len(RULE_INPUTS)}", f"#define RULE_N_OUT {len(RULE_OUTPUTS)}"]
     source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n" + "\n".join(names)
               + "\n" + Path(__file__).with_name("dp_sweep.c").read_text())
-    sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
+    try:
+        sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
+    except CompilerError as exc:
+        fallback_warning(exc)
+        return None
     sweep.restype = ctypes.c_long
     return sweep
 
@@ -139,6 +145,12 @@ class _Sweep:
         """Sweep a chunk from the values ``short_v``/``fuel_v`` and the states' engine
         energies before it (updated in place); back pointers into ``back`` if given."""
         st, part = self.st, data["demand"]
+        if _kernel() is None:
+            from ocp import dp_numpy
+
+            return dp_numpy.sweep(st, data, part, self.dwell, data["band"], data["pump_power"],
+                                  data["held"], self.settings.min_dwell_s, self.settings.mode_switch_cost_g,
+                                  self.table, short_v, fuel_v, energy_prev, back)
         keep = []  # the arrays must live until the call returns
 
         def array(values, dtype=np.float64):

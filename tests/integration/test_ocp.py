@@ -172,20 +172,29 @@ def test_us06_joins_with_its_trace_miss_reported():
     assert abs(s["energy_balance_residual_J"]) <= 1e-3 * s["energy_J"]["engine_work_positive"]
 
 
-def test_a_missing_c_compiler_ends_the_dp_with_a_clear_message(tmp_path, monkeypatch):
+def test_without_a_c_compiler_the_dp_runs_its_numpy_sweep_after_one_warning(tmp_path, monkeypatch):
+    from models import compiled
     from ocp import dp
 
     path = tmp_path / "cycle.csv"
     stop_and_go().to_dataframe()[["t_s", "v_kmh"]].to_csv(path, index=False)
-    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path / "cache"))  # nothing cached: the sweep must compile
+    args = ["optimise", "--cycle-file", str(path), "--layout", "modified_cvpst", "--solver", "dp", "--no-plots"]
+    code, out, err = run(args + ["--out", str(tmp_path / "with")])
+    assert code == 0
+    monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path / "cache"))  # nothing cached: everything must compile
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    monkeypatch.setattr(compiled, "_warned", False)
     dp._kernel.cache_clear()
     try:
-        code, out, err = run(["optimise", "--cycle-file", str(path), "--layout", "modified_cvpst", "--solver", "dp",
-                              "--out", str(tmp_path / "out"), "--no-plots"])
+        code, out, err = run(args + ["--out", str(tmp_path / "without")])
     finally:
         dp._kernel.cache_clear()  # the next DP loads the cached library again
-    assert code == 1 and "no-such-cc" in err and "a C compiler is needed" in err and "Traceback" not in err
+    assert code == 0 and "Traceback" not in err
+    warning = [line for line in err.splitlines() if line.startswith("warning:")]
+    assert len(warning) == 1 and "no-such-cc" in warning[0] and "NumPy" in warning[0]
+    with_cc = json.loads((tmp_path / "with" / "summary.json").read_text())
+    without = json.loads((tmp_path / "without" / "summary.json").read_text())
+    assert without["fuel_g"] == with_cc["fuel_g"]
 
 
 @pytest.mark.parametrize("layout", ["modified_cvpst", "direct_drive_cvpst"])

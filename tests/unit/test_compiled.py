@@ -46,9 +46,32 @@ def test_switched_off_or_failing_compiler_falls_back_to_the_function(tmp_path, m
     monkeypatch.setenv("CVPST_COMPILE", "1")
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(C, "_warned", False)
-    with pytest.warns(RuntimeWarning, match="compiling CasADi functions failed"):
+    with pytest.warns(RuntimeWarning, match="C code cannot be compiled .*no-such-compiler"):
         assert C.compiled(f) is f
     assert not list(tmp_path.glob("*.so"))
+
+
+@pytest.mark.parametrize("cache", ["a file", "read-only"])
+def test_an_unwritable_cache_falls_back_to_a_temporary_one(tmp_path, monkeypatch, cache):
+    import os
+
+    if cache == "a file":
+        (tmp_path / "cache").write_text("not a folder")
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only folders")
+        (tmp_path / "cache" / "cvpst").mkdir(parents=True)
+        (tmp_path / "cache" / "cvpst").chmod(0o500)
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("CVPST_CACHE_DIR", raising=False)
+    with pytest.warns(RuntimeWarning, match="cannot be written"):
+        where = C.cache_dir()
+    assert where != tmp_path / "cache" / "cvpst" and where.is_dir()
+    g = C.compiled(_function(3.0))  # compiled into the temporary cache, the same numbers
+    assert g.is_a("External") and list(where.glob("twin-*.so"))
+    assert float(g(0.3, 0.7)[0]) == float(_function(3.0)(0.3, 0.7)[0])
+    (tmp_path / "cache").chmod(0o700)
 
 
 def test_background_build_serves_the_interpreter_until_the_library_is_ready(tmp_path, monkeypatch):
