@@ -15,7 +15,9 @@ A study directory (see docs/compare.md)::
 A pair is computed in a temporary folder and renamed into place when it is complete, so
 a pair folder is either complete or absent; a run started again with the same directory
 reuses every pair folder it finds (``pair.json`` is written last) and computes only the
-missing ones. A pair that fails is recorded too (``success`` false, the error in
+missing ones. ``pair.json`` records the size and SHA-256 of every other file of the pair;
+a file that no longer matches (cut short by a full disk or an interrupted copy, edited) is
+never read: `compare` solves that pair again, the report refuses naming the file. A pair that fails is recorded too (``success`` false, the error in
 ``pair.json``, the traceback in ``error.txt``) and never stops the others. Pairs of one
 directory share solver, vehicle (its name and the digest of its numbers, `models.vehicle_file`)
 and settings; a run asking for others is refused
@@ -30,6 +32,7 @@ import shutil
 import socket
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +40,7 @@ import pandas as pd
 
 import drive_cycles
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_dask
-from cvpst.study_io import as_list as _as_list, code_sha256, \
+from cvpst.study_io import as_list as _as_list, code_sha256, damaged_files, file_digests, \
     differences as _differences, now as _now, progress as _progress, read_json, resolve_cycles, resolve_layouts, \
     safe_name, settings_dict as _settings_dict, study_vehicle, summary_columns, vehicle_record, with_vehicle_digest, \
     write_json_atomic
@@ -131,6 +134,7 @@ def _write_pair(task: _Task, write) -> dict:
     when complete (`ocp.files.atomic_folder`; pair.json is written last)."""
     with atomic_folder(Path(task.pairs_dir) / task.name, "*", f"pair {task.name}") as stage:
         record = write(stage.path)
+        record["files"] = file_digests(stage.path)  # checked whenever the pair is read again
         (stage.path / "pair.json").write_text(json_text(record), encoding="utf-8")
     return record
 
@@ -342,6 +346,13 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
             todo.append(task)
             continue
         saved = with_vehicle_digest(_read_json(saved_path))
+        damage = damaged_files(pairs_dir / task.name, saved.get("files"))
+        if damage:  # a file cut short or changed since: the pair is solved again, never read
+            warnings.warn(f"{out}/pairs/{task.name}: {'; '.join(damage)}; solving this pair again", RuntimeWarning,
+                          stacklevel=2)
+            shutil.rmtree(pairs_dir / task.name)
+            todo.append(task)
+            continue
         failed = not saved.get("success", False)
         keys = PAIR_KEY
         if not failed and _miss_count(pairs_dir / task.name, saved) == 0:
@@ -420,6 +431,10 @@ def _first_lock_s(series: pd.DataFrame) -> float:
 
 def _row(folder: Path) -> dict:
     pair = _read_json(folder / "pair.json")
+    damage = damaged_files(folder, pair.get("files"))
+    if damage:
+        raise CompareError(f"{folder}: {'; '.join(damage)}; this pair's files no longer match its record "
+                           "(pair.json): rerun `cvpst compare` with the same --out to solve it again")
     row = {"cycle": pair["cycle"], "layout": pair["layout"], "model": pair["model"], "solver": pair["solver"],
            "success": bool(pair.get("success")), "error": pair.get("error") or "",
            "allow_trace_miss": bool(pair.get("allow_trace_miss")), "pair": folder.name,

@@ -178,6 +178,41 @@ def read_json(path: Path, error: type[Exception] = ValueError) -> dict:
         raise error(f"{path}: cannot read ({exc})") from None
 
 
+def file_digests(folder: Path, exclude=()) -> dict:
+    """``{name: {"bytes": size, "sha256": digest}}`` of the files of ``folder`` (not its
+    sub-folders), ``exclude`` left out: what a saved result's record holds of its files."""
+    return {path.name: {"bytes": path.stat().st_size, "sha256": _sha256(path)}
+            for path in sorted(Path(folder).iterdir()) if path.is_file() and path.name not in exclude}
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def damaged_files(folder: Path, recorded: dict | None) -> list[str]:
+    """The files of ``folder`` that differ from their ``recorded`` digests (`file_digests`),
+    each as ``"name: reason"``; empty when all match or nothing was recorded (a record of an
+    older format)."""
+    if not recorded:
+        return []
+    problems = []
+    for name, want in recorded.items():
+        path = Path(folder) / name
+        if not path.is_file():
+            problems.append(f"{name}: missing")
+            continue
+        size = path.stat().st_size
+        if size != want.get("bytes"):
+            problems.append(f"{name}: {size} bytes, {want.get('bytes')} recorded (cut short or changed)")
+        elif _sha256(path) != want.get("sha256"):
+            problems.append(f"{name}: its content changed since it was written")
+    return problems
+
+
 def write_json_atomic(path: Path, record) -> Path:
     """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and
     `os.replace` (`ocp.files.atomic_file`): a reader (or a run killed half-way) sees the old

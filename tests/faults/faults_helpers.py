@@ -24,6 +24,10 @@ LIMITED = ("import resource, signal, sys\n"
            "sys.exit(main(sys.argv[2:]))\n")
 
 
+#: the warning line of a run on a machine without a C compiler (`models.compiled`)
+NO_COMPILER = "warning: cvpst: C code cannot be compiled"
+
+
 def cvpst(*args, cwd, file_size_limit: int | None = None, timeout: float = 600, **popen):
     """Run ``cvpst ARGS`` in a new interpreter; a `subprocess.CompletedProcess` (text)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -45,7 +49,8 @@ def popen(*args, cwd):
 def one_line(stderr: str) -> str:
     """The single line a failure prints (asserted: one line, no traceback)."""
     assert "Traceback" not in stderr, stderr
-    lines = [line for line in stderr.splitlines() if line.strip()]
+    # on a machine without a C compiler every run says so first, in a line of its own
+    lines = [line for line in stderr.splitlines() if line.strip() and not line.startswith(NO_COMPILER)]
     assert len(lines) == 1, stderr
     return lines[0]
 
