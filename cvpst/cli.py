@@ -61,19 +61,15 @@ def named(text: str, options: dict) -> str:
     return text
 
 
-def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"warning: {message}", file=sys.stderr if file is None else file)
-
-
 def main(argv: list[str] | None = None) -> int:
-    from cvpst.errors import exit_status, message
+    from cvpst.errors import exit_status, message, one_line_warning
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings():
             if not args.debug:  # a warning is one line to the user: no file, line and source
-                warnings.showwarning = _one_line_warning
+                warnings.showwarning = one_line_warning
             return int(args._run(args) or 0)
     except BrokenPipeError:  # e.g. `cvpst map ... | head`
         return 0

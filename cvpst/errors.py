@@ -20,6 +20,14 @@ ENVIRONMENT_ERRORS = (OSError, CompilerError, MemoryError)
 BAD_INPUT, ENVIRONMENT, INTERRUPTED, BUG = 2, 1, 130, 1
 
 
+def one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """`warnings.showwarning` of the command line: ``warning: <message>``, one line (no file,
+    line number or source)."""
+    import sys
+
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
 def exit_status(exc: BaseException) -> int:
     """The exit status of a command that raised ``exc``."""
     if isinstance(exc, KeyboardInterrupt):
@@ -36,7 +44,7 @@ def message(exc: BaseException) -> str:
     if isinstance(exc, USER_ERRORS) or isinstance(exc, CompilerError):
         return f"error: {exc}"
     if isinstance(exc, MemoryError):
-        return "error: out of memory"
+        return f"error: out of memory{': ' + str(exc) if str(exc) else ''}"
     if isinstance(exc, OSError):
         from ocp.files import OutputError
 

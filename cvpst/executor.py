@@ -110,7 +110,7 @@ def local_cluster(workers: int, preload: str = "cvpst.sweep"):
     environ = {**dask.config.get(key, {}), **WORKER_ENV, "MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES)}
     with dask.config.set({key: environ}), _sigint_ignored():  # read by each nanny as the cluster starts
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                            silence_logs=logging.CRITICAL, preload=[preload])
+                            silence_logs=logging.CRITICAL, preload=["cvpst.worker", preload])
 
 
 def run_dask(todo: list, fn, store, lost, scheduler, workers, name=lambda task: "task", who: str = "sweep",
@@ -122,6 +122,9 @@ def run_dask(todo: list, fn, store, lost, scheduler, workers, name=lambda task: 
     ``scheduler``: "local" (`local_cluster` of ``workers``), an address, or a Client."""
     from distributed import Client, as_completed
 
+    from models.compiled import warn_if_no_compiler
+
+    warn_if_no_compiler()  # here, once: the workers keep it to themselves (`cvpst.worker`)
     cluster = client = None
     if isinstance(scheduler, Client):
         client = scheduler

@@ -37,6 +37,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from models.scratch import remove_stale, scratch_dir
+
 #: compiler flags: optimised, position independent, no fast-math and no fused multiply-adds
 #: (the operations as written: the same numbers as CasADi's VM)
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
@@ -88,7 +90,7 @@ def _usable(wanted: Path) -> Path:
         os.unlink(probe)
         return wanted
     except OSError as exc:
-        fallback = Path(tempfile.mkdtemp(prefix="cvpst-cache-"))
+        fallback = scratch_dir("cvpst-cache-")
         atexit.register(shutil.rmtree, fallback, True)
         warnings.warn(f"cvpst: the cache folder {wanted} cannot be written ({exc.strerror or exc}); compiled "
                       f"code is kept in {fallback} for this run only", RuntimeWarning, stacklevel=3)
@@ -226,6 +228,12 @@ def _warn(exc) -> None:
         _warned = True
 
 
+def warn_if_no_compiler() -> None:
+    """The warning of :func:`_warn` if the compiler is not on the path (nothing compiled)."""
+    if enabled() and shutil.which(_compiler()[0]) is None:
+        _warn(f"no {_compiler()[0]!r} on the path")
+
+
 def fallback_warning(exc) -> None:
     """The warning of :func:`_warn`, for code that falls back on its own (the DP's NumPy sweep)."""
     _warn(exc)
@@ -332,13 +340,13 @@ class _Build:
     def __init__(self, name: str, source: bytes, target: Path):
         self.target = target
         target.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = tempfile.TemporaryDirectory(prefix="cvpst-cc-")
-        c_file = Path(self._tmp.name, f"{name}.c")
+        self._tmp = scratch_dir("cvpst-cc-")
+        c_file = self._tmp / f"{name}.c"
         c_file.write_bytes(source)
-        self._partial = str(Path(self._tmp.name, f"{name}.so"))
+        self._partial = str(self._tmp / f"{name}.so")
         # the compiler's messages go to a file: a pipe nobody reads while it runs could fill up
         # and stall the compiler
-        self._stderr = open(Path(self._tmp.name, "stderr.txt"), "w+b")
+        self._stderr = open(self._tmp / "stderr.txt", "w+b")
         self._proc = subprocess.Popen([*_compiler(), *FLAGS, "-o", self._partial, str(c_file), "-lm"],
                                       stdout=subprocess.DEVNULL, stderr=self._stderr)
 
@@ -359,10 +367,11 @@ class _Build:
                 self._stderr.seek(0)
                 raise subprocess.CalledProcessError(self._proc.returncode, self._proc.args, stderr=self._stderr.read())
             if not self.target.exists():
-                staged = tempfile.mkstemp(suffix=".so", dir=self.target.parent)
+                remove_stale(self.target.parent, ".staged-")  # what killed runs left
+                staged = tempfile.mkstemp(prefix=f".staged-{os.getpid()}-", suffix=".so", dir=self.target.parent)
                 os.close(staged[0])
                 shutil.move(self._partial, staged[1])  # into the cache's file system first,
                 os.replace(staged[1], self.target)     # then atomically under its name
         finally:
             self._stderr.close()
-            self._tmp.cleanup()
+            shutil.rmtree(self._tmp, ignore_errors=True)

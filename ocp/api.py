@@ -15,6 +15,7 @@ from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
 from ocp.control import baseline
 from ocp.dp import evaluate_dp, solve_dp
+from ocp.memory import check_nlp
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import problem
 from ocp.settings import OCPSettings
@@ -94,6 +95,8 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
     layout, model = pt.layout, pt.model_name
     check_solver(solver, pt.transmission(pt.modes[0]).params)
     original = wheel_demand(cycle, pt.vehicle)
+    if solver == "nlp":  # before any work: an NLP too long for the memory left is refused
+        check_nlp(len(original.dt_s), f"{layout} on {cycle.name}: ")
     meta = {"layout": layout, "cycle": cycle.name, "model": model, **vehicle_meta(pt),
             "final_drive_ratio": pt.driveline.final_drive_ratio, "settings": dataclasses.asdict(settings),
             **cycle_meta(cycle)}

@@ -26,15 +26,18 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
 from models.compiled import CompilerError, fallback_warning, library
+from models.scratch import scratch_dir
 from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.vehicle import WheelDemand
+from ocp.memory import dp_budget_bytes
 from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
 from ocp.settings import OCPSettings
 
@@ -189,21 +192,19 @@ class _ChunkStore:
 
     def __enter__(self):
         if self.enabled:
-            import tempfile
-
             try:
-                self._dir = tempfile.TemporaryDirectory(prefix="cvpst-dp-")
+                self._dir = scratch_dir("cvpst-dp-")
             except OSError:
                 self._dir = None
         return self
 
     def __exit__(self, *exc):
         if self._dir is not None:
-            self._dir.cleanup()
+            shutil.rmtree(self._dir, ignore_errors=True)
         return False
 
     def _path(self, number: int) -> Path:
-        return Path(self._dir.name, f"chunk{number}.npz")
+        return self._dir / f"chunk{number}.npz"
 
     def put(self, number: int, data: dict) -> None:
         if self._dir is None:
@@ -254,6 +255,7 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
     rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
                 else float(settings.ratio_rate_max_per_s))
     dwell = dwell_counters(demand.t_start_s, settings.min_dwell_s)
+    memory_budget_bytes = dp_budget_bytes(memory_budget_bytes, n)  # less where less is left
     sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, held_modes, neutral_in_traction)
     length = _chunk_length(st, dwell, n, memory_budget_bytes)
     bounds = [(k, min(n, k + length)) for k in range(0, n, length)]

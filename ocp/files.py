@@ -30,6 +30,8 @@ import uuid
 from pathlib import Path
 from typing import Callable, Iterator
 
+from models.scratch import remove_stale
+
 __all__ = ["OutputError", "AtomicFolder", "atomic_folder", "atomic_file", "check_writable", "owner"]
 
 #: errors of writing (not of reading something that is missing): an `OSError` with one
@@ -145,24 +147,9 @@ def _remove(path: Path) -> None:
             path.unlink()
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # another user's process
-        return True
-    return True
-
-
 def _clean_stale(folder: Path, name: str) -> None:
     """Remove the temporaries of ``name`` in ``folder`` left by processes that no longer run."""
-    lead = f".tmp-{name}-"
-    with contextlib.suppress(OSError):
-        for p in [p for p in folder.iterdir() if p.name.startswith(lead)]:
-            pid = p.name[len(lead):].split("-")[0]
-            if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
-                _remove(p)
+    remove_stale(folder, f".tmp-{name}-")
 
 
 def _temp_name(name: str) -> str:

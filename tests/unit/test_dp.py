@@ -52,7 +52,7 @@ def test_chunks_and_their_store_change_nothing(monkeypatch):
     def no_disk(*args, **kwargs):  # a full disk: the backward sweep computes its chunks again
         raise OSError("no space left on device")
 
-    monkeypatch.setattr(tempfile, "TemporaryDirectory", no_disk)
+    monkeypatch.setattr(tempfile, "mkdtemp", no_disk)
     again = solve_dp(pt, demand, memory_budget_bytes=2 * 2 ** 20)
     assert np.array_equal(again["state"], whole["state"]) and again["cost_g"] == whole["cost_g"]
 
