@@ -50,7 +50,7 @@ def test_with_less_memory_left_the_dp_sweeps_smaller_chunks_to_the_same_optimum(
     from drive_cycles import DriveCycle, variants
 
     v = np.r_[np.zeros(3), np.linspace(0, 50, 13), np.full(15, 50.0), np.linspace(50, 0, 11)[1:], np.zeros(3)]
-    cycle = variants.resampled(DriveCycle.from_kmh("urban", np.arange(v.size, dtype=float), v), 0.1)
+    cycle = variants.resampled(DriveCycle.from_kmh("urban", np.arange(v.size, dtype=float), v), 0.2)
     pt = powertrain("cvpst")
     demand = wheel_demand(cycle, pt.vehicle)
     whole = dp.solve_dp(pt, demand)

@@ -172,6 +172,7 @@ def test_us06_joins_with_its_trace_miss_reported():
     assert abs(s["energy_balance_residual_J"]) <= 1e-3 * s["energy_J"]["engine_work_positive"]
 
 
+@pytest.mark.compiler
 def test_without_a_c_compiler_the_dp_runs_its_numpy_sweep_after_one_warning(tmp_path, monkeypatch):
     from models import compiled
     from ocp import dp

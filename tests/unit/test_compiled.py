@@ -16,6 +16,7 @@ def _function(offset=0.0):
     return ca.Function("twin", [x, y], [e, ca.jacobian(e, x)], ["x", "y"], ["e", "de_dx"])
 
 
+@pytest.mark.compiler
 def test_compiled_twin_is_bitwise_equal_and_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
     f = _function()
@@ -30,6 +31,7 @@ def test_compiled_twin_is_bitwise_equal_and_cached(tmp_path, monkeypatch):
     assert list(tmp_path.glob("twin-*.so")) == libraries
 
 
+@pytest.mark.compiler
 def test_functions_of_the_same_name_get_their_own_library(tmp_path, monkeypatch):
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
     a, b = C.compiled(_function(0.0)), C.compiled(_function(1.0))
@@ -51,6 +53,7 @@ def test_switched_off_or_failing_compiler_falls_back_to_the_function(tmp_path, m
     assert not list(tmp_path.glob("*.so"))
 
 
+@pytest.mark.compiler
 @pytest.mark.parametrize("cache", ["a file", "read-only"])
 def test_an_unwritable_cache_falls_back_to_a_temporary_one(tmp_path, monkeypatch, cache):
     import os
@@ -74,6 +77,7 @@ def test_an_unwritable_cache_falls_back_to_a_temporary_one(tmp_path, monkeypatch
     (tmp_path / "cache").chmod(0o700)
 
 
+@pytest.mark.compiler
 def test_background_build_serves_the_interpreter_until_the_library_is_ready(tmp_path, monkeypatch):
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
     f = _function(2.0)
@@ -101,6 +105,7 @@ def test_interpreted_turns_compiling_off_within_and_restores(monkeypatch):
     assert not C.enabled()  # the user's setting is kept
 
 
+@pytest.mark.compiler
 def test_elementwise_loop_of_a_function_of_scalars_matches_the_interpreter(tmp_path, monkeypatch):
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
@@ -126,11 +131,12 @@ def test_elementwise_loop_of_a_function_of_scalars_matches_the_interpreter(tmp_p
         C.evaluate(lazy, xs, ys[::2])
 
 
+@pytest.mark.compiler
 def test_c_library_is_built_once_and_a_missing_compiler_is_named(tmp_path, monkeypatch):
     import ctypes
 
     monkeypatch.setenv("CVPST_CACHE_DIR", str(tmp_path))
-    monkeypatch.setenv("CVPST_COMPILE", "0")  # code with no CasADi twin is compiled regardless
+    monkeypatch.setenv("CVPST_COMPILE", "0")  # code whose twin is not CasADi's is compiled regardless
     source = b"double twice(double x) { return 2.0 * x; }\n"
     path = C.library("twice", source)
     fn = ctypes.CDLL(str(path)).twice
@@ -141,6 +147,7 @@ def test_c_library_is_built_once_and_a_missing_compiler_is_named(tmp_path, monke
         C.library("thrice", b"double thrice(double x) { return 3.0 * x; }\n")
 
 
+@pytest.mark.compiler
 def test_a_compile_error_is_reported_with_the_compilers_message(tmp_path, monkeypatch):
     """Thousands of error lines (far more than a pipe holds): the build still ends, and the
     first error reaches the message."""

@@ -41,6 +41,7 @@ CASES = [("modified_cvpst", "stop", 1.0, {}), ("shaft_cvt", "stop", 0.5, {}),
          ("cvpst", "us06", 1.0, {}), ("direct_drive_cvpst", "noisy", 1.0, {})]
 
 
+@pytest.mark.compiler
 @pytest.mark.parametrize("layout, cycle, dt, kw", CASES, ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in CASES])
 def test_the_numpy_sweep_finds_the_c_sweep_s_optimum(layout, cycle, dt, kw, monkeypatch):
     pt = powertrain(layout)
@@ -57,6 +58,7 @@ def test_the_numpy_sweep_finds_the_c_sweep_s_optimum(layout, cycle, dt, kw, monk
         assert a["short_J"] > 0  # the lexicographic first term is exercised
 
 
+@pytest.mark.compiler
 def test_the_numpy_evaluator_gives_the_compiled_rule_s_numbers():
     from models.compiled import evaluate
     from models.constraints import RULE_INPUTS, _rule_compiled, _rule_function
