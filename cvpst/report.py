@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import html
 import math
-import re
 import shutil
 from pathlib import Path
 
@@ -483,59 +482,17 @@ def _fleet_lines(study: dict, fleet: pd.DataFrame, reference: str, figure, out: 
     return lines
 
 
-def _inline(text: str) -> str:
-    text = html.escape(text, quote=False)
-    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
-    text = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
-    text = re.sub(r"\*([^*]+)\*", r"<em>\1</em>", text)
-    return re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r'<a href="\2">\1</a>', text)
-
-
 def markdown_to_html(text: str, title: str = "report") -> str:
-    """The small markdown subset `write_report` writes (headings, paragraphs, lists, pipe
-    tables, images, code/bold/italic/links) as a standalone HTML page."""
-    body, i, lines = [], 0, text.splitlines()
-    while i < len(lines):
-        line = lines[i]
-        if not line.strip():
-            i += 1
-        elif m := re.match(r"(#{1,6}) (.*)", line):
-            n = len(m.group(1))
-            body.append(f"<h{n}>{_inline(m.group(2))}</h{n}>")
-            i += 1
-        elif m := re.match(r"!\[([^\]]*)\]\(([^)]+)\)", line):
-            body.append(f'<figure><img src="{html.escape(m.group(2))}" alt="{html.escape(m.group(1))}" '
-                        f'style="max-width:100%"></figure>')
-            i += 1
-        elif line.startswith("|"):
-            rows = []
-            while i < len(lines) and lines[i].startswith("|"):
-                rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
-                i += 1
-            right = [c.endswith(":") for c in rows[1]] if len(rows) > 1 else []
-            out = ["<table>", "<tr>" + "".join(f"<th>{_inline(c)}</th>" for c in rows[0]) + "</tr>"]
-            for r in rows[2:]:
-                out.append("<tr>" + "".join(
-                    f'<td{" class=r" if j < len(right) and right[j] else ""}>{_inline(c)}</td>'
-                    for j, c in enumerate(r)) + "</tr>")
-            body.append("\n".join(out + ["</table>"]))
-        elif line.startswith("- "):
-            items = []
-            while i < len(lines) and lines[i].startswith("- "):
-                items.append(f"<li>{_inline(lines[i][2:])}</li>")
-                i += 1
-            body.append("<ul>\n" + "\n".join(items) + "\n</ul>")
-        else:
-            para = []
-            while i < len(lines) and lines[i].strip() and not re.match(r"(#{1,6} |\||- |!\[)", lines[i]):
-                para.append(lines[i])
-                i += 1
-            body.append(f"<p>{_inline(' '.join(para))}</p>")
+    """The report's Markdown as a standalone HTML page (markdown-it-py, CommonMark with pipe
+    tables; raw HTML in the text is escaped, not passed through)."""
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(text)
     style = ("body{font-family:sans-serif;max-width:80em;margin:2em auto;line-height:1.4}"
              "table{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}"
-             "td,th{border:1px solid #ccc;padding:0.2em 0.5em}td.r{text-align:right}th{background:#eee}")
+             "td,th{border:1px solid #ccc;padding:0.2em 0.5em}th{background:#eee}img{max-width:100%}")
     return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
-            f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            f"<style>{style}</style></head><body>\n" + body + "</body></html>\n")
 
 
 # --- the entry point -----------------------------------------------------------------
