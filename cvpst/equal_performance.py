@@ -77,7 +77,7 @@ def _mean_fuel(table: pd.DataFrame) -> pd.Series:
 
 def section_lines(out: Path, rule: pd.DataFrame) -> list[str]:
     """The report's section "At equal performance" (empty where the folder has no sizing)."""
-    from cvpst.compare import results_table
+    from cvpst.study_dir import results_table
 
     path = out / SIZING_JSON
     if not path.exists():

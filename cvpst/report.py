@@ -1,8 +1,8 @@
 """The study report of a comparison directory (`cvpst.compare`), from its saved files only.
 
 `write_report(dir)` reads ``pairs/*/pair.json``, ``summary.json`` and ``timeseries.csv``
-(through `cvpst.compare.results_table`) and ``steady_1to1.csv``, and writes
-``comparison.csv``, ``report.md``, ``report.html`` (the same content, converted here) and
+(through `cvpst.study_dir.results_table`) and ``steady_1to1.csv``, and writes
+``comparison.csv``, ``report.md``, ``report.html`` (the same content, by markdown-it-py) and
 ``figures/``. Nothing is solved again; the thesis-style efficiency maps (`cvpst.plots`)
 are model maps, not results, and are drawn only when missing unless asked.
 """
@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cvpst.compare import REFERENCE_LAYOUT, CompareError, results_table, steady_table, study_info
+from cvpst.study_dir import REFERENCE_LAYOUT, CompareError, results_table, study_info
+from cvpst.validation import steady_table
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 from ocp.files import atomic_folder
@@ -529,7 +530,7 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
         steady_table().to_csv(steady_path, index=False, float_format="%.17g")
     steady = pd.read_csv(steady_path)
 
-    from cvpst.compare import _canonical_cycle
+    from cvpst.study_dir import _canonical_cycle
 
     cycles = list(dict.fromkeys(table["cycle"]))
     wanted = _canonical_cycle(trace_cycle or study.get("trace_cycle") or "wltc_class3b")

@@ -84,3 +84,20 @@ def table_5_3_comparison() -> pd.DataFrame:
                          tolerance=TABLE_5_3_TOLERANCE,
                          status="ok" if abs(deviation) <= TABLE_5_3_TOLERANCE else "FAIL"))
     return pd.DataFrame(rows)
+
+
+def steady_table() -> pd.DataFrame:
+    """Average efficiency at 1:1 over the Table 5-3 grid (250-4000 rpm by 250, 20-120 N m by
+    20; `cvpst.validation`) of the three CVPST layouts in the mode the thesis tabulates
+    (common: split; modified and direct-drive: lock): the thesis's value, the fox2003 and
+    the default model's."""
+    from models.parameters import VARIANTS
+
+    rows = []
+    for lay, mode in LAYOUT_MODES.items():
+        row = {"layout": lay, "mode": mode, "thesis_table_5_3": TABLE_5_3[lay]}
+        for model in VARIANTS:
+            m = efficiency_map_rpm(lay, mode, model, TABLE_5_3_SPEEDS_RPM, TABLE_5_3_TORQUES_NM, ratio=1.0)
+            row[f"model_{model}"] = float(m["efficiency"].mean())
+        rows.append(row)
+    return pd.DataFrame(rows)

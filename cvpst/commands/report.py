@@ -13,7 +13,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from cvpst.compare import write_report
+    from cvpst.report import write_report
 
     for path in write_report(args.dir, trace_cycle=args.trace_cycle, thesis_maps=args.maps):
         print(path)

@@ -199,6 +199,11 @@ def test_report_is_rewritten_from_the_saved_files_only(copy, monkeypatch):
     summary = json.loads(path.read_text())
     summary["fuel_L_per_100km"] = 9.87654
     path.write_text(json.dumps(summary))
+    from cvpst.study_io import file_digests  # recorded as the pair's own (else refused as damaged)
+
+    record = json.loads((path.parent / "pair.json").read_text())
+    record["files"] = file_digests(path.parent, exclude={"pair.json"})
+    (path.parent / "pair.json").write_text(json.dumps(record))
     assert main(["report", str(copy), "--maps", "never"]) == 0
     again = pd.read_csv(copy / "comparison.csv")
     assert again.set_index("layout").loc["modified_cvpst", "fuel_L_per_100km"] == 9.87654

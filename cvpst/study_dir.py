@@ -1,0 +1,139 @@
+"""A saved comparison directory, read: its study.json, one row per pair (comparison.csv's
+table, `results_table`), each pair's files checked against their record first. The report
+(`cvpst.report`) reads a study only through this module; running one is `cvpst.compare`.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import drive_cycles
+from cvpst.study_io import damaged_files, read_json, summary_columns
+from models.errors import ModelInputError
+from models.layouts import LAYOUTS
+from models.powertrain import LOSS_COMPONENTS
+
+__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "results_table", "study_info"]
+
+#: the layout every other is measured against in the report (the common CVPST)
+REFERENCE_LAYOUT = "cvpst"
+#: version of the study directory's format (study.json, pair.json)
+STUDY_FORMAT = 1
+
+
+class CompareError(ModelInputError):
+    """A comparison that cannot run as asked: unknown names, a study directory holding
+    other settings, two cycles of one name, a directory that is not a study."""
+
+
+def _read_json(path: Path) -> dict:
+    return read_json(path, CompareError)
+
+
+def study_info(out_dir) -> dict:
+    """The study.json of a study directory (`CompareError` if there is none)."""
+    path = Path(out_dir) / "study.json"
+    if not path.exists():
+        raise CompareError(f"{out_dir}: not a comparison directory (no study.json); run `cvpst compare --out "
+                           f"{out_dir}` first")
+    return _read_json(path)
+
+
+def _merge(first: list, second: list) -> list:
+    return list(dict.fromkeys([*first, *second]))
+
+
+def _canonical_cycle(name: str) -> str:
+    try:
+        return drive_cycles.canonical_name(name)
+    except drive_cycles.CycleError:
+        return name  # a cycle file's name
+
+
+# --- tables from the saved files -------------------------------------------------------
+def _first_lock_s(series: pd.DataFrame) -> float:
+    lock = series["mode"].to_numpy() == "lock"
+    return float(series["t_s"].to_numpy()[np.argmax(lock)]) if lock.any() else math.nan
+
+
+def _row(folder: Path) -> dict:
+    pair = _read_json(folder / "pair.json")
+    damage = damaged_files(folder, pair.get("files"))
+    if damage:
+        raise CompareError(f"{folder}: {'; '.join(damage)}; this pair's files no longer match its record "
+                           "(pair.json): rerun `cvpst compare` with the same --out to solve it again")
+    row = {"cycle": pair["cycle"], "layout": pair["layout"], "model": pair["model"], "solver": pair["solver"],
+           "success": bool(pair.get("success")), "error": pair.get("error") or "",
+           "allow_trace_miss": bool(pair.get("allow_trace_miss")), "pair": folder.name,
+           "code_sha256": pair.get("code_sha256", "")}
+    if not row["success"]:
+        return row
+    s = _read_json(folder / "summary.json")
+    loss_cols = [f"loss_{c}_W" for c in LOSS_COMPONENTS]
+    series = pd.read_csv(folder / "timeseries.csv",
+                         usecols=lambda c: c in {"t_s", "dt_s", "v_kmh", "mode", "engine_power_W", *loss_cols})
+    e = s["energy_J"]
+    dt = series["dt_s"].to_numpy()
+    mode = series["mode"].to_numpy()
+    lock = mode == "lock"
+    distance = series["v_kmh"].to_numpy() / 3.6 * dt
+    duration = float(s["duration_s"])
+    row.update(summary_columns(s))
+    # losses while the engine delivers positive work (fuelled): the ones fuel pays for; in
+    # overrun a loss only displaces friction braking
+    fuelled = series["engine_power_W"].to_numpy() > 0.0
+    for c in LOSS_COMPONENTS:
+        col = f"loss_{c}_W"
+        row[f"fuelled_loss_{c}_kJ"] = (float(np.sum(series[col].to_numpy()[fuelled] * dt[fuelled])) / 1e3
+                                       if col in series else 0.0)
+    row["fuelled_loss_total_kJ"] = sum(row[f"fuelled_loss_{c}_kJ"] for c in LOSS_COMPONENTS)
+    row.update({
+        "engine_efficiency": e.get("engine_work_positive", e["engine_work"]) / e["fuel"] if e["fuel"] > 0 else math.nan,
+        "lock_time_s": float(np.sum(dt[lock])),
+        "lock_time_fraction": float(np.sum(dt[lock])) / duration if duration > 0 else math.nan,
+        "lock_distance_fraction": float(np.sum(distance[lock]) / np.sum(distance)) if np.sum(distance) > 0 else math.nan,
+        "time_to_first_lock_s": _first_lock_s(series),
+        "cvt_loss_in_lock_kJ": float(np.sum(series["loss_cvt_W"].to_numpy()[lock] * dt[lock])) / 1e3,
+        "neutral_time_fraction": float(np.sum(dt[mode == "neutral"])) / duration if duration > 0 else math.nan,
+    })
+    return row
+
+
+#: comparison.csv's columns, in order
+COLUMNS = (["cycle", "layout", "model", "solver", "success", "fuel_L_per_100km", "co2_g_per_km", "fuel_g",
+            "distance_km", "duration_s"]
+           + [f"loss_{c}_kJ" for c in LOSS_COMPONENTS]
+           + ["loss_total_kJ"]
+           + [f"fuelled_loss_{c}_kJ" for c in LOSS_COMPONENTS]
+           + ["fuelled_loss_total_kJ", "friction_brakes_kJ", "engine_work_kJ", "engine_work_positive_kJ",
+              "engine_inertia_kJ", "wheel_traction_kJ",
+              "fuel_energy_kJ", "engine_efficiency", "lock_time_s", "lock_time_fraction", "lock_distance_fraction",
+              "time_to_first_lock_s", "cvt_loss_in_lock_kJ", "neutral_time_fraction", "mode_switches",
+              "trace_miss_count", "trace_miss_energy_kJ", "solve_time_s", "energy_balance_residual_J",
+              "allow_trace_miss", "error", "pair", "code_sha256"])
+
+
+def results_table(out_dir) -> pd.DataFrame:
+    """One row per saved pair (`COLUMNS`), read from the pair folders only; ordered by the
+    study's cycles, then the registry's layouts, then the models as first run."""
+    out = Path(out_dir)
+    study = study_info(out)
+    pairs_dir = out / "pairs"
+    folders = sorted(p for p in pairs_dir.iterdir() if p.is_dir() and not p.name.startswith(".")
+                     and (p / "pair.json").exists()) if pairs_dir.exists() else []
+    table = pd.DataFrame([_row(p) for p in folders], columns=COLUMNS)
+    if table.empty:
+        return table
+    cycles = _merge(study.get("cycles", []), sorted(set(table["cycle"])))
+    layouts = _merge([x for x in LAYOUTS], sorted(set(table["layout"])))
+    models = _merge(study.get("models", []), sorted(set(table["model"])))
+    order = (table["cycle"].map(cycles.index) * 10000 + table["layout"].map(layouts.index) * 100
+             + table["model"].map(models.index))
+    table = table.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
+    table["success"] = table["success"].astype(bool)
+    table["mode_switches"] = table["mode_switches"].astype("Int64")
+    table["trace_miss_count"] = table["trace_miss_count"].astype("Int64")
+    return table
