@@ -10,7 +10,8 @@ A study directory (see docs/compare.md)::
     DIR/pairs/<cycle>__<layout>/           one pair (default model): pair.json + `Solution.save` files
     DIR/pairs/<cycle>__<layout>__<model>/  the same for another model variant (e.g. fox2003)
     DIR/steady_1to1.csv                    Table 5-3 averages at 1:1, thesis and both model variants
-    DIR/comparison.csv, report.md, report.html, figures/   (`cvpst.report.write_report`)
+    DIR/rows/<pair>.parquet                each finished pair's row as it arrives (`pandas.read_parquet(DIR/rows)`)
+    DIR/comparison.csv, comparison.parquet, fleet.csv, report.md, report.html, figures/   (`cvpst.report`)
 
 A pair is computed in a temporary folder and renamed into place when it is complete, so
 a pair folder is either complete or absent; a run started again with the same directory
@@ -40,6 +41,7 @@ import pandas as pd
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_dask
 from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
+    write_row,
 )
 from cvpst.study_io import as_list as _as_list, code_sha256, damaged_files, file_digests, \
     differences as _differences, now as _now, progress as _progress, resolve_cycles, resolve_layouts, \
@@ -198,10 +200,16 @@ def _miss_count(folder: Path, saved: dict) -> int | None:
 
 
 def _clean_temporaries(pairs_dir: Path) -> None:
-    """Remove what an interrupted run left: temporary folders, pair folders without pair.json."""
+    """Remove what an interrupted run left: temporary folders, pair folders without pair.json,
+    rows (``rows/``) of pairs that are no longer there."""
     for p in pairs_dir.iterdir():
         if p.is_dir() and (p.name.startswith(".tmp-") or not (p / "pair.json").exists()):
             shutil.rmtree(p, ignore_errors=True)
+    rows = pairs_dir.parent / "rows"
+    if rows.is_dir():
+        for p in rows.iterdir():
+            if p.name.startswith(".tmp-") or not (pairs_dir / p.name.removesuffix(".parquet") / "pair.json").exists():
+                p.unlink(missing_ok=True)
 
 
 def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None = None, solver: str = "dp",
@@ -342,6 +350,10 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
                            + "\n  ".join(stale) + "\nask as they were (e.g. --allow-trace-miss), use another --out, "
                            "or delete those folders")
     write_json_atomic(out / "study.json", study)
+    waiting = {t.name for t in todo}
+    for task in tasks:  # the rows of pairs reused from a study of before rows were kept
+        if task.name not in waiting and not (out / "rows" / f"{task.name}.parquet").exists():
+            write_row(pairs_dir / task.name, out / "rows")
     if not (out / "steady_1to1.csv").exists():
         with atomic_file(out / "steady_1to1.csv") as tmp:
             steady_table().to_csv(tmp, index=False, float_format="%.17g")
@@ -351,7 +363,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     if todo and not serial:
         reach(scheduler, address, "compare")
     try:
-        _run_all(todo, len(tasks), scheduler if not serial else "serial", workers, progress)
+        _run_all(todo, len(tasks), scheduler if not serial else "serial", workers, progress, pairs_dir)
     except KeyboardInterrupt:
         _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
         raise
@@ -367,7 +379,7 @@ def _lost_pair(task: _Task, exc: BaseException) -> dict:
     return _record_crash(task, f"the worker died or the task was lost while solving this pair ({reason})")
 
 
-def _run_all(todo: list[_Task], total: int, scheduler, workers, show: bool) -> None:
+def _run_all(todo: list[_Task], total: int, scheduler, workers, show: bool, pairs_dir: Path) -> None:
     """Solve the pairs: here (``scheduler`` "serial"), else on Dask (`cvpst.executor.run_dask`,
     the engine of the sweeps); a disk's fault in a worker stops the study."""
     with _progress(show) as bar:
@@ -375,6 +387,7 @@ def _run_all(todo: list[_Task], total: int, scheduler, workers, show: bool) -> N
         job = bar.add_task(f"pairs ({done0} reused)" if done0 else "pairs", total=total, completed=done0)
 
         def finished(record: dict) -> None:
+            write_row(pairs_dir / record["pair"], pairs_dir.parent / "rows")  # the results as they arrive
             state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
             bar.update(job, advance=1, description=f"{record['pair']}: {state}")
 

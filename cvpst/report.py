@@ -34,7 +34,7 @@ CVPST_LAYOUTS = ("cvpst", "modified_cvpst", "direct_drive_cvpst")
 THESIS_MAPS = ("fox2003", "default")
 MODE_LEVELS = {"neutral": 0, "drive": 1, "split": 1, "lock": 2}
 #: what the report writes into the study directory (`write_report`: replaced whole, or kept)
-REPORT_NAMES = ("comparison.csv", "fleet.csv", "report.md", "report.html", "figures/")
+REPORT_NAMES = ("comparison.csv", "comparison.parquet", "fleet.csv", "report.md", "report.html", "figures/")
 
 
 def _title(layout: str) -> str:
@@ -519,8 +519,9 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
     """The report of the study in ``out``, written into ``staged`` (the pairs read from ``out``)."""
     from cvpst.fleet import fleet_figure, fleet_table, reference_layout
 
-    paths = [staged / "comparison.csv", staged / "fleet.csv"]
+    paths = [staged / "comparison.csv", staged / "fleet.csv", staged / "comparison.parquet"]
     table.to_csv(paths[0], index=False, float_format="%.17g")
+    table.to_parquet(paths[2], index=False)
     reference = reference_layout(dict.fromkeys(table["layout"]), study.get("fleet_reference"))
     fleet = fleet_table(table, reference)
     fleet.to_csv(paths[1], index=False, float_format="%.17g")

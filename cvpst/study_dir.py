@@ -16,7 +16,8 @@ from models.errors import ModelInputError
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 
-__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "results_table", "study_info"]
+__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "results_table", "rows_frame",
+           "study_info", "write_row"]
 
 #: the layout every other is measured against in the report (the common CVPST)
 REFERENCE_LAYOUT = "cvpst"
@@ -124,7 +125,7 @@ def results_table(out_dir) -> pd.DataFrame:
     pairs_dir = out / "pairs"
     folders = sorted(p for p in pairs_dir.iterdir() if p.is_dir() and not p.name.startswith(".")
                      and (p / "pair.json").exists()) if pairs_dir.exists() else []
-    table = pd.DataFrame([_row(p) for p in folders], columns=COLUMNS)
+    table = rows_frame([_row(p) for p in folders])
     if table.empty:
         return table
     cycles = _merge(study.get("cycles", []), sorted(set(table["cycle"])))
@@ -132,8 +133,39 @@ def results_table(out_dir) -> pd.DataFrame:
     models = _merge(study.get("models", []), sorted(set(table["model"])))
     order = (table["cycle"].map(cycles.index) * 10000 + table["layout"].map(layouts.index) * 100
              + table["model"].map(models.index))
-    table = table.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
-    table["success"] = table["success"].astype(bool)
-    table["mode_switches"] = table["mode_switches"].astype("Int64")
-    table["trace_miss_count"] = table["trace_miss_count"].astype("Int64")
+    return table.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
+
+
+#: comparison.csv's columns that are not floats
+_TEXT = ("cycle", "layout", "model", "solver", "error", "pair", "code_sha256")
+_FLAGS = ("success", "allow_trace_miss")
+_COUNTS = ("mode_switches", "trace_miss_count")
+
+
+def rows_frame(rows: list[dict]) -> pd.DataFrame:
+    """Pair rows (`COLUMNS`; a failed pair's has only some) as a table of fixed column types
+    (text, booleans, nullable counts, floats), the same whatever rows it holds: so that the
+    one-row Parquet files of `write_row` read back as one dataset."""
+    table = pd.DataFrame(rows, columns=COLUMNS)
+    for c in COLUMNS:
+        if c in _TEXT:
+            table[c] = table[c].fillna("").astype(str)
+        elif c in _FLAGS:
+            table[c] = table[c].fillna(False).astype(bool)
+        elif c in _COUNTS:
+            table[c] = pd.to_numeric(table[c]).astype("Int64")
+        else:
+            table[c] = pd.to_numeric(table[c]).astype(float)
     return table
+
+
+def write_row(folder: Path, rows_dir: Path) -> Path:
+    """The pair ``folder``'s row as ``rows_dir/<pair>.parquet`` (atomic): the study's results
+    as they arrive, readable at any time with ``pandas.read_parquet(rows_dir)``."""
+    from ocp.files import atomic_file
+
+    rows_dir.mkdir(parents=True, exist_ok=True)
+    path = rows_dir / f"{folder.name}.parquet"
+    with atomic_file(path) as tmp:
+        rows_frame([_row(folder)]).to_parquet(tmp, index=False)
+    return path

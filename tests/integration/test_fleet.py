@@ -31,6 +31,19 @@ def study(tmp_path_factory):
     return out, argv
 
 
+def test_each_pair_s_row_is_kept_as_parquet_as_it_arrives_and_equals_the_table(study):
+    out, _ = study
+    table = pd.read_csv(out / "comparison.csv", keep_default_na=False, na_values=[""])
+    rows = pd.read_parquet(out / "rows")  # the live feed: one file per finished pair
+    assert sorted(p.stem for p in (out / "rows").glob("*.parquet")) == sorted(table.pair)
+    key = ["pair"]
+    a = rows.sort_values(key).reset_index(drop=True)
+    b = pd.read_parquet(out / "comparison.parquet").sort_values(key).reset_index(drop=True)
+    pd.testing.assert_frame_equal(a, b)
+    numbers = ["fuel_g", "distance_km", "fuelled_loss_total_kJ", "trace_miss_energy_kJ"]
+    np.testing.assert_array_equal(a[numbers].to_numpy(), table.sort_values(key)[numbers].to_numpy())
+
+
 def test_every_readable_trip_is_compared_and_the_bad_file_named(study):
     out, _ = study
     table = pd.read_csv(out / "comparison.csv")
