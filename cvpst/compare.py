@@ -38,13 +38,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from cvpst.executor import StudyInputError, check_scheduler, reach, run_dask
+from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
 from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
     write_row,
 )
 from cvpst.study_io import as_list as _as_list, code_sha256, damaged_files, file_digests, \
-    differences as _differences, now as _now, progress as _progress, resolve_cycles, resolve_layouts, \
+    differences as _differences, now as _now, resolve_cycles, resolve_layouts, \
     safe_name, settings_dict as _settings_dict, study_vehicle, vehicle_record, with_vehicle_digest, \
     write_json_atomic
 from cvpst.validation import steady_table
@@ -123,11 +123,14 @@ class _Task:
 
 def _write_pair(task: _Task, write) -> dict:
     """``write(folder) -> record`` into a temporary folder that becomes the pair's folder
-    when complete (`ocp.files.atomic_folder`; pair.json is written last)."""
-    with atomic_folder(Path(task.pairs_dir) / task.name, "*", f"pair {task.name}") as stage:
+    when complete (`ocp.files.atomic_folder`; pair.json is written last), then the pair's
+    row (``rows/``, `cvpst.study_dir.write_row`), by the process that solved it."""
+    folder = Path(task.pairs_dir) / task.name
+    with atomic_folder(folder, "*", f"pair {task.name}") as stage:
         record = write(stage.path)
         record["files"] = file_digests(stage.path)  # checked whenever the pair is read again
         (stage.path / "pair.json").write_text(json_text(record), encoding="utf-8")
+    write_row(folder, folder.parent.parent / "rows")
     return record
 
 
@@ -363,7 +366,9 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     if todo and not serial:
         reach(scheduler, address, "compare")
     try:
-        _run_all(todo, len(tasks), scheduler if not serial else "serial", workers, progress, pairs_dir)
+        run_study(todo, len(tasks), _run_pair, lambda record: None, _lost_pair, scheduler if not serial else "serial", workers, what="pairs",
+                  name=lambda t: f"pair-{t.name}", title=lambda r: r["pair"], who="compare", preload="cvpst.compare",
+                  raising=(OSError,), show=progress)
     except KeyboardInterrupt:
         _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
         raise
@@ -377,29 +382,6 @@ def _lost_pair(task: _Task, exc: BaseException) -> dict:
     from the client, as failed."""
     reason = str(exc) or type(exc).__name__
     return _record_crash(task, f"the worker died or the task was lost while solving this pair ({reason})")
-
-
-def _run_all(todo: list[_Task], total: int, scheduler, workers, show: bool, pairs_dir: Path) -> None:
-    """Solve the pairs: here (``scheduler`` "serial"), else on Dask (`cvpst.executor.run_dask`,
-    the engine of the sweeps); a disk's fault in a worker stops the study."""
-    with _progress(show) as bar:
-        done0 = total - len(todo)
-        job = bar.add_task(f"pairs ({done0} reused)" if done0 else "pairs", total=total, completed=done0)
-
-        def finished(record: dict) -> None:
-            write_row(pairs_dir / record["pair"], pairs_dir.parent / "rows")  # the results as they arrive
-            state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
-            bar.update(job, advance=1, description=f"{record['pair']}: {state}")
-
-        if not todo:
-            return
-        if scheduler == "serial":
-            for task in todo:
-                bar.update(job, description=f"{task.name} ...")
-                finished(_run_pair(task))
-            return
-        run_dask(todo, _run_pair, finished, _lost_pair, scheduler, workers, name=lambda t: f"pair-{t.name}",
-                 who="compare", preload="cvpst.compare", raising=(OSError,))
 
 
 def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing", executor=None) -> list[Path]:

@@ -15,7 +15,7 @@ import threading
 
 from models.errors import InputTypeError, ModelInputError
 
-__all__ = ["SchedulerError", "StudyInputError", "check_scheduler", "reach", "local_cluster", "run_dask",
+__all__ = ["SchedulerError", "StudyInputError", "check_scheduler", "reach", "local_cluster", "run_dask", "run_study",
            "WORKER_ENV", "MMAP_THRESHOLD_BYTES", "CONNECT_TIMEOUT_S"]
 
 #: environment of the local cluster's workers: one BLAS/OpenMP thread per process (one
@@ -167,3 +167,30 @@ def run_dask(todo: list, fn, store, lost, scheduler, workers, name=lambda task: 
             cluster.close()
 
 
+def run_study(todo: list, total: int, fn, store, lost, scheduler, workers, *, what: str, name, title,
+              who: str, preload: str, raising=(), show: bool = False) -> None:
+    """The tasks of a resumable study (`cvpst.compare`'s pairs, `cvpst.sweep`'s cases):
+    ``fn(task)`` for each, here (``scheduler`` "serial") or on Dask (`run_dask`), each
+    result given to ``store`` as it arrives, a progress bar of ``total`` (``show``) counting
+    the ``total - len(todo)`` reused. ``name(task)``/``title(record)``: how a task and a
+    result are called in the bar (and the Dask key)."""
+    from cvpst.study_io import progress
+
+    with progress(show) as bar:
+        reused = total - len(todo)
+        job = bar.add_task(f"{what} ({reused} reused)" if reused else what, total=total, completed=reused)
+
+        def finished(record: dict) -> None:
+            store(record)
+            state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
+            bar.update(job, advance=1, description=f"{title(record)}: {state}")
+
+        if not todo:
+            return
+        if isinstance(scheduler, str) and scheduler == "serial":
+            for task in todo:
+                bar.update(job, description=f"{name(task)} ...")
+                finished(fn(task))
+            return
+        run_dask(todo, fn, finished, lost, scheduler, workers, name=name, who=who, preload=preload,
+                 raising=raising)

@@ -42,7 +42,6 @@ from cvpst.study_io import (
     differences,
     normalised,
     now,
-    progress,
     read_json,
     resolve_cycles,
     resolve_layouts,
@@ -55,7 +54,7 @@ from cvpst.study_io import (
     write_json_atomic,
 )
 from cvpst.executor import (MMAP_THRESHOLD_BYTES, WORKER_ENV, SchedulerError, StudyInputError,
-                            check_scheduler as _check_scheduler, local_cluster, reach, run_dask)
+                            check_scheduler as _check_scheduler, local_cluster, reach, run_study)
 from drive_cycles import DriveCycle
 from models.compiled import interpreted
 from models.checks import flag, instance, number
@@ -499,7 +498,10 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     _clean_temporaries(cases_dir)
     write_json_atomic(out / "sweep.json", {**study, "require": [r.text for r in requirements], "updated": now()})
     todo.sort(key=lambda t: (-t.cycle.duration_s, t.point))  # longest first: the last tasks are short ones
-    _run(todo, len(tasks), cases_dir, scheduler, workers, progress_bar)
+    run_study(todo, len(tasks), run_case,
+              lambda record: write_json_atomic(cases_dir / f"{record['case_id']}.json", record), _lost, scheduler,
+              workers, what="cases", name=lambda t: f"case-{t.case_id}", title=lambda r: r["case_id"], who="sweep",
+              preload="cvpst.sweep", show=progress_bar)
     versions = {read_json(p, SweepError).get("code_sha256") for p in cases_dir.glob("*.json")} - {None}
     if len(versions) > 1:
         warnings.warn(f"{out}: its cases were computed with {len(versions)} versions of the code (code_sha256 in "
@@ -507,27 +509,6 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     if report:
         return _write_results(out, figures, [r.text for r in requirements])[0]
     return results_table(out)
-
-
-def _run(todo: list[CaseTask], total: int, cases_dir: Path, scheduler, workers, show: bool) -> None:
-    """Run the cases, storing each record as it arrives (client side)."""
-    with progress(show) as bar:
-        done0 = total - len(todo)
-        job = bar.add_task(f"cases ({done0} reused)" if done0 else "cases", total=total, completed=done0)
-
-        def store(record: dict) -> None:
-            write_json_atomic(cases_dir / f"{record['case_id']}.json", record)
-            state = "ok" if record.get("success") else f"FAILED ({record.get('error_type')})"
-            bar.update(job, advance=1, description=f"{record['case_id']}: {state}")
-
-        if not todo:
-            return
-        if isinstance(scheduler, str) and scheduler == "serial":
-            for task in todo:
-                bar.update(job, description=f"{task.case_id} ...")
-                store(run_case(task))
-            return
-        run_dask(todo, run_case, store, _lost, scheduler, workers, name=lambda t: f"case-{t.case_id}", who="sweep")
 
 
 # --- results from the stored cases ---------------------------------------------------------
