@@ -323,11 +323,13 @@ def atomic_folder(target, owned="*", what: str = "") -> AtomicFolder:
 def atomic_file(path, what: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (created empty: an unwritable place fails
     here); on success it replaces ``path`` (`os.replace`), on any exception it is removed
-    and ``path`` untouched. Write errors: `OutputError`."""
+    and ``path`` untouched. Write errors: `OutputError`. Temporaries of ``path`` that dead
+    processes left are removed first."""
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{what + ': ' if what else ''}cannot write {path}: it is a folder", path)
     created = _make_parents(path.parent, what, path)
+    _clean_stale(path.parent, path.name)  # what a killed writer of this file left
     tmp = path.with_name(_temp_name(path.name))
     try:
         tmp.touch()  # the place is tested now, before the work

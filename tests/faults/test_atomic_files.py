@@ -109,6 +109,11 @@ def test_a_temporary_of_a_dead_process_is_removed_at_the_next_write(tmp_path):
     with atomic_folder(tmp_path / "run", "*") as stage:
         (stage.path / "summary.json").write_text("new")
     assert not stale.exists() and (tmp_path / "run" / "summary.json").read_text() == "new"
+    stale_file = tmp_path / f".tmp-study.json-{int(dead.stdout)}-deadbeef"  # a file's, too
+    stale_file.write_text("{half")
+    with atomic_file(tmp_path / "study.json") as tmp:
+        tmp.write_text("{}")
+    assert not stale_file.exists() and (tmp_path / "study.json").read_text() == "{}"
 
 
 def test_a_full_disk_in_a_real_process_leaves_the_old_folder_whole(tmp_path):
