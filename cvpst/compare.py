@@ -18,11 +18,12 @@ a pair folder is either complete or absent; a run started again with the same di
 reuses every pair folder it finds (``pair.json`` is written last) and computes only the
 missing ones. ``pair.json`` records the size and SHA-256 of every other file of the pair;
 a file that no longer matches (cut short by a full disk or an interrupted copy, edited) is
-never read: `compare` solves that pair again, the report refuses naming the file. A pair that fails is recorded too (``success`` false, the error in
-``pair.json``, the traceback in ``error.txt``) and never stops the others. Pairs of one
-directory share solver, vehicle (its name and the digest of its numbers, `models.vehicle_file`)
-and settings; a run asking for others is refused
-(`CompareError`), as is a pair whose cycle trace changed under the same name.
+never read: `compare` solves that pair again, the report refuses naming the file. A pair
+that fails is recorded too (``success`` false, the error in ``pair.json``, the traceback in
+``error.txt``) and never stops the others. Pairs of one directory share solver, vehicle (its
+name and the digest of its numbers, `models.vehicle_file`) and settings; a run asking for
+others is refused (`CompareError`), as is a pair whose cycle trace changed under the same
+name.
 """
 from __future__ import annotations
 
@@ -366,7 +367,8 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     if todo and not serial:
         reach(scheduler, address, "compare")
     try:
-        run_study(todo, len(tasks), _run_pair, lambda record: None, _lost_pair, scheduler if not serial else "serial", workers, what="pairs",
+        run_study(todo, len(tasks), _run_pair, lambda record: None, _lost_pair,  # each pair stores itself
+                  scheduler if not serial else "serial", workers, what="pairs",
                   name=lambda t: f"pair-{t.name}", title=lambda r: r["pair"], who="compare", preload="cvpst.compare",
                   raising=(OSError,), show=progress)
     except KeyboardInterrupt:

@@ -53,7 +53,7 @@ import numpy as np
 from models.compiled import compiled, evaluate
 
 __all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "FULL", "BRAKES", "SHORT",
-           "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_c_source"]
+           "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_numpy", "engine_rule_c_source"]
 
 #: tolerance of the exact evaluation's checks on torques (N m) and on every other
 #: constraint in its own unit (rad/s, 1/s): the screening solves of the candidates are
@@ -192,6 +192,15 @@ def engine_rule_numbers(**inputs) -> dict:
     out = {name: v.reshape(shape) for name, v in zip(RULE_OUTPUTS, values)}
     out["admissible"] = out["admissible"] > 0.5
     return out
+
+
+def engine_rule_numpy():
+    """:func:`engine_rule` as a function of NumPy arrays (the ``RULE_INPUTS`` in order; a list
+    of the ``RULE_OUTPUTS``), evaluated from its CasADi instructions (`models.sx_numpy`):
+    the DP's sweep where no C compiler is found."""
+    from models.sx_numpy import numpy_function
+
+    return numpy_function(_rule_function())
 
 
 def engine_rule_c_source() -> str:

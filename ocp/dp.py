@@ -12,7 +12,8 @@ first term is zero and the DP minimises fuel; where it cannot, it finds the sche
 misses the least energy (anticipating: it may spin the engine up before a steep demand),
 and the least fuel among those. The engine side of every move (inertia, pump work of the
 ratio step, brake share, trace miss, torque window) is `models.constraints.engine_rule`,
-compiled into the C sweep (``ocp/dp_sweep.c``); fuel is the candidate's exact steady fuel
+compiled into the C sweep (``ocp/dp_sweep.c``; without a C compiler its NumPy twin,
+``ocp/dp_numpy.py``, the same optimum); fuel is the candidate's exact steady fuel
 plus the change of its coupling torque read from a fine fuel table (bilinear; its error
 cancels at zero coupling). The schedule is then evaluated exactly
 (`models.evaluation.evaluate_schedule`), which reports the fuel and any miss.
@@ -33,12 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from models.compiled import CompilerError, fallback_warning, library
-from models.scratch import scratch_dir
 from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
+from models.scratch import scratch_dir
 from models.vehicle import WheelDemand
-from ocp.memory import dp_budget_bytes
 from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
+from ocp.memory import dp_budget_bytes
 from ocp.settings import OCPSettings
 
 #: default memory for one chunk's candidate arrays and back pointers, bytes

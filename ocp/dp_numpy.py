@@ -2,7 +2,7 @@
 C compiler (see that file for the recursion; `ocp.dp.solve_dp` calls one or the other).
 
 Interval by interval, every move i -> j of the ratio-rate band at once: the engine side of
-each move is `models.constraints.engine_rule` evaluated by `models.sx_numpy` (the same
+each move is `models.constraints.engine_rule_numpy` (`models.sx_numpy`: the same
 expressions as the C sweep's generated code), the fuel the same bilinear table read, and
 the best predecessor of every cell chosen with the C sweep's order (the lexicographic
 (energy short, fuel) minimum; among equals the first source in the order of grid index,
@@ -15,8 +15,7 @@ import functools
 
 import numpy as np
 
-from models.constraints import RULE_INPUTS, RULE_OUTPUTS, _rule_function
-from models.sx_numpy import numpy_function
+from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_numpy
 
 SHORT_INF = 0x3FFFFFFFFFFFFFFF
 _BIG = np.iinfo(np.int64).max  # "no move" while choosing (above any reachable SHORT_INF sum)
@@ -24,7 +23,7 @@ _BIG = np.iinfo(np.int64).max  # "no move" while choosing (above any reachable S
 
 @functools.cache
 def _rule():
-    return numpy_function(_rule_function())
+    return engine_rule_numpy()
 
 
 def _table_rows(w, w0, dw, nw):
