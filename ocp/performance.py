@@ -34,6 +34,7 @@ The minimum times are checked against a forward simulation of their controls
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -117,6 +118,13 @@ class _ForceProblem:
         return best
 
 
+@functools.lru_cache(maxsize=16)
+def _force_problem(pt: Powertrain, mode: str) -> _ForceProblem:
+    """The mode's NLP, built once per powertrain (the top speed's and the grade's bisections
+    solve it at many speeds)."""
+    return _ForceProblem(pt, mode)
+
+
 def _guesses(pt: Powertrain, mode: str, wheel_speed_rad_s: float, previous: dict | None):
     """Starts for the force NLP: the previous speed's optimum, then the mode's ratio
     extremes with the engine at its input speed (or its speed of peak torque, if higher)."""
@@ -140,7 +148,7 @@ def max_wheel_force(pt: Powertrain, mode: str, v_m_s) -> dict:
         raise ModelInputError(f"max_wheel_force: {pt.layout} has no engaged mode {mode!r}; "
                               f"its engaged modes: {', '.join(_engaged_modes(pt))}")
     v = np.atleast_1d(np.asarray(v_m_s, dtype=float))
-    problem = _ForceProblem(pt, mode)
+    problem = _force_problem(pt, mode)
     radius = pt.vehicle.wheel_radius_m
     out = {k: np.full(v.size, np.nan) for k in ("wheel_force_N", "ratio", "engine_speed_rad_s")}
     previous = None
