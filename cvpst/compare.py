@@ -40,6 +40,7 @@ from pathlib import Path
 import pandas as pd
 
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
+from cvpst.store import plan_reuse
 from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
     write_row,
@@ -324,31 +325,31 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
             for lay in layout_list:
                 tasks.append(_Task(pair_name(c.name, lay, model), c, lay, model, solver, vehicles[lay], settings, miss,
                                    str(pairs_dir)))
-    todo, stale = [], []
-    for task in tasks:
-        saved_path = pairs_dir / task.name / "pair.json"
-        if not saved_path.exists():
-            todo.append(task)
-            continue
-        saved = with_vehicle_digest(_read_json(saved_path))
-        damage = damaged_files(pairs_dir / task.name, saved.get("files"))
-        if damage:  # a file cut short or changed since: the pair is solved again, never read
+
+    def saved_of(task: _Task) -> dict | None:
+        """The pair's saved record; None if absent or damaged (a file cut short or changed
+        since: solved again, never read)."""
+        path = pairs_dir / task.name / "pair.json"
+        if not path.exists():
+            return None
+        saved = with_vehicle_digest(_read_json(path))
+        damage = damaged_files(path.parent, saved.get("files"))
+        if damage:
             warnings.warn(f"{out}/pairs/{task.name}: {'; '.join(damage)}; solving this pair again", RuntimeWarning,
-                          stacklevel=2)
-            shutil.rmtree(pairs_dir / task.name)
-            todo.append(task)
-            continue
-        failed = not saved.get("success", False)
-        keys = PAIR_KEY
-        if not failed and _miss_count(pairs_dir / task.name, saved) == 0:
+                          stacklevel=3)
+            shutil.rmtree(path.parent)
+            return None
+        return saved
+
+    def keys_of(task: _Task, saved: dict):
+        if saved.get("success", False) and _miss_count(pairs_dir / task.name, saved) == 0:
             # followed everywhere: allowing a miss or not gives the same solution
-            keys = tuple(k for k in PAIR_KEY if k != "allow_trace_miss")
-        diff = _differences(saved, task.key(), keys)
-        if diff and not failed:
-            stale.append(f"pairs/{task.name}: " + "; ".join(diff))
-        elif failed and (diff or retry_failed):  # a failure asked for differently is solved again
-            shutil.rmtree(pairs_dir / task.name)
-            todo.append(task)
+            return tuple(k for k in PAIR_KEY if k != "allow_trace_miss")
+        return PAIR_KEY
+
+    todo, redo, stale = plan_reuse(tasks, saved_of, _Task.key, keys_of, retry_failed, lambda t: f"pairs/{t.name}")
+    for task in redo:
+        shutil.rmtree(pairs_dir / task.name)
     if stale:
         raise CompareError(f"{out}: saved pairs differ from what is asked, refusing to mix them:\n  "
                            + "\n  ".join(stale) + "\nask as they were (e.g. --allow-trace-miss), use another --out, "

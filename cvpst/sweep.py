@@ -53,6 +53,7 @@ from cvpst.study_io import (
     with_vehicle_digest,
     write_json_atomic,
 )
+from cvpst.store import plan_reuse
 from cvpst.executor import (MMAP_THRESHOLD_BYTES, WORKER_ENV, SchedulerError, StudyInputError,
                             check_scheduler as _check_scheduler, local_cluster, reach, run_study)
 from drive_cycles import DriveCycle
@@ -479,19 +480,16 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     out = Path(out_dir)
     study = _open_study(out, definition)
     cases_dir = out / "cases"
-    todo = []
-    for task in tasks:
+
+    def saved_of(task: CaseTask) -> dict | None:
         path = cases_dir / f"{task.case_id}.json"
-        if not path.exists():
-            todo.append(task)
-            continue
-        saved = read_json(path, SweepError)
-        diff = differences(saved, normalised(task.key()), list(task.key()))
-        if diff:
-            raise SweepError(f"{path}: this stored case is not the case of that name in {out / 'sweep.json'} "
-                             f"({'; '.join(diff)}); delete the file to compute it again")
-        if retry_failed and not saved.get("success", False):
-            todo.append(task)
+        return read_json(path, SweepError) if path.exists() else None
+
+    todo, _, stale = plan_reuse(tasks, saved_of, lambda t: normalised(t.key()), lambda t, saved: list(t.key()),
+                                retry_failed, lambda t: f"cases/{t.case_id}.json")
+    if stale:
+        raise SweepError(f"{out}: stored cases are not the case of that name in {out / 'sweep.json'}, refusing to "
+                         "mix them:\n  " + "\n  ".join(stale) + "\ndelete those files to compute them again")
     if todo:
         reach(scheduler, address, "sweep")
     check_writable(cases_dir, "sweep")  # before any case runs
