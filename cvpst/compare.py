@@ -40,7 +40,7 @@ from pathlib import Path
 import pandas as pd
 
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
-from cvpst.store import plan_reuse
+from cvpst.store import clean_temporaries, plan_reuse
 from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
     write_row,
@@ -205,16 +205,11 @@ def _miss_count(folder: Path, saved: dict) -> int | None:
 
 
 def _clean_temporaries(pairs_dir: Path) -> None:
-    """Remove what an interrupted run left: temporary folders, pair folders without pair.json,
-    rows (``rows/``) of pairs that are no longer there."""
-    for p in pairs_dir.iterdir():
-        if p.is_dir() and (p.name.startswith(".tmp-") or not (p / "pair.json").exists()):
-            shutil.rmtree(p, ignore_errors=True)
-    rows = pairs_dir.parent / "rows"
-    if rows.is_dir():
-        for p in rows.iterdir():
-            if p.name.startswith(".tmp-") or not (pairs_dir / p.name.removesuffix(".parquet") / "pair.json").exists():
-                p.unlink(missing_ok=True)
+    """Remove what an interrupted run left (`cvpst.store.clean_temporaries`): temporaries,
+    pair folders without pair.json, rows (``rows/``) of pairs that are no longer there."""
+    clean_temporaries(pairs_dir, lambda p: p.is_dir() and not (p / "pair.json").exists())
+    clean_temporaries(pairs_dir.parent / "rows",
+                      lambda p: not (pairs_dir / p.name.removesuffix(".parquet") / "pair.json").exists())
 
 
 def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None = None, solver: str = "dp",

@@ -1,5 +1,7 @@
 """The saved records of a resumable study (`cvpst.compare`'s pairs, `cvpst.sweep`'s cases):
-which can be reused and which must be computed, by one rule for both.
+what an interrupted run left is cleaned (`clean_temporaries`), and which records can be
+reused and which must be computed is decided by one rule for both (`plan_reuse`). Each
+record is written whole (`ocp.files`), the tasks run on `cvpst.executor.run_study`.
 
 A task whose record is absent is computed. A saved record is reused when it asks what the
 task asks (its key fields equal); a failed one is computed again when asked differently or
@@ -9,9 +11,26 @@ raises with the list), never overwriting a result silently.
 """
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 from cvpst.study_io import differences
 
-__all__ = ["plan_reuse"]
+__all__ = ["clean_temporaries", "plan_reuse"]
+
+
+def clean_temporaries(folder: Path, incomplete=lambda entry: False) -> None:
+    """Remove what an interrupted run left in a study's records ``folder``: temporaries
+    (``.tmp-*``, files or folders) and the entries ``incomplete(entry)`` names (e.g. a pair
+    folder without its pair.json). Run before any task of the study starts."""
+    if not Path(folder).is_dir():
+        return
+    for p in Path(folder).iterdir():
+        if p.name.startswith(".tmp-") or incomplete(p):
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
 
 
 def plan_reuse(tasks, saved_of, wanted_of, keys_of, retry_failed: bool, label_of):

@@ -53,7 +53,7 @@ from cvpst.study_io import (
     with_vehicle_digest,
     write_json_atomic,
 )
-from cvpst.store import plan_reuse
+from cvpst.store import clean_temporaries, plan_reuse
 from cvpst.executor import (MMAP_THRESHOLD_BYTES, WORKER_ENV, SchedulerError, StudyInputError,
                             check_scheduler as _check_scheduler, local_cluster, reach, run_study)
 from drive_cycles import DriveCycle
@@ -435,12 +435,6 @@ def _open_study(out: Path, definition: dict) -> dict:
     return saved
 
 
-def _clean_temporaries(cases_dir: Path) -> None:
-    """Remove the temporary files an interrupted run left."""
-    for p in cases_dir.glob(".tmp-*"):
-        p.unlink(missing_ok=True)
-
-
 def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="local", workers: int | None = None,
           samples: int | None = None, seed: int = 0, solver: str = "dp", *, cycle_files=(), model: str = "default",
           vehicle="reference", settings: OCPSettings | None = None, allow_trace_miss: bool = False,
@@ -493,7 +487,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     if todo:
         reach(scheduler, address, "sweep")
     check_writable(cases_dir, "sweep")  # before any case runs
-    _clean_temporaries(cases_dir)
+    clean_temporaries(cases_dir)  # what an interrupted run left
     write_json_atomic(out / "sweep.json", {**study, "require": [r.text for r in requirements], "updated": now()})
     todo.sort(key=lambda t: (-t.cycle.duration_s, t.point))  # longest first: the last tasks are short ones
     run_study(todo, len(tasks), run_case,
