@@ -79,13 +79,13 @@ def fleet_table(table: pd.DataFrame, reference: str) -> pd.DataFrame:
 def fleet_figure(table: pd.DataFrame, reference: str, path) -> object:
     """The distribution of the per-trip saving against the reference (left) and the saving
     against the trip's mean speed (right), one colour per layout."""
-    from cvpst.plots import _pyplot
+    from cvpst.plots import pyplot
 
     savings = trip_savings(table, reference)
     others = [lay for lay in dict.fromkeys(savings["layout"]) if lay != reference]
     if not others:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
     for i, layout in enumerate(others):
         s = savings[savings["layout"] == layout]

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cvpst.plots import _pyplot
+from cvpst.plots import pyplot
 from cvpst.study_io import resolve_layouts
 from models.errors import ModelInputError
 from models.powertrain import powertrain
@@ -55,12 +55,12 @@ def _save(fig, ax, path: Path) -> Path:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
 def _tractive_effort_figure(results, pt, path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.5))
     v_kmh = results[0].effort.v_m_s / M_S_PER_KMH
     for i, r in enumerate(results):
@@ -85,7 +85,7 @@ def _tractive_effort_figure(results, pt, path: Path) -> Path:
 def _acceleration_figure(results, path: Path) -> Path:
     from ocp.performance import RUNS_KMH
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     for i, r in enumerate(results):
         s, f = r.runs["0_100"], r.forwards["0_100"]

@@ -11,7 +11,8 @@ CVPST_LAYOUTS = {"cvpst": ("split", "CVPST"), "modified_cvpst": ("lock", "Modifi
                  "direct_drive_cvpst": ("lock", "Direct-drive CVPST")}
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files only, no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,7 +63,7 @@ def thesis_figures(model: str = "fox2003", out_dir: str | Path = "figures") -> l
 
 
 def _thesis_figures(model: str, out: Path) -> list[Path]:
-    plt = _pyplot()
+    plt = pyplot()
     speeds = np.arange(250.0, 4000.1, 125.0)
     torques = np.arange(5.0, 120.1, 2.5)
     eff = _curves(model, speeds, torques)
