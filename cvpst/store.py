@@ -11,10 +11,10 @@ raises with the list), never overwriting a result silently.
 """
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 from cvpst.study_io import differences
+from models.scratch import remove
 
 __all__ = ["clean_temporaries", "plan_reuse"]
 
@@ -27,10 +27,7 @@ def clean_temporaries(folder: Path, incomplete=lambda entry: False) -> None:
         return
     for p in Path(folder).iterdir():
         if p.name.startswith(".tmp-") or incomplete(p):
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                p.unlink(missing_ok=True)
+            remove(p)
 
 
 def plan_reuse(tasks, saved_of, wanted_of, keys_of, retry_failed: bool, label_of):

@@ -123,7 +123,7 @@ def compiled(f: ca.Function, derivatives: bool = False, background: bool = False
         build.wait()
         return ca.external(f.name(), str(target))
     except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
-        _warn(exc)
+        fallback_warning(exc)
         return f
 
 
@@ -211,7 +211,7 @@ class Lazy:
                     self._build = None
                     self._load()
             except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
-                _warn(exc)
+                fallback_warning(exc)
                 self._build = None  # stay with the interpreter
         return self._f
 
@@ -219,8 +219,9 @@ class Lazy:
         return getattr(self.current(), name)
 
 
-def _warn(exc) -> None:
-    """One warning per process that C code cannot be compiled, whichever code met it first."""
+def fallback_warning(exc) -> None:
+    """One warning per process that C code cannot be compiled, whichever code met it first
+    (the Functions falling back on CasADi's interpreter, the DP on its NumPy sweep)."""
     global _warned
     if not _warned:
         warnings.warn(f"cvpst: C code cannot be compiled ({exc}); running CasADi's interpreter and NumPy instead "
@@ -229,14 +230,9 @@ def _warn(exc) -> None:
 
 
 def warn_if_no_compiler() -> None:
-    """The warning of :func:`_warn` if the compiler is not on the path (nothing compiled)."""
+    """The warning of :func:`fallback_warning` if the compiler is not on the path (nothing compiled)."""
     if enabled() and shutil.which(_compiler()[0]) is None:
-        _warn(f"no {_compiler()[0]!r} on the path")
-
-
-def fallback_warning(exc) -> None:
-    """The warning of :func:`_warn`, for code that falls back on its own (the DP's NumPy sweep)."""
-    _warn(exc)
+        fallback_warning(f"no {_compiler()[0]!r} on the path")
 
 
 class Batch:

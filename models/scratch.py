@@ -10,7 +10,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["alive", "remove_stale", "scratch_dir"]
+__all__ = ["alive", "remove", "remove_stale", "scratch_dir"]
 
 
 def alive(pid: int) -> bool:
@@ -24,17 +24,23 @@ def alive(pid: int) -> bool:
     return True
 
 
+def remove(path: Path) -> None:
+    """Remove a file or a folder (a link, not what it points to); gone already is fine."""
+    path = Path(path)
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
 def remove_stale(folder, lead: str) -> None:
     """Remove the entries ``<lead><pid>-*`` of ``folder`` whose process no longer runs."""
     with contextlib.suppress(OSError):
         for p in [p for p in Path(folder).iterdir() if p.name.startswith(lead)]:
             pid = p.name[len(lead):].split("-")[0]
             if pid.isdigit() and int(pid) != os.getpid() and not alive(int(pid)):
-                if p.is_dir() and not p.is_symlink():
-                    shutil.rmtree(p, ignore_errors=True)
-                else:
-                    with contextlib.suppress(OSError):
-                        p.unlink()
+                remove(p)
 
 
 def scratch_dir(prefix: str) -> Path:

@@ -152,8 +152,7 @@ class _Sweep:
         if _kernel() is None:
             from ocp import dp_numpy
 
-            return dp_numpy.sweep(st, data, part, self.dwell, data["band"], data["pump_power"],
-                                  data["held"], self.settings.min_dwell_s, self.settings.mode_switch_cost_g,
+            return dp_numpy.sweep(st, data, self.dwell, self.settings.min_dwell_s, self.settings.mode_switch_cost_g,
                                   self.table, short_v, fuel_v, energy_prev, back)
         keep = []  # the arrays must live until the call returns
 

@@ -58,14 +58,16 @@ def _first_best(group, s, f):
     return hit[first]
 
 
-def sweep(st, data: dict, part, dwell: int, rate_band, pump_power, held, min_dwell_s: float,
-          switch_g: float, table_spec, short_v: np.ndarray, fuel_v: np.ndarray, energy_prev: np.ndarray,
-          back: np.ndarray | None = None) -> int:
-    """One chunk of the forward sweep, as ``dp_sweep`` in C: values ``short_v``/``fuel_v``
+def sweep(st, data: dict, dwell: int, min_dwell_s: float, switch_g: float, table_spec, short_v: np.ndarray,
+          fuel_v: np.ndarray, energy_prev: np.ndarray, back: np.ndarray | None = None) -> int:
+    """One chunk of the forward sweep, as ``dp_sweep`` in C, on the chunk's stage data
+    (`ocp.dp._Sweep.data`: candidates, ratio-rate band, pump power, dwell times, demand):
+    values ``short_v``/``fuel_v``
     ([S, D]) and ``energy_prev`` updated in place, back pointers into ``back`` ([K, S, D],
     flat index s * D + d of the predecessor, -1 unreached). Returns -1, or the chunk's first
     interval with no reachable state."""
     S, D = st.size, dwell
+    part, rate_band, pump_power, held = data["demand"], data["band"], data["pump_power"], data["held"]
     w0, dw, nw, t0, dtq, nt, table = table_spec
     table = table.reshape(nw, nt)
     order = st.order

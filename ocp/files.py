@@ -25,12 +25,11 @@ import ctypes
 import errno
 import fnmatch
 import os
-import shutil
 import uuid
 from pathlib import Path
 from typing import Callable, Iterator
 
-from models.scratch import remove_stale
+from models.scratch import remove as _remove, remove_stale
 
 __all__ = ["OutputError", "AtomicFolder", "atomic_folder", "atomic_file", "check_writable", "owner"]
 
@@ -137,14 +136,6 @@ def _remove_folders(created: list[Path]) -> None:
     for folder in reversed(created):
         with contextlib.suppress(OSError):
             folder.rmdir()
-
-
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path, ignore_errors=True)
-    else:
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
 
 
 def _clean_stale(folder: Path, name: str) -> None:
