@@ -28,6 +28,7 @@ import numpy as np
 from models import constraints as rules
 from models.checks import number
 from models.engine import kinetic_energy_J
+from models.driveline import output_speed_rad_s
 from models.powertrain import Powertrain
 from models.vehicle import WheelDemand
 from models.candidate import pump_rate_power_W
@@ -65,6 +66,11 @@ class ControllerSettings:
     trend_time_constant_s: float = 1.0
     #: the ratio-rate limit, 1/s (None: the pump model's)
     ratio_rate_max_per_s: float | None = None
+    #: how far ahead the controller reads the trace, s: the engine is brought, before it is
+    #: needed, to the lowest speed that serves the highest demand of the trace's next
+    #: ``preview_s`` held steady (one interval at least: the loop always offers the interval
+    #: to come)
+    preview_s: float = 2.0
     #: shortest time a mode is held, s, unless it cannot serve the demand held steady
     #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state allowed
     #: from where the history left it (a sudden deceleration the ratio-rate limit cannot
@@ -72,7 +78,7 @@ class ControllerSettings:
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
-        for name in ("anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s", "min_dwell_s"):
+        for name in ("preview_s", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s", "min_dwell_s"):
             number(getattr(self, name), f"ControllerSettings.{name}", low=0.0)
         number(self.reserve_fraction, "ControllerSettings.reserve_fraction", low=0.0, high=1.0, high_open=True)
         number(self.anticipation_load, "ControllerSettings.anticipation_load", low=0.0, high=1.0)
@@ -117,13 +123,18 @@ class Offer:
     previous_mode: int
     previous_speed_rad_s: float
     held_s: float
+    #: the lowest engine speed that serves the highest demand of the preview held steady
+    preview_floor_rad_s: float = 0.0
 
 
 def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
-    """The state of ``pool`` whose engine speed is nearest the target (ties: the lower
-    steady fuel, then the lower index); None for an empty pool."""
+    """The state of ``pool`` whose engine speed is nearest the target from above (a target
+    is a floor: the speed the demand or the reserve needs), nearest from below where none
+    is above (ties: the lower steady fuel, then the lower index); None for an empty pool."""
     if not pool.any():
         return None
+    above = pool & (offer.engine_speed_rad_s >= target_rad_s - 1e-6)
+    pool = above if above.any() else pool
     distance = np.where(pool, np.abs(offer.engine_speed_rad_s - target_rad_s), np.inf)
     tie = pool & (distance <= distance.min() + 1e-6)
     return int(np.argmin(np.where(tie, offer.fuel_base_kg_s, np.inf)))
@@ -135,6 +146,12 @@ def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     steady, engaged); the highest engaged speed where none does; where nothing serves the
     demand even held steady, the speed that delivers the most held steady."""
     candidates = offer.steady_ok & offer.engaged
+    st = offer.states
+    launch = st.drive_of & (st.floor_of > st.pt.engine.idle_speed_rad_s + 1e-9)
+    if not (candidates & ~launch).any() and (offer.full & offer.engaged).any():
+        # a launch (only a slipping clutch serves held steady): the lowest speed that serves
+        # from where the engine is (its kinetic energy given up through the clutch helps)
+        return max(float(np.min(offer.engine_speed_rad_s[offer.full & offer.engaged])), offer.preview_floor_rad_s)
     if not candidates.any():  # nothing serves the demand even held steady: the most it can deliver
         held = offer.held_ok & offer.engaged
         if not held.any():
@@ -154,9 +171,83 @@ def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
         extra = extra + vehicle.equivalent_mass_kg * settings.acceleration_reserve_m_s2 * offer.v_m_s / per_nm
     spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
     ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
-    if ok.any():
-        return float(np.min(w[ok]))
-    return float(np.max(w[candidates]))
+    reserve = float(np.min(w[ok])) if ok.any() else float(np.max(w[candidates]))
+    return max(reserve, offer.preview_floor_rad_s)
+
+
+def steady_need_rad_s(data: dict, engaged: np.ndarray) -> np.ndarray:
+    """Per interval of stage data: the lowest engine speed of an engaged state (``engaged``)
+    that serves the demand in full held steady; where none does, the speed of the one that
+    delivers the most held steady; 0 where none is admissible."""
+    w = data["engine_speed_rad_s"]
+    serving = data["steady_ok"] & engaged[None, :]
+    lowest = np.min(np.where(serving, w, np.inf), axis=1)
+    held = data["held_ok"] & engaged[None, :]
+    short = np.where(held, data["power_short_base_W"], np.inf)
+    best = held & (short <= short.min(axis=1, keepdims=True) + 1e-6)
+    most = np.max(np.where(best, w, -np.inf), axis=1)
+    return np.where(np.isfinite(lowest), lowest, np.where(np.isfinite(most), most, 0.0))
+
+
+def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W, neutral: np.ndarray) -> dict:
+    """`models.constraints.engine_rule` for every state at the intervals ``rows`` of the
+    stage data (an index or an index array: then ``[rows, states]``), the engine's kinetic
+    energy before them ``energy_prev_J`` (broadcast)."""
+    column = (lambda x: x) if np.ndim(rows) == 0 else (lambda x: x[:, None])
+    return rules.engine_rule_numbers(
+        torque_base_Nm=data["torque_base_Nm"][rows], torque_zero_Nm=data["torque_zero_Nm"][rows],
+        torque_cap_Nm=data["torque_cap_Nm"][rows], energy_prev_J=energy_prev_J, energy_J=data["energy_J"][rows],
+        engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][rows], 1e-9), dt_s=column(part.dt_s[rows]),
+        pump_power_W=pump_power_W, pump_torque_per_W=data["pump_torque_per_W"][rows],
+        max_torque_Nm=data["max_torque_Nm"][rows], motoring_torque_Nm=data["motoring_torque_Nm"][rows],
+        braking=column((part.wheel_torque_Nm[rows] < 0).astype(float)), neutral=neutral.astype(float),
+        wheel_power_per_Nm=data["wheel_power_per_Nm"][rows], wheel_power_demand_W=column(part.wheel_power_W[rows]),
+        tolerance_Nm=0.0)
+
+
+def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.ndarray, neutral: np.ndarray,
+                       rate_max_per_s: float, levels: int = 7) -> np.ndarray:
+    """Per interval of stage data: the lowest engine speed *before* it from which an engaged
+    state serves its demand in full (the rule with the inertia of the step: climbing from
+    below, or giving up the engine's kinetic energy through the clutch from above; on the
+    ratio grid only as far as the ratio-rate limit shifts in the interval, the car's speed
+    taken as the interval's), found by bisection over the engine's speed range; idle where
+    idle will do, 0 where no speed will (a miss the engine's speed cannot prevent)."""
+    pt = st.pt
+    e = pt.engine
+    n = len(part.dt_s)
+    rows = np.arange(n)
+    lo_ratio, hi_ratio = pt.ratio_range(pt.drive_mode)
+    w_out = output_speed_rad_s(part.wheel_speed_rad_s, pt.driveline)
+    lock = np.array(pt.modes, dtype=object)[st.mode_of] == "lock"
+    ratio = np.where(lock, 1.0, st.ratio_of)  # where each engaged state's CVT must be
+
+    def serves(speed_rad_s):
+        side = engine_side(data, part, rows, kinetic_energy_J(speed_rad_s, e)[:, None], 0.0, neutral)
+        full = data["ok"] & side["admissible"] & (side["category"] != rules.SHORT) & engaged[None, :]
+        # the CVT where that engine speed had it (its launch ratio at rest or slipping), shifted at its rate limit
+        before = np.clip(speed_rad_s / np.maximum(w_out, 1e-9), lo_ratio, hi_ratio)
+        return (full & (np.abs(ratio[None, :] - before[:, None]) <= rate_max_per_s * part.dt_s[:, None] + 1e-9)).any(axis=1)
+
+    lo, hi = np.full(n, e.idle_speed_rad_s), np.full(n, e.max_speed_rad_s)
+    at_idle, at_max = serves(lo), serves(hi)
+    for _ in range(levels):
+        mid = 0.5 * (lo + hi)
+        ok = serves(mid)
+        hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
+    return np.where(at_idle, e.idle_speed_rad_s, np.where(at_max, hi, 0.0))
+
+
+def preview_floor_rad_s(need_rad_s: np.ndarray, t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> np.ndarray:
+    """Per interval: the largest ``need_rad_s`` of the intervals after it that start less
+    than ``preview_s`` after its end (0 where none does)."""
+    index = np.arange(t_start_s.size)
+    end = np.searchsorted(t_start_s, t_start_s + dt_s + preview_s - 1e-9, side="left")
+    floor = np.zeros(t_start_s.size)
+    for offset in range(1, int((end - index).max(initial=1))):
+        ahead = index + offset < end
+        floor[ahead] = np.maximum(floor[ahead], need_rad_s[index[ahead] + offset])
+    return floor
 
 
 def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
@@ -192,6 +283,9 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     rate_max = pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None else settings.ratio_rate_max_per_s
     neutral = np.array(pt.modes, dtype=object)[st.mode_of] == "neutral"
     engaged = ~neutral
+    # engaged on the ratio grid or locked, not on a launch floor (a launch is its own
+    # manoeuvre: its engine speed is not a speed to hold before it)
+    geared = engaged & ~(st.drive_of & (st.floor_of > pt.engine.idle_speed_rad_s + 1e-9))
     state = np.empty(n, dtype=np.int64)
     speed = np.empty(n)
     previous, previous_mode, held = st.idle_neutral, pt.modes.index("neutral"), math.inf
@@ -203,8 +297,12 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     cvt = hi  # the CVT's state (models.evaluation.cvt_state); before the cycle where the first interval needs it
     for k0 in range(0, n, CHUNK_INTERVALS):
         k1 = min(n, k0 + CHUNK_INTERVALS)
-        part = demand.take(slice(k0, k1))
+        e = min(n, max(k1, int(np.searchsorted(demand.t_start_s, demand.t_start_s[k1 - 1] + demand.dt_s[k1 - 1]
+                                               + settings.preview_s))))
+        part = demand.take(slice(k0, e))
         data = stage_data(pt, st, part)
+        floor = preview_floor_rad_s(spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max), part.t_start_s,
+                                    part.dt_s, settings.preview_s)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -214,15 +312,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                 step = np.where(neutral, 0.0, target_state - cvt)
                 in_band = np.abs(step) <= rate_max * dt + 1e-9
                 pump = np.where(st.drive_of & in_band, pump_rate_power_W(pt, pt.drive_mode, step / dt), 0.0)
-            side = rules.engine_rule_numbers(
-                torque_base_Nm=data["torque_base_Nm"][r], torque_zero_Nm=data["torque_zero_Nm"][r],
-                torque_cap_Nm=data["torque_cap_Nm"][r],
-                energy_prev_J=energy_prev, energy_J=data["energy_J"][r], engine_speed_rad_s=np.maximum(
-                    data["engine_speed_rad_s"][r], 1e-9), dt_s=dt, pump_power_W=pump,
-                pump_torque_per_W=data["pump_torque_per_W"][r], max_torque_Nm=data["max_torque_Nm"][r],
-                motoring_torque_Nm=data["motoring_torque_Nm"][r], braking=float(part.wheel_torque_Nm[r] < 0),
-                neutral=neutral.astype(float), wheel_power_per_Nm=data["wheel_power_per_Nm"][r],
-                wheel_power_demand_W=float(part.wheel_power_W[r]), tolerance_Nm=0.0)
+            side = engine_side(data, part, r, energy_prev, pump, neutral)
             switching = st.mode_of != previous_mode
             possible = data["ok"][r] & in_band & side["admissible"]
             stuck = not possible[st.mode_of == previous_mode].any()  # the mode cannot go on from here
@@ -236,7 +326,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
                           data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
                           data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
-                          data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held)
+                          data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]))
             j = int(choose(offer))
             if not allowed[j]:
                 raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "
