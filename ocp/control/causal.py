@@ -141,18 +141,25 @@ def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
 
 
 def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
-    """The lowest engine speed at which the demand, raised by its trend over
-    ``anticipation_s``, leaves ``reserve_fraction`` of the maximum torque free (held
-    steady, engaged); the highest engaged speed where none does; where nothing serves the
-    demand even held steady, the speed that delivers the most held steady."""
+    """The engine-speed target every controller keeps at least: the lowest speed at which
+    the demand, raised by its trend over ``anticipation_s``, leaves ``reserve_fraction`` of
+    the maximum torque free (held steady, engaged; the highest engaged speed where none
+    does); in a launch (only a slipping clutch serves held steady) the lowest speed that
+    serves from where the engine is (its kinetic energy given up through the clutch helps);
+    where nothing serves the demand even held steady, the speed that delivers the most held
+    steady; and never below the preview's floor (`spin_up_need_rad_s`)."""
+    return max(_own_target_rad_s(offer, settings), offer.preview_floor_rad_s)
+
+
+def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
+    """`reserve_target_rad_s` from the present interval alone."""
     candidates = offer.steady_ok & offer.engaged
     st = offer.states
     launch = st.drive_of & (st.floor_of > st.pt.engine.idle_speed_rad_s + 1e-9)
-    if not (candidates & ~launch).any() and (offer.full & offer.engaged).any():
-        # a launch (only a slipping clutch serves held steady): the lowest speed that serves
-        # from where the engine is (its kinetic energy given up through the clutch helps)
-        return max(float(np.min(offer.engine_speed_rad_s[offer.full & offer.engaged])), offer.preview_floor_rad_s)
-    if not candidates.any():  # nothing serves the demand even held steady: the most it can deliver
+    serving = offer.full & offer.engaged
+    if not (candidates & ~launch).any() and serving.any():
+        return float(np.min(offer.engine_speed_rad_s[serving]))
+    if not candidates.any():
         held = offer.held_ok & offer.engaged
         if not held.any():
             return float(np.min(offer.engine_speed_rad_s[offer.allowed])) if offer.allowed.any() else 0.0
@@ -171,22 +178,7 @@ def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
         extra = extra + vehicle.equivalent_mass_kg * settings.acceleration_reserve_m_s2 * offer.v_m_s / per_nm
     spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
     ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
-    reserve = float(np.min(w[ok])) if ok.any() else float(np.max(w[candidates]))
-    return max(reserve, offer.preview_floor_rad_s)
-
-
-def steady_need_rad_s(data: dict, engaged: np.ndarray) -> np.ndarray:
-    """Per interval of stage data: the lowest engine speed of an engaged state (``engaged``)
-    that serves the demand in full held steady; where none does, the speed of the one that
-    delivers the most held steady; 0 where none is admissible."""
-    w = data["engine_speed_rad_s"]
-    serving = data["steady_ok"] & engaged[None, :]
-    lowest = np.min(np.where(serving, w, np.inf), axis=1)
-    held = data["held_ok"] & engaged[None, :]
-    short = np.where(held, data["power_short_base_W"], np.inf)
-    best = held & (short <= short.min(axis=1, keepdims=True) + 1e-6)
-    most = np.max(np.where(best, w, -np.inf), axis=1)
-    return np.where(np.isfinite(lowest), lowest, np.where(np.isfinite(most), most, 0.0))
+    return float(np.min(w[ok])) if ok.any() else float(np.max(w[candidates]))
 
 
 def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W, neutral: np.ndarray) -> dict:
@@ -206,36 +198,61 @@ def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W
 
 
 def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.ndarray, neutral: np.ndarray,
-                       rate_max_per_s: float, levels: int = 7) -> np.ndarray:
+                       rate_max_per_s: float, coarse: int = 12, levels: int = 5, chain: int = 6) -> np.ndarray:
     """Per interval of stage data: the lowest engine speed *before* it from which an engaged
-    state serves its demand in full (the rule with the inertia of the step: climbing from
-    below, or giving up the engine's kinetic energy through the clutch from above; on the
-    ratio grid only as far as the ratio-rate limit shifts in the interval, the car's speed
-    taken as the interval's), found by bisection over the engine's speed range; idle where
-    idle will do, 0 where no speed will (a miss the engine's speed cannot prevent)."""
+    state serves its demand in full, at an engine speed from which the next interval can be
+    served in turn (the rule with the inertia of the step: climbing from below, or giving
+    up the engine's kinetic energy through the clutch from above; on the ratio grid only as
+    far as the ratio-rate limit shifts in the interval, the car's speed taken as the
+    interval's). Found as the first of ``coarse`` speeds over the engine's range that
+    serves (a speed too high may not: its kinetic energy is more than the clutch can take),
+    refined by ``levels`` bisections below it, and passed back from interval to interval
+    up to ``chain`` times; idle where idle will do, 0 where no speed will (a miss the
+    engine's speed cannot prevent)."""
     pt = st.pt
     e = pt.engine
     n = len(part.dt_s)
-    rows = np.arange(n)
     lo_ratio, hi_ratio = pt.ratio_range(pt.drive_mode)
     w_out = output_speed_rad_s(part.wheel_speed_rad_s, pt.driveline)
     lock = np.array(pt.modes, dtype=object)[st.mode_of] == "lock"
     ratio = np.where(lock, 1.0, st.ratio_of)  # where each engaged state's CVT must be
+    w = data["engine_speed_rad_s"]
 
-    def serves(speed_rad_s):
-        side = engine_side(data, part, rows, kinetic_energy_J(speed_rad_s, e)[:, None], 0.0, neutral)
-        full = data["ok"] & side["admissible"] & (side["category"] != rules.SHORT) & engaged[None, :]
+    def serves(rows, speed_rad_s, after_rad_s):
         # the CVT where that engine speed had it (its launch ratio at rest or slipping), shifted at its rate limit
-        before = np.clip(speed_rad_s / np.maximum(w_out, 1e-9), lo_ratio, hi_ratio)
-        return (full & (np.abs(ratio[None, :] - before[:, None]) <= rate_max_per_s * part.dt_s[:, None] + 1e-9)).any(axis=1)
+        before = np.clip(speed_rad_s / np.maximum(w_out[rows], 1e-9), lo_ratio, hi_ratio)
+        step = ratio[None, :] - before[:, None]
+        band = np.abs(step) <= rate_max_per_s * part.dt_s[rows, None] + 1e-9
+        pump = np.where(st.drive_of[None, :] & band, pump_rate_power_W(pt, pt.drive_mode, step / part.dt_s[rows, None]),
+                        0.0)
+        side = engine_side(data, part, rows, kinetic_energy_J(speed_rad_s, e)[:, None], pump, neutral)
+        full = data["ok"][rows] & side["admissible"] & (side["category"] != rules.SHORT) & engaged[None, :]
+        return (full & band & (w[rows] >= after_rad_s[:, None] - 1e-6)).any(axis=1)
 
-    lo, hi = np.full(n, e.idle_speed_rad_s), np.full(n, e.max_speed_rad_s)
-    at_idle, at_max = serves(lo), serves(hi)
-    for _ in range(levels):
-        mid = 0.5 * (lo + hi)
-        ok = serves(mid)
-        hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
-    return np.where(at_idle, e.idle_speed_rad_s, np.where(at_max, hi, 0.0))
+    def lowest(rows, after_rad_s):
+        grid = np.linspace(e.idle_speed_rad_s, e.max_speed_rad_s, coarse)
+        ok = np.stack([serves(rows, np.full(rows.size, g), after_rad_s) for g in grid], axis=1)
+        first = np.argmax(ok, axis=1)  # too fast may not serve either: the first that does
+        hi, lo = grid[first], grid[np.maximum(first - 1, 0)]
+        for _ in range(levels):  # between the first speed of the grid that serves and the one below it
+            mid = 0.5 * (lo + hi)
+            good = serves(rows, mid, after_rad_s)
+            hi, lo = np.where(good, mid, hi), np.where(good, lo, mid)
+        return np.where(ok.any(axis=1), np.where(first == 0, e.idle_speed_rad_s, hi), 0.0)
+
+    need = lowest(np.arange(n), np.zeros(n))
+    for _ in range(chain):  # where the next interval needs more than the state found gives
+        after = np.r_[need[1:], 0.0]
+        rows = np.flatnonzero(after > e.idle_speed_rad_s + 1e-6)
+        if rows.size == 0:
+            break
+        again = lowest(rows, after[rows])
+        again = np.where(again > 0, again, need[rows])  # nothing serves both: this interval's own need
+        changed = again != need[rows]
+        if not changed.any():
+            break
+        need[rows] = again
+    return need
 
 
 def preview_floor_rad_s(need_rad_s: np.ndarray, t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> np.ndarray:
@@ -345,13 +362,12 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
 
 def fallback(offer: Offer, target_rad_s: float) -> int:
     """Where nothing engaged serves the demand in full: neutral where it is allowed in
-    full (spinning down as far as it can), else an engaged state (it delivers some of the
+    full (spinning down as far as the preview's floor lets it), else an engaged state (it delivers some of the
     demand; neutral none) nearest the target (the way back to the demand: climbing costs
     energy now and saves more after), ties to the least short."""
     pool = offer.full
-    if pool.any():
-        w = np.where(pool, offer.engine_speed_rad_s, np.inf)
-        return int(np.argmin(np.where(pool & (w <= w.min() + 1e-6), offer.fuel_base_kg_s, np.inf)))
+    if pool.any():  # as low as the preview lets it (the lowest where it asks nothing)
+        return nearest(offer, pool, offer.preview_floor_rad_s)
     allowed = offer.allowed & offer.engaged if (offer.allowed & offer.engaged).any() else offer.allowed
     if not allowed.any():
         raise ValueError(f"no state is allowed at interval {offer.k}")
