@@ -13,7 +13,8 @@ HELP = "simulate a drive cycle with a causal ratio policy or schedule map; fuel,
 #: the settings' API names -> the options that set them (for the messages)
 OPTIONS = {"ControllerSettings.reserve_fraction": "--reserve-fraction",
            "ControllerSettings.acceleration_reserve_m_s2": "--acceleration-reserve-m-s2",
-           "ControllerSettings.anticipation_s": "--anticipation-s"}
+           "ControllerSettings.anticipation_s": "--anticipation-s",
+           "ControllerSettings.preview_s": "--preview-s"}
 
 
 def add_arguments(p):
@@ -35,13 +36,17 @@ def add_arguments(p):
                         f"speed, m/s^2 (default {d.acceleration_reserve_m_s2:g})")
     g.add_argument("--anticipation-s", type=float, default=d.anticipation_s,
                    help=f"the demand's rising trend extrapolated this far near the limit, s (default {d.anticipation_s:g})")
+    g.add_argument("--preview-s", type=float, default=d.preview_s,
+                   help="how far beyond the interval to come the controller reads the trace, s: the engine is brought "
+                        f"up in time for what it reads (default {d.preview_s:g}; 0: strictly causal)")
 
 
 def controller_settings(args, min_dwell_s: float | None = None) -> ControllerSettings:
     """The causal loop's settings from the reserve options (the dwell: the policy's, if any)."""
     extra = {} if min_dwell_s is None else {"min_dwell_s": min_dwell_s}
     return ControllerSettings(reserve_fraction=args.reserve_fraction, anticipation_s=args.anticipation_s,
-                              acceleration_reserve_m_s2=args.acceleration_reserve_m_s2, **extra)
+                              acceleration_reserve_m_s2=args.acceleration_reserve_m_s2, preview_s=args.preview_s,
+                              **extra)
 
 
 def run(args) -> int:

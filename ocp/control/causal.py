@@ -1,18 +1,27 @@
 """The causal loop every controller shares: interval by interval, what the car can do now.
 
-A controller knows the present interval's demand and the history it made itself, nothing
-of the future. At each interval the loop offers it every state of the candidate grid
-(`ocp.candidates`: the DP's states), judged by the same rules as every other solver
+A controller knows the history it made itself and reads the trace a fixed time ahead
+(`ControllerSettings.preview_s`, 2 s; 0 for the interval to come only), nothing further.
+At each interval the loop offers it every state of the candidate grid (`ocp.candidates`:
+the DP's states), judged by the same rules as every other solver
 (`models.constraints.engine_rule` through the stage arrays, the ratio-rate band from the
 CVT state it left, the dwell time of its mode), as an `Offer`; the controller's policy picks
 one. The schedule is then evaluated exactly (`models.evaluation.evaluate_schedule`).
 
 Planning the spin-up and the downshift (what keeps a causal controller on the trace): a
 policy names an engine-speed *target* for the interval and takes the admissible state
-nearest to it, so where the target rises faster than the engine's torque reserve allows,
-the engine climbs towards it as fast as the reserve (inertia fed forward by the rule) lets
-it, and never drops away from it for want of reserve (`fallback`). `reserve_target_rad_s`
-can keep a reserve (a fraction of the maximum torque free, the demand's trend
+nearest to it from above. The target is never below the preview's floor: the lowest speed
+from which the engine, by the one rule (its inertia fed forward, the ratio-rate limit and
+the pump's work of the shift), can serve each interval it reads in turn
+(`spin_up_need_rad_s`, `preview_floor_rad_s`). Why a preview and not only a reserve: a
+trace sampled at 0.1-0.5 s asks an acceleration step within one short interval, too short
+for the engine to climb; without seeing it coming, only a reserve held at every instant
+meets it, at a fuel price larger than the layouts differ (bench/README.md, "Real driving:
+the causal controllers"); a driver reads the trace ahead (the driver's aid of a chassis
+dynamometer shows it), and with a fixed preview the controllers behave the same at any
+sampling. Where the engine cannot climb in time it climbs as fast as it can and never
+drops away from the target for want of reserve (`fallback`). `reserve_target_rad_s` can
+also keep a reserve (a fraction of the maximum torque free, the demand's trend
 extrapolated; off by default: every reserve costs fuel); `downshift_floor_rad_s` keeps the
 CVT, while decelerating, where it can still reach its launch ratio before the car is slow
 enough that it must park in neutral.
@@ -66,10 +75,10 @@ class ControllerSettings:
     trend_time_constant_s: float = 1.0
     #: the ratio-rate limit, 1/s (None: the pump model's)
     ratio_rate_max_per_s: float | None = None
-    #: how far ahead the controller reads the trace, s: the engine is brought, before it is
-    #: needed, to the lowest speed that serves the highest demand of the trace's next
-    #: ``preview_s`` held steady (one interval at least: the loop always offers the interval
-    #: to come)
+    #: how far beyond the interval to come the controller reads the trace, s (a driver's
+    #: view of the trace ahead, the same at any sampling): the engine is kept at least at
+    #: the speed from which each interval it reads can be served in turn
+    #: (`spin_up_need_rad_s`); 0: strictly causal, the interval to come only
     preview_s: float = 2.0
     #: shortest time a mode is held, s, unless it cannot serve the demand held steady
     #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state allowed
@@ -255,6 +264,26 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     return need
 
 
+def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.ndarray, rate_max_per_s: float,
+                       window_s: float) -> np.ndarray | None:
+    """Per interval and state ``[n, S]``: the lowest engine speed at which the state's mode may
+    be entered there, that mode alone then serving each interval that starts within
+    ``window_s`` after it in turn (`spin_up_need_rad_s` of that mode; infinite where it
+    cannot serve one); 0 for neutral; None where the layout has one engaged mode only."""
+    engaged_modes = [m for m, name in enumerate(st.pt.modes) if name != "neutral"]
+    if len(engaged_modes) < 2:
+        return None
+    out = np.zeros((len(part.dt_s), st.size))
+    for m in engaged_modes:
+        of_mode = st.mode_of == m
+        need = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s)
+        need = np.where(need > 0, need, np.inf)
+        if window_s <= 0:
+            continue
+        out[:, of_mode] = preview_floor_rad_s(need, part.t_start_s, part.dt_s, window_s)[:, None]
+    return out
+
+
 def preview_floor_rad_s(need_rad_s: np.ndarray, t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> np.ndarray:
     """Per interval: the largest ``need_rad_s`` of the intervals after it that start less
     than ``preview_s`` after its end (0 where none does)."""
@@ -320,6 +349,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         data = stage_data(pt, st, part)
         floor = preview_floor_rad_s(spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max), part.t_start_s,
                                     part.dt_s, settings.preview_s)
+        entry = entry_floors_rad_s(st, data, part, neutral, rate_max, min(settings.preview_s, settings.min_dwell_s))
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -336,6 +366,9 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode] or stuck
             allowed = possible & (~switching | may_switch)
             full = allowed & (side["category"] != rules.SHORT)
+            if entry is not None:  # a mode entered must serve what the preview reads within its dwell time
+                kept = full & ~(switching & (data["engine_speed_rad_s"][r] < entry[r] - 1e-6))
+                full = kept if (kept & engaged).any() else full
             p_w = float(part.wheel_power_W[r])
             rate = max(0.0, (p_w - power_prev) / dt)
             alpha = dt / (settings.trend_time_constant_s + dt) if settings.trend_time_constant_s > 0 else 1.0

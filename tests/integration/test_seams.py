@@ -2,7 +2,8 @@
 
 `models.evaluation.evaluate_schedule` refuses a schedule that breaks any rule of the chain
 (`ModelInputError`); the DP, the NLP, the causal baselines and the schedule map must never
-hand it one, on the shipped cycles and on resampled, noisy and jittered variants of them.
+hand it one, on the shipped cycles and on resampled, noisy and jittered variants of them,
+and the causal controllers miss no interval the DP follows.
 The DP's cost must be the exact fuel of its schedule, and where the car misses the trace,
 "available" must be what the best anticipating schedule delivers.
 """
@@ -49,11 +50,16 @@ def check_every_solver(layout, cycle, nlp=True):
     assert dp["cost_g"] == pytest.approx(exact, rel=5e-4 if missing else 1e-5, abs=1e-3)
     short = float((frame.power_short_W * frame.dt_s).sum())
     assert dp["short_J"] == pytest.approx(short, rel=0.05, abs=1.0)
+    followed = ~frame.trace_miss.to_numpy()
     for policy in baseline.POLICIES:
-        baseline.drive(pt, demand, policy, allow_trace_miss=True)
+        run = baseline.drive(pt, demand, policy, allow_trace_miss=True)
+        assert not (run.trace_miss.to_numpy() & followed).any(), f"{policy} misses what the DP follows"
     optimum = Solution(frame, {"layout": layout, "cycle": cycle.name, "model": "default", "vehicle": "reference",
                                "solver": "dp"}, pt.engine)
-    map_controller.drive(pt, demand, fit_policy([optimum], layout), allow_trace_miss=True)
+    mapped = map_controller.drive(pt, demand, fit_policy([optimum], layout), allow_trace_miss=True)
+    assert not (mapped.trace_miss.to_numpy() & followed).any(), "the schedule map misses what the DP follows"
+    if not missing:  # the same work at the wheels: the map's fuel within 3 % of the optimum's (issue #14 C)
+        assert fuel_g(mapped) <= 1.03 * fuel_g(frame)
     if nlp:
         optimise(cycle, layout, "nlp", allow_trace_miss=True)  # its exact evaluation would refuse a broken rule
 

@@ -26,23 +26,26 @@ __all__ = ["chooser", "drive", "simulate_policy", "policy_gap", "check_policy"]
 
 
 def chooser(policy: SchedulePolicy, settings: ControllerSettings):
-    """The map's choice at each interval, for `run_causal`: the mode the lock score asks
-    for (the lock engages where the score reaches ``lock_engage``, is kept down to
-    ``lock_release``; the dwell time is the loop's), then the state of that mode nearest the
-    engine-speed target (raised to what the demand and its trend need near the limit, and to
-    the downshift floor while decelerating: `ocp.control.causal`); the other
-    engaged mode where that one cannot serve; neutral or a miss where nothing engaged can."""
+    """The map's choice at each interval, for `run_causal`: among the states at or above
+    the floor every controller keeps (what the preview of the trace and the demand need,
+    the downshift floor while decelerating: `ocp.control.causal`), the mode the lock score
+    asks for (the lock engages where the score reaches ``lock_engage``, is kept down to
+    ``lock_release``; the dwell time is the loop's), then the state of that mode nearest
+    the map's engine-speed target (raised to the floor); the other engaged mode where that
+    one cannot serve; neutral or a miss where nothing engaged can."""
     lay = layouts.layout(policy.layout)
     engaged = {"mode": lay.drive_mode}
 
     def choose(offer: Offer) -> int:
         pt = offer.states.pt
         names = np.array(pt.modes, dtype=object)[offer.states.mode_of]
-        target = max(float(policy.engine_speed_rad_s(offer.v_m_s, offer.wheel_power_W)),
-                     reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
+        floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
+        target = max(float(policy.engine_speed_rad_s(offer.v_m_s, offer.wheel_power_W)), floor)
         serving = offer.full & offer.engaged
         if not serving.any():
             return fallback(offer, target)
+        above = serving & (offer.engine_speed_rad_s >= floor - 1e-6)  # the floor first, the map's mode then
+        serving = above if above.any() else serving
         if lay.has_lock:
             score = float(policy.lock_score_at(offer.v_m_s, offer.wheel_power_W))
             threshold = policy.lock_release if engaged["mode"] == "lock" else policy.lock_engage
