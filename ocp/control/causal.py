@@ -329,9 +329,6 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     rate_max = pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None else settings.ratio_rate_max_per_s
     neutral = np.array(pt.modes, dtype=object)[st.mode_of] == "neutral"
     engaged = ~neutral
-    # engaged on the ratio grid or locked, not on a launch floor (a launch is its own
-    # manoeuvre: its engine speed is not a speed to hold before it)
-    geared = engaged & ~(st.drive_of & (st.floor_of > pt.engine.idle_speed_rad_s + 1e-9))
     state = np.empty(n, dtype=np.int64)
     speed = np.empty(n)
     previous, previous_mode, held = st.idle_neutral, pt.modes.index("neutral"), math.inf
