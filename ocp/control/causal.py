@@ -51,6 +51,10 @@ DOWNSHIFT_RATE_SHARE = 0.5
 #: intervals of stage data computed at once (for speed only: each decision reads its own
 #: interval's row and the history)
 CHUNK_INTERVALS = 2000
+#: engine speed added to the preview's need where it is above idle, rad/s
+NEED_MARGIN_RAD_S = 1.0
+#: the preview's need is passed back over at most this many intervals
+MAX_PREVIEW_INTERVALS = 50
 
 
 @dataclass(frozen=True)
@@ -212,8 +216,8 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     state serves its demand in full, at an engine speed from which the next interval can be
     served in turn (the rule with the inertia of the step: climbing from below, or giving
     up the engine's kinetic energy through the clutch from above; on the ratio grid only as
-    far as the ratio-rate limit shifts in the interval, the car's speed taken as the
-    interval's). Found as the first of ``coarse`` speeds over the engine's range that
+    far as the ratio-rate limit shifts in the interval from the CVT state that engine speed
+    meant in the interval before). Found as the first of ``coarse`` speeds over the engine's range that
     serves (a speed too high may not: its kinetic energy is more than the clutch can take),
     refined by ``levels`` bisections below it, and passed back from interval to interval
     up to ``chain`` times; idle where idle will do, 0 where no speed will (a miss the
@@ -223,13 +227,14 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     n = len(part.dt_s)
     lo_ratio, hi_ratio = pt.ratio_range(pt.drive_mode)
     w_out = output_speed_rad_s(part.wheel_speed_rad_s, pt.driveline)
+    w_out_before = np.r_[w_out[:1], w_out[:-1]]  # the interval before's (the first: its own)
     lock = np.array(pt.modes, dtype=object)[st.mode_of] == "lock"
     ratio = np.where(lock, 1.0, st.ratio_of)  # where each engaged state's CVT must be
     w = data["engine_speed_rad_s"]
 
     def serves(rows, speed_rad_s, after_rad_s):
         # the CVT where that engine speed had it (its launch ratio at rest or slipping), shifted at its rate limit
-        before = np.clip(speed_rad_s / np.maximum(w_out[rows], 1e-9), lo_ratio, hi_ratio)
+        before = np.clip(speed_rad_s / np.maximum(w_out_before[rows], 1e-9), lo_ratio, hi_ratio)
         step = ratio[None, :] - before[:, None]
         band = np.abs(step) <= rate_max_per_s * part.dt_s[rows, None] + 1e-9
         pump = np.where(st.drive_of[None, :] & band, pump_rate_power_W(pt, pt.drive_mode, step / part.dt_s[rows, None]),
@@ -282,6 +287,15 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
             continue
         out[:, of_mode] = preview_floor_rad_s(need, part.t_start_s, part.dt_s, window_s)[:, None]
     return out
+
+
+def preview_intervals(t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> int:
+    """The most intervals that start within ``preview_s`` after the end of one (at most
+    ``MAX_PREVIEW_INTERVALS``)."""
+    if preview_s <= 0 or t_start_s.size == 0:
+        return 0
+    end = np.searchsorted(t_start_s, t_start_s + dt_s + preview_s - 1e-9, side="left")
+    return int(min(MAX_PREVIEW_INTERVALS, (end - np.arange(t_start_s.size) - 1).max(initial=1)))
 
 
 def preview_floor_rad_s(need_rad_s: np.ndarray, t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> np.ndarray:
@@ -344,8 +358,11 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                                                + settings.preview_s))))
         part = demand.take(slice(k0, e))
         data = stage_data(pt, st, part)
-        floor = preview_floor_rad_s(spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max), part.t_start_s,
-                                    part.dt_s, settings.preview_s)
+        chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s)
+        need = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max, chain=max(chain - 1, 0))
+        # the need's CVT state is read from the engine speed, not the history: a margin for that
+        need = np.where(need > pt.engine.idle_speed_rad_s + 1e-6, need + NEED_MARGIN_RAD_S, need)
+        floor = np.r_[need[1:], 0.0] if chain > 0 else np.zeros(len(part.dt_s))
         entry = entry_floors_rad_s(st, data, part, neutral, rate_max, min(settings.preview_s, settings.min_dwell_s))
         for r in range(k1 - k0):
             k = k0 + r
