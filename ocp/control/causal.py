@@ -43,7 +43,7 @@ from models.vehicle import WheelDemand
 from models.candidate import pump_rate_power_W
 from ocp.candidates import States, stage_data, states
 
-__all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback"]
+__all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback", "ready_for_next"]
 
 #: the share of the ratio-rate limit a planned downshift to the launch ratio counts on (the
 #: rest is margin for a deceleration that grows)
@@ -136,8 +136,11 @@ class Offer:
     previous_mode: int
     previous_speed_rad_s: float
     held_s: float
-    #: the lowest engine speed that serves the highest demand of the preview held steady
+    #: the lowest engine speed from which the intervals the preview reads can be served in turn
     preview_floor_rad_s: float = 0.0
+    #: the preview finds no state that serves this interval in full and is ready for the
+    #: next: this one is to be short (`ready_for_next`)
+    short_first: bool = False
 
 
 def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
@@ -221,7 +224,10 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     serves (a speed too high may not: its kinetic energy is more than the clutch can take),
     refined by ``levels`` bisections below it, and passed back from interval to interval
     up to ``chain`` times; idle where idle will do, 0 where no speed will (a miss the
-    engine's speed cannot prevent)."""
+    engine's speed cannot prevent). Where no state serves an interval in full at a speed
+    that serves the next one: the speed of the coarse grid from which it is the least
+    short there and ready for the next (the DP's choice where the car is at its limit: give
+    up some of one interval to follow the next), flagged. Returns (need, flag) per interval."""
     pt = st.pt
     e = pt.engine
     n = len(part.dt_s)
@@ -232,7 +238,7 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     ratio = np.where(lock, 1.0, st.ratio_of)  # where each engaged state's CVT must be
     w = data["engine_speed_rad_s"]
 
-    def serves(rows, speed_rad_s, after_rad_s):
+    def serves(rows, speed_rad_s, after_rad_s, in_full=True, short=False):
         # the CVT where that engine speed had it (its launch ratio at rest or slipping), shifted at its rate limit
         before = np.clip(speed_rad_s / np.maximum(w_out_before[rows], 1e-9), lo_ratio, hi_ratio)
         step = ratio[None, :] - before[:, None]
@@ -240,8 +246,20 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
         pump = np.where(st.drive_of[None, :] & band, pump_rate_power_W(pt, pt.drive_mode, step / part.dt_s[rows, None]),
                         0.0)
         side = engine_side(data, part, rows, kinetic_energy_J(speed_rad_s, e)[:, None], pump, neutral)
-        full = data["ok"][rows] & side["admissible"] & (side["category"] != rules.SHORT) & engaged[None, :]
-        return (full & band & (w[rows] >= after_rad_s[:, None] - 1e-6)).any(axis=1)
+        full = data["ok"][rows] & side["admissible"] & engaged[None, :]
+        if in_full:
+            full = full & (side["category"] != rules.SHORT)
+        pool = full & band & (w[rows] >= after_rad_s[:, None] - 1e-6)
+        if short:  # the least power short of those, W (inf where none)
+            return np.min(np.where(pool, side["power_short_W"], np.inf), axis=1)
+        return pool.any(axis=1)
+
+    def least_short(rows, after_rad_s):
+        """The speed before of the least short admissible state ready for the next (0: none)."""
+        grid = np.linspace(e.idle_speed_rad_s, e.max_speed_rad_s, coarse)
+        short = np.stack([serves(rows, np.full(rows.size, g), after_rad_s, False, True) for g in grid], axis=1)
+        best = np.argmin(short + 1e-6 * np.arange(coarse)[None, :], axis=1)  # ties: the lowest speed
+        return np.where(np.isfinite(short.min(axis=1)), grid[best], 0.0)
 
     def lowest(rows, after_rad_s):
         grid = np.linspace(e.idle_speed_rad_s, e.max_speed_rad_s, coarse)
@@ -255,18 +273,23 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
         return np.where(ok.any(axis=1), np.where(first == 0, e.idle_speed_rad_s, hi), 0.0)
 
     need = lowest(np.arange(n), np.zeros(n))
+    short_first = np.zeros(n, dtype=bool)
     for _ in range(chain):  # where the next interval needs more than the state found gives
         after = np.r_[need[1:], 0.0]
         rows = np.flatnonzero(after > e.idle_speed_rad_s + 1e-6)
         if rows.size == 0:
             break
         again = lowest(rows, after[rows])
-        again = np.where(again > 0, again, need[rows])  # nothing serves both: this interval's own need
-        changed = again != need[rows]
-        if not changed.any():
+        failed = again <= 0  # nothing serves both in full: this one short, ready for the next
+        ready = np.zeros(rows.size)
+        if failed.any():
+            ready[failed] = least_short(rows[failed], after[rows[failed]])
+        again = np.where(failed, np.where(ready > 0, ready, need[rows]), again)
+        flags = failed & (ready > 0)
+        if not ((again != need[rows]) | (flags != short_first[rows])).any():
             break
-        need[rows] = again
-    return need
+        need[rows], short_first[rows] = again, flags
+    return need, short_first
 
 
 def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.ndarray, rate_max_per_s: float,
@@ -281,7 +304,7 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
     out = np.zeros((len(part.dt_s), st.size))
     for m in engaged_modes:
         of_mode = st.mode_of == m
-        need = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s)
+        need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s)
         need = np.where(need > 0, need, np.inf)
         if window_s <= 0:
             continue
@@ -359,7 +382,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         part = demand.take(slice(k0, e))
         data = stage_data(pt, st, part)
         chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s)
-        need = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max, chain=max(chain - 1, 0))
+        need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max, chain=max(chain - 1, 0))
         # the need's CVT state is read from the engine speed, not the history: a margin for that
         need = np.where(need > pt.engine.idle_speed_rad_s + 1e-6, need + NEED_MARGIN_RAD_S, need)
         floor = np.r_[need[1:], 0.0] if chain > 0 else np.zeros(len(part.dt_s))
@@ -390,7 +413,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
                           data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
                           data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
-                          data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]))
+                          data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
+                          bool(short_first[r]) and chain > 0)
             j = int(choose(offer))
             if not allowed[j]:
                 raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "
@@ -405,6 +429,23 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     modes = np.array(pt.modes, dtype=object)[st.mode_of[state]]
     return {"modes": modes, "ratio": st.ratio_of[state], "engine_speed_rad_s": speed, "state": state,
             "time_s": time.perf_counter() - t0}
+
+
+def ready_for_next(offer: Offer) -> int | None:
+    """Where the preview finds this interval cannot be served in full at a speed that serves
+    the next (``short_first``) and no state serving it in full reaches the floor: the least
+    short engaged state at or above the floor (ties: the lowest speed); None otherwise."""
+    if not offer.short_first:
+        return None
+    w = offer.engine_speed_rad_s
+    if (offer.full & offer.engaged & (w >= offer.preview_floor_rad_s - 1e-6)).any():
+        return None
+    pool = offer.allowed & offer.engaged & (w >= offer.preview_floor_rad_s - 1e-6)
+    if not pool.any():
+        return None
+    short = np.where(pool, offer.power_short_W, np.inf)
+    tie = pool & (short <= short.min() + 1e-6)
+    return int(np.argmin(np.where(tie, w, np.inf)))
 
 
 def fallback(offer: Offer, target_rad_s: float) -> int:

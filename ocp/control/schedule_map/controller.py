@@ -17,7 +17,7 @@ from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
 from ocp.api import optimise
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
-                                reserve_target_rad_s, run_causal)
+                                ready_for_next, reserve_target_rad_s, run_causal)
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
 from ocp.solution import Solution, cycle_meta
@@ -37,6 +37,9 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
     engaged = {"mode": lay.drive_mode}
 
     def choose(offer: Offer) -> int:
+        ready = ready_for_next(offer)
+        if ready is not None:
+            return ready
         pt = offer.states.pt
         names = np.array(pt.modes, dtype=object)[offer.states.mode_of]
         floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
