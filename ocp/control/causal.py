@@ -13,7 +13,11 @@ policy names an engine-speed *target* for the interval and takes the admissible 
 nearest to it from above. The target is never below the preview's floor: the lowest speed
 from which the engine, by the one rule (its inertia fed forward, the ratio-rate limit and
 the pump's work of the shift), can serve each interval it reads in turn
-(`spin_up_need_rad_s`, `preview_floor_rad_s`). Why a preview and not only a reserve: a
+(`spin_up_need_rad_s`, passed back from the end of the preview); a mode is entered only
+where it alone serves what the preview reads within its dwell time (`entry_floors_rad_s`);
+where the car is at its limit and an interval cannot be served in full at a speed that
+serves the next, the controller gives up some of that one to follow the next
+(`ready_for_next`), as the DP does. Why a preview and not only a reserve: a
 trace sampled at 0.1-0.5 s asks an acceleration step within one short interval, too short
 for the engine to climb; without seeing it coming, only a reserve held at every instant
 meets it, at a fuel price larger than the layouts differ (bench/README.md, "Real driving:
@@ -272,23 +276,26 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
             hi, lo = np.where(good, mid, hi), np.where(good, lo, mid)
         return np.where(ok.any(axis=1), np.where(first == 0, e.idle_speed_rad_s, hi), 0.0)
 
-    need = lowest(np.arange(n), np.zeros(n))
-    short_first = np.zeros(n, dtype=bool)
-    for _ in range(chain):  # where the next interval needs more than the state found gives
+    alone = lowest(np.arange(n), np.zeros(n))  # each interval by itself
+    need, short_first = alone.copy(), np.zeros(n, dtype=bool)
+    used = np.zeros(n)  # the next interval's need each row's was found with (0: none)
+    for _ in range(chain):  # where the next interval's need has changed
         after = np.r_[need[1:], 0.0]
-        rows = np.flatnonzero(after > e.idle_speed_rad_s + 1e-6)
+        after = np.where(after > e.idle_speed_rad_s + 1e-6, after, 0.0)
+        rows = np.flatnonzero(after != used)
         if rows.size == 0:
             break
-        again = lowest(rows, after[rows])
-        failed = again <= 0  # nothing serves both in full: this one short, ready for the next
-        ready = np.zeros(rows.size)
+        again, flags = alone[rows].copy(), np.zeros(rows.size, dtype=bool)
+        chained = after[rows] > 0
+        r = rows[chained]
+        found = lowest(r, after[r])
+        failed = found <= 0  # nothing serves both in full: this one short, ready for the next
+        ready = np.zeros(r.size)
         if failed.any():
-            ready[failed] = least_short(rows[failed], after[rows[failed]])
-        again = np.where(failed, np.where(ready > 0, ready, need[rows]), again)
-        flags = failed & (ready > 0)
-        if not ((again != need[rows]) | (flags != short_first[rows])).any():
-            break
-        need[rows], short_first[rows] = again, flags
+            ready[failed] = least_short(r[failed], after[r[failed]])
+        again[chained] = np.where(failed, np.where(ready > 0, ready, alone[r]), found)
+        flags[chained] = failed & (ready > 0)
+        need[rows], short_first[rows], used[rows] = again, flags, after[rows]
     return need, short_first
 
 

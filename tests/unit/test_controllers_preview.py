@@ -8,7 +8,7 @@ from drive_cycles import variants
 from models.powertrain import powertrain
 from models.vehicle import wheel_demand
 from ocp.control import baseline
-from ocp.control.causal import ControllerSettings, preview_floor_rad_s
+from ocp.control.causal import ControllerSettings, preview_floor_rad_s, preview_intervals
 from ocp.dp import evaluate_dp, solve_dp
 
 
@@ -19,6 +19,14 @@ def test_the_floor_is_the_largest_need_of_what_starts_within_the_preview_after_t
     # interval 0 ends at 1 s and reads to 3 s: intervals 1 and 2; interval 3 ends at 10 s: interval 4
     assert list(preview_floor_rad_s(need, t, dt, 2.0)) == [7.0, 7.0, 2.0, 9.0, 0.0]
     assert list(preview_floor_rad_s(need, t, dt, 0.0)) == [0.0] * 5  # strictly causal: nothing ahead
+
+
+def test_the_preview_reaches_as_many_intervals_as_start_within_it():
+    t = np.array([0.0, 1.0, 1.5, 3.0, 10.0])
+    dt = np.array([1.0, 0.5, 1.5, 7.0, 1.0])
+    assert preview_intervals(t, dt, 2.0) == 2  # after interval 0 (ends 1 s): 1 and 2; after 1: 2 and 3
+    assert preview_intervals(t, dt, 0.0) == 0
+    assert preview_intervals(np.arange(100) * 0.1, np.full(100, 0.1), 2.0) == 20
 
 
 def test_a_negative_preview_is_refused_by_name():
