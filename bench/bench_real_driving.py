@@ -1,13 +1,15 @@
 """Benchmark: the causal controllers on the shipped cycles and their variants against the DP
 (run by hand; the table of bench/README.md, issue #14 C).
 
-    .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter] [--csv PATH [--resume]]
+    .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
+        [--preview-s S] [--csv PATH [--resume]]
 
 For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
 the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
 (trained on WLTC 3b, UDDS and HWFET at 1 s with the DP) misses, and the fuel of each
 against the DP's (on the same demand only where neither misses). One line per case,
-then a summary; `--csv PATH` writes the lines (as it goes). A case that fails is reported and
+then a summary; `--csv PATH` writes the lines (as it goes). ``--preview-s``: the controllers'
+preview of the trace (default `ControllerSettings`'s; 0: strictly causal). A case that fails is reported and
 left out of the summary.
 """
 import argparse
@@ -23,6 +25,7 @@ from models.layouts import LAYOUTS
 from models.powertrain import powertrain
 from models.vehicle import wheel_demand
 from ocp.control import baseline
+from ocp.control.causal import ControllerSettings
 from ocp.control.schedule_map import controller as map_controller
 from ocp.control.schedule_map import train_policy
 from ocp.dp import evaluate_dp, solve_dp
@@ -60,6 +63,7 @@ def main():
     ap.add_argument("--cycles", default="all")
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--csv")
+    ap.add_argument("--preview-s", type=float, default=ControllerSettings().preview_s)
     ap.add_argument("--resume", action="store_true", help="keep the cases already in --csv and run the rest")
     args = ap.parse_args()
     layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
@@ -82,9 +86,11 @@ def main():
                     t0 = time.perf_counter()
                     dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
                     t1 = time.perf_counter()
-                    base = baseline.drive(pt, demand, allow_trace_miss=True)
+                    base = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=args.preview_s),
+                                          allow_trace_miss=True)
                     t2 = time.perf_counter()
-                    mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True)
+                    mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True, settings=ControllerSettings(
+                        min_dwell_s=policy.min_dwell_s, preview_s=args.preview_s))
                     t3 = time.perf_counter()
                     dp_miss = dp.trace_miss.to_numpy()
                     row.update({"dp_miss": int(dp_miss.sum()),

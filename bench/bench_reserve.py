@@ -2,11 +2,12 @@
 "Real driving: the causal controllers" of bench/README.md).
 
     .venv/bin/python bench/bench_reserve.py [--layouts cvpst,modified_cvpst] [--cycles wltc_class3b,udds]
-        [--kinds 1s,0.2s] [--reserves 0,0.3,0.6,1.0]
+        [--kinds 1s,0.2s] [--reserves 0,0.3,0.6,1.0] [--preview-s 0]
 
 For every case the baseline (`min_engine_speed`) with an acceleration-step reserve
 (`ControllerSettings.acceleration_reserve_m_s2`): the intervals it misses that the DP
-follows, the energy of those misses and its fuel against the DP's.
+follows, the energy of those misses and its fuel against the DP's. Strictly causal by
+default (``--preview-s 0``, the loop of 2026-12-18): what a reserve buys without a preview.
 """
 import argparse
 
@@ -27,6 +28,7 @@ def main():
     ap.add_argument("--cycles", default="wltc_class3b,udds")
     ap.add_argument("--kinds", default="1s,0.2s")
     ap.add_argument("--reserves", default="0,0.3,0.6,1.0")
+    ap.add_argument("--preview-s", type=float, default=0.0, help="the controllers' preview of the trace, s")
     args = ap.parse_args()
     rows = []
     for layout in args.layouts.split(","):
@@ -37,7 +39,7 @@ def main():
                 dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
                 dp_miss = dp.trace_miss.to_numpy()
                 for reserve in (float(r) for r in args.reserves.split(",")):
-                    settings = ControllerSettings(acceleration_reserve_m_s2=reserve)
+                    settings = ControllerSettings(acceleration_reserve_m_s2=reserve, preview_s=args.preview_s)
                     base = baseline.drive(pt, demand, settings=settings, allow_trace_miss=True)
                     row = {"layout": layout, "cycle": name, "variant": kind, "reserve_m_s2": reserve,
                            "extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
