@@ -1,7 +1,7 @@
 """The causal loop every controller shares: interval by interval, what the car can do now.
 
 A controller knows the history it made itself and reads the trace a fixed time ahead
-(`ControllerSettings.preview_s`, 2 s; 0 for the interval to come only), nothing further.
+(`ControllerSettings.preview_s`, 4 s; 0 for the interval to come only), nothing further.
 At each interval the loop offers it every state of the candidate grid (`ocp.candidates`:
 the DP's states), judged by the same rules as every other solver
 (`models.constraints.engine_rule` through the stage arrays, the ratio-rate band from the
@@ -87,7 +87,7 @@ class ControllerSettings:
     #: view of the trace ahead, the same at any sampling): the engine is kept at least at
     #: the speed from which each interval it reads can be served in turn
     #: (`spin_up_need_rad_s`); 0: strictly causal, the interval to come only
-    preview_s: float = 2.0
+    preview_s: float = 4.0
     #: shortest time a mode is held, s, unless it cannot serve the demand held steady
     #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state allowed
     #: from where the history left it (a sudden deceleration the ratio-rate limit cannot
@@ -300,22 +300,33 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
 
 
 def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.ndarray, rate_max_per_s: float,
-                       window_s: float) -> np.ndarray | None:
+                       window_s: float, need_rad_s: np.ndarray) -> np.ndarray | None:
     """Per interval and state ``[n, S]``: the lowest engine speed at which the state's mode may
     be entered there, that mode alone then serving each interval that starts within
-    ``window_s`` after it in turn (`spin_up_need_rad_s` of that mode; infinite where it
-    cannot serve one); 0 for neutral; None where the layout has one engaged mode only."""
+    ``window_s`` after it in turn (`spin_up_need_rad_s` of that mode, passed back over the
+    window; infinite where it cannot serve one) and, for a mode of one state (the lock, whose engine speed the car's
+    sets), leaving the engine at the window's end at the speed ``need_rad_s`` (the preview's
+    need of every mode) asks of the interval after it; 0 for neutral; None where the layout
+    has one engaged mode only."""
     engaged_modes = [m for m, name in enumerate(st.pt.modes) if name != "neutral"]
-    if len(engaged_modes) < 2:
+    if len(engaged_modes) < 2 or window_s <= 0:
         return None
-    out = np.zeros((len(part.dt_s), st.size))
+    n = len(part.dt_s)
+    out = np.zeros((n, st.size))
+    after = np.searchsorted(part.t_start_s, part.t_start_s + part.dt_s + window_s - 1e-9, side="left")
+    seen = after < n  # the interval after the window is in the stage data
+    chain = preview_intervals(part.t_start_s, part.dt_s, window_s)
     for m in engaged_modes:
         of_mode = st.mode_of == m
-        need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s)
+        need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s, chain=max(chain - 1, 0))
         need = np.where(need > 0, need, np.inf)
-        if window_s <= 0:
-            continue
-        out[:, of_mode] = preview_floor_rad_s(need, part.t_start_s, part.dt_s, window_s)[:, None]
+        floor = np.r_[need[1:], 0.0]  # the next interval's, passed back over the window
+        if of_mode.sum() == 1:
+            s = int(np.flatnonzero(of_mode)[0])
+            last = np.clip(after - 1, 0, n - 1)
+            short = seen & (data["engine_speed_rad_s"][last, s] < need_rad_s[np.minimum(after, n - 1)] - 1e-6)
+            floor = np.where(short, np.inf, floor)
+        out[:, of_mode] = floor[:, None]
     return out
 
 
@@ -326,18 +337,6 @@ def preview_intervals(t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float)
         return 0
     end = np.searchsorted(t_start_s, t_start_s + dt_s + preview_s - 1e-9, side="left")
     return int(min(MAX_PREVIEW_INTERVALS, (end - np.arange(t_start_s.size) - 1).max(initial=1)))
-
-
-def preview_floor_rad_s(need_rad_s: np.ndarray, t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> np.ndarray:
-    """Per interval: the largest ``need_rad_s`` of the intervals after it that start less
-    than ``preview_s`` after its end (0 where none does)."""
-    index = np.arange(t_start_s.size)
-    end = np.searchsorted(t_start_s, t_start_s + dt_s + preview_s - 1e-9, side="left")
-    floor = np.zeros(t_start_s.size)
-    for offset in range(1, int((end - index).max(initial=1))):
-        ahead = index + offset < end
-        floor[ahead] = np.maximum(floor[ahead], need_rad_s[index[ahead] + offset])
-    return floor
 
 
 def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
@@ -393,7 +392,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         # the need's CVT state is read from the engine speed, not the history: a margin for that
         need = np.where(need > pt.engine.idle_speed_rad_s + 1e-6, need + NEED_MARGIN_RAD_S, need)
         floor = np.r_[need[1:], 0.0] if chain > 0 else np.zeros(len(part.dt_s))
-        entry = entry_floors_rad_s(st, data, part, neutral, rate_max, min(settings.preview_s, settings.min_dwell_s))
+        entry = entry_floors_rad_s(st, data, part, neutral, rate_max, min(settings.preview_s, settings.min_dwell_s),
+                                   need)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -439,20 +439,25 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
 
 
 def ready_for_next(offer: Offer) -> int | None:
-    """Where the preview finds this interval cannot be served in full at a speed that serves
-    the next (``short_first``) and no state serving it in full reaches the floor: the least
-    short engaged state at or above the floor (ties: the lowest speed); None otherwise."""
-    if not offer.short_first:
-        return None
+    """Where no engaged state that serves the interval in full reaches the preview's floor:
+    if the preview finds the interval cannot be served in full at a speed that serves the
+    next (``short_first``), the least short engaged state at or above the floor (ties: the
+    lowest speed); else neutral at the floor where it serves in full (braking or at rest:
+    the engine spun up free of the wheels, as the DP does before a launch); None otherwise
+    (the policy's own choice)."""
+    floor = offer.preview_floor_rad_s
     w = offer.engine_speed_rad_s
-    if (offer.full & offer.engaged & (w >= offer.preview_floor_rad_s - 1e-6)).any():
+    ready = w >= floor - 1e-6
+    if floor <= 0 or (offer.full & offer.engaged & ready).any():
         return None
-    pool = offer.allowed & offer.engaged & (w >= offer.preview_floor_rad_s - 1e-6)
-    if not pool.any():
+    if offer.short_first:
+        pool = offer.allowed & offer.engaged & ready
+        if pool.any():
+            short = np.where(pool, offer.power_short_W, np.inf)
+            tie = pool & (short <= short.min() + 1e-6)
+            return int(np.argmin(np.where(tie, w, np.inf)))
         return None
-    short = np.where(pool, offer.power_short_W, np.inf)
-    tie = pool & (short <= short.min() + 1e-6)
-    return int(np.argmin(np.where(tie, w, np.inf)))
+    return nearest(offer, offer.full & ~offer.engaged & ready, floor)
 
 
 def fallback(offer: Offer, target_rad_s: float) -> int:

@@ -8,17 +8,8 @@ from drive_cycles import variants
 from models.powertrain import powertrain
 from models.vehicle import wheel_demand
 from ocp.control import baseline
-from ocp.control.causal import ControllerSettings, preview_floor_rad_s, preview_intervals
+from ocp.control.causal import ControllerSettings, preview_intervals
 from ocp.dp import evaluate_dp, solve_dp
-
-
-def test_the_floor_is_the_largest_need_of_what_starts_within_the_preview_after_the_interval():
-    t = np.array([0.0, 1.0, 1.5, 3.0, 10.0])
-    dt = np.array([1.0, 0.5, 1.5, 7.0, 1.0])
-    need = np.array([5.0, 1.0, 7.0, 2.0, 9.0])
-    # interval 0 ends at 1 s and reads to 3 s: intervals 1 and 2; interval 3 ends at 10 s: interval 4
-    assert list(preview_floor_rad_s(need, t, dt, 2.0)) == [7.0, 7.0, 2.0, 9.0, 0.0]
-    assert list(preview_floor_rad_s(need, t, dt, 0.0)) == [0.0] * 5  # strictly causal: nothing ahead
 
 
 def test_the_preview_reaches_as_many_intervals_as_start_within_it():
@@ -36,7 +27,7 @@ def test_a_negative_preview_is_refused_by_name():
 
 def test_the_preview_follows_at_0_2_s_what_the_interval_alone_misses():
     """WLTC 3b 900-960 s at 0.2 s (linear): the acceleration changes in a step at each
-    second's end; read 2 s ahead, the engine is up in time where the DP's is."""
+    second's end; read ahead, the engine is up in time where the DP's is."""
     pt = powertrain("cvpst")
     cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(900, 960), 0.2)
     demand = wheel_demand(cycle, pt.vehicle)
