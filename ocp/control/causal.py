@@ -319,8 +319,11 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
     for m in engaged_modes:
         of_mode = st.mode_of == m
         need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s, chain=max(chain - 1, 0))
-        need = np.where(need > 0, need, np.inf)
         floor = np.r_[need[1:], 0.0]  # the next interval's, passed back over the window
+        index = np.arange(n)
+        for offset in range(1, chain + 1):  # where the mode alone cannot serve one of the window's intervals
+            ahead = (index + offset < np.minimum(after, n)) & (need[np.minimum(index + offset, n - 1)] <= 0)
+            floor[ahead] = np.inf
         if of_mode.sum() == 1:
             s = int(np.flatnonzero(of_mode)[0])
             last = np.clip(after - 1, 0, n - 1)
