@@ -321,11 +321,17 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
         need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s, chain=max(chain - 1, 0))
         floor = np.r_[need[1:], 0.0]  # the next interval's, passed back over the window
         index = np.arange(n)
-        for offset in range(1, chain + 1):  # where the mode alone cannot serve one of the window's intervals
-            ahead = (index + offset < np.minimum(after, n)) & (need[np.minimum(index + offset, n - 1)] <= 0)
+        # where the mode alone cannot serve in full an interval of the window that holds it
+        # (one it serves held steady: the dwell time does not let it go there)
+        cannot = (need <= 0) & data["can_go_on"][:, m]
+        if of_mode.sum() == 1:  # released there, but its engine too slow for what that interval needs
+            s = int(np.flatnonzero(of_mode)[0])
+            before = data["engine_speed_rad_s"][np.maximum(index - 1, 0), s]
+            cannot |= (need <= 0) & (before < need_rad_s - 1e-6)
+        for offset in range(1, chain + 1):
+            ahead = (index + offset < np.minimum(after, n)) & cannot[np.minimum(index + offset, n - 1)]
             floor[ahead] = np.inf
         if of_mode.sum() == 1:
-            s = int(np.flatnonzero(of_mode)[0])
             last = np.clip(after - 1, 0, n - 1)
             short = seen & (data["engine_speed_rad_s"][last, s] < need_rad_s[np.minimum(after, n - 1)] - 1e-6)
             floor = np.where(short, np.inf, floor)
