@@ -231,7 +231,8 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     engine's speed cannot prevent). Where no state serves an interval in full at a speed
     that serves the next one: the speed of the coarse grid from which it is the least
     short there and ready for the next (the DP's choice where the car is at its limit: give
-    up some of one interval to follow the next), flagged. Returns (need, flag) per interval."""
+    up some of one interval to follow the next), flagged (flagged too where no state is
+    ready for the next: then this interval's own need). Returns (need, flag) per interval."""
     pt = st.pt
     e = pt.engine
     n = len(part.dt_s)
@@ -294,7 +295,7 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
         if failed.any():
             ready[failed] = least_short(r[failed], after[r[failed]])
         again[chained] = np.where(failed, np.where(ready > 0, ready, alone[r]), found)
-        flags[chained] = failed & (ready > 0)
+        flags[chained] = failed
         need[rows], short_first[rows], used[rows] = again, flags, after[rows]
     return need, short_first
 
@@ -318,16 +319,17 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
     chain = preview_intervals(part.t_start_s, part.dt_s, window_s)
     for m in engaged_modes:
         of_mode = st.mode_of == m
-        need, _ = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s, chain=max(chain - 1, 0))
+        need, short = spin_up_need_rad_s(st, data, part, of_mode, neutral, rate_max_per_s, chain=max(chain - 1, 0))
         floor = np.r_[need[1:], 0.0]  # the next interval's, passed back over the window
         index = np.arange(n)
-        # where the mode alone cannot serve in full an interval of the window that holds it
-        # (one it serves held steady: the dwell time does not let it go there)
-        cannot = (need <= 0) & data["can_go_on"][:, m]
+        # where the mode alone cannot serve in full, in turn, an interval of the window that
+        # holds it (one it serves held steady: the dwell time does not let it go there)
+        fails = (need <= 0) | short
+        cannot = fails & data["can_go_on"][:, m]
         if of_mode.sum() == 1:  # released there, but its engine too slow for what that interval needs
             s = int(np.flatnonzero(of_mode)[0])
             before = data["engine_speed_rad_s"][np.maximum(index - 1, 0), s]
-            cannot |= (need <= 0) & (before < need_rad_s - 1e-6)
+            cannot |= fails & (before < need_rad_s - 1e-6)
         for offset in range(1, chain + 1):
             ahead = (index + offset < np.minimum(after, n)) & cannot[np.minimum(index + offset, n - 1)]
             floor[ahead] = np.inf
