@@ -95,7 +95,8 @@ class ControllerSettings:
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
-        for name in ("preview_s", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s", "min_dwell_s"):
+        for name in ("preview_s", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s",
+                     "min_dwell_s"):
             number(getattr(self, name), f"ControllerSettings.{name}", low=0.0)
         number(self.reserve_fraction, "ControllerSettings.reserve_fraction", low=0.0, high=1.0, high_open=True)
         number(self.anticipation_load, "ControllerSettings.anticipation_load", low=0.0, high=1.0)
@@ -218,16 +219,17 @@ def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W
 
 
 def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.ndarray, neutral: np.ndarray,
-                       rate_max_per_s: float, coarse: int = 12, levels: int = 5, chain: int = 6) -> np.ndarray:
+                       rate_max_per_s: float, coarse: int = 12, levels: int = 5,
+                       chain: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """Per interval of stage data: the lowest engine speed *before* it from which an engaged
     state serves its demand in full, at an engine speed from which the next interval can be
     served in turn (the rule with the inertia of the step: climbing from below, or giving
     up the engine's kinetic energy through the clutch from above; on the ratio grid only as
     far as the ratio-rate limit shifts in the interval from the CVT state that engine speed
-    meant in the interval before). Found as the first of ``coarse`` speeds over the engine's range that
-    serves (a speed too high may not: its kinetic energy is more than the clutch can take),
-    refined by ``levels`` bisections below it, and passed back from interval to interval
-    up to ``chain`` times; idle where idle will do, 0 where no speed will (a miss the
+    meant in the interval before). Found as the first of ``coarse`` speeds over the
+    engine's range that serves (a speed too high may not: its kinetic energy is more than
+    the clutch can take), refined by ``levels`` bisections below it, and passed back from
+    interval to interval up to ``chain`` times; idle where idle will do, 0 where no speed will (a miss the
     engine's speed cannot prevent). Where no state serves an interval in full at a speed
     that serves the next one: the speed of the coarse grid from which it is the least
     short there and ready for the next (the DP's choice where the car is at its limit: give
@@ -305,10 +307,10 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
     """Per interval and state ``[n, S]``: the lowest engine speed at which the state's mode may
     be entered there, that mode alone then serving each interval that starts within
     ``window_s`` after it in turn (`spin_up_need_rad_s` of that mode, passed back over the
-    window; infinite where it cannot serve one) and, for a mode of one state (the lock, whose engine speed the car's
-    sets), leaving the engine at the window's end at the speed ``need_rad_s`` (the preview's
-    need of every mode) asks of the interval after it; 0 for neutral; None where the layout
-    has one engaged mode only."""
+    window; infinite where it cannot serve one) and, for a mode of one state (the lock,
+    whose engine speed the car's sets), leaving the engine at the window's end at the speed
+    ``need_rad_s`` (the preview's need of every mode) asks of the interval after it; 0 for
+    neutral; None where the layout has one engaged mode only."""
     engaged_modes = [m for m, name in enumerate(st.pt.modes) if name != "neutral"]
     if len(engaged_modes) < 2 or window_s <= 0:
         return None
@@ -335,8 +337,8 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
             floor[ahead] = np.inf
         if of_mode.sum() == 1:
             last = np.clip(after - 1, 0, n - 1)
-            short = seen & (data["engine_speed_rad_s"][last, s] < need_rad_s[np.minimum(after, n - 1)] - 1e-6)
-            floor = np.where(short, np.inf, floor)
+            slow_exit = seen & (data["engine_speed_rad_s"][last, s] < need_rad_s[np.minimum(after, n - 1)] - 1e-6)
+            floor = np.where(slow_exit, np.inf, floor)
         out[:, of_mode] = floor[:, None]
     return out
 
@@ -394,9 +396,10 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     cvt = hi  # the CVT's state (models.evaluation.cvt_state); before the cycle where the first interval needs it
     for k0 in range(0, n, CHUNK_INTERVALS):
         k1 = min(n, k0 + CHUNK_INTERVALS)
-        e = min(n, max(k1, int(np.searchsorted(demand.t_start_s, demand.t_start_s[k1 - 1] + demand.dt_s[k1 - 1]
-                                               + settings.preview_s))))
-        part = demand.take(slice(k0, e))
+        # the chunk and the intervals its last one's preview reads
+        k_end = min(n, max(k1, int(np.searchsorted(demand.t_start_s, demand.t_start_s[k1 - 1] + demand.dt_s[k1 - 1]
+                                                   + settings.preview_s))))
+        part = demand.take(slice(k0, k_end))
         data = stage_data(pt, st, part)
         chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s)
         need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max, chain=max(chain - 1, 0))
@@ -430,7 +433,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             trend = (1 - alpha) * trend + alpha * rate
             offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
                           data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
-                          data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged, float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
+                          data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged,
+                          float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
                           bool(short_first[r]) and chain > 0)
             j = int(choose(offer))
@@ -473,8 +477,8 @@ def ready_for_next(offer: Offer) -> int | None:
 
 def fallback(offer: Offer, target_rad_s: float) -> int:
     """Where nothing engaged serves the demand in full: neutral where it is allowed in
-    full (spinning down as far as the preview's floor lets it), else an engaged state (it delivers some of the
-    demand; neutral none) nearest the target (the way back to the demand: climbing costs
+    full (spinning down as far as the preview's floor lets it), else an engaged state (it
+    delivers some of the demand; neutral none) nearest the target (the way back to the demand: climbing costs
     energy now and saves more after), ties to the least short."""
     pool = offer.full
     if pool.any():  # as low as the preview lets it (the lowest where it asks nothing)
