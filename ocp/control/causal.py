@@ -457,21 +457,19 @@ def ready_for_next(offer: Offer) -> int | None:
     """Where no engaged state that serves the interval in full reaches the preview's floor:
     if the preview finds the interval cannot be served in full at a speed that serves the
     next (``short_first``), the least short engaged state at or above the floor (ties: the
-    lowest speed); else neutral at the floor where it serves in full (braking or at rest:
-    the engine spun up free of the wheels, as the DP does before a launch); None otherwise
-    (the policy's own choice)."""
+    lowest speed); else (or where none is) neutral at the floor where it serves in full
+    (braking or at rest: the engine spun up free of the wheels, as the DP does before a
+    launch); None otherwise (the policy's own choice)."""
     floor = offer.preview_floor_rad_s
     w = offer.engine_speed_rad_s
     ready = w >= floor - 1e-6
     if floor <= 0 or (offer.full & offer.engaged & ready).any():
         return None
-    if offer.short_first:
-        pool = offer.allowed & offer.engaged & ready
-        if pool.any():
-            short = np.where(pool, offer.power_short_W, np.inf)
-            tie = pool & (short <= short.min() + 1e-6)
-            return int(np.argmin(np.where(tie, w, np.inf)))
-        return None
+    pool = offer.allowed & offer.engaged & ready
+    if offer.short_first and pool.any():
+        short = np.where(pool, offer.power_short_W, np.inf)
+        tie = pool & (short <= short.min() + 1e-6)
+        return int(np.argmin(np.where(tie, w, np.inf)))
     return nearest(offer, offer.full & ~offer.engaged & ready, floor)
 
 
