@@ -117,10 +117,13 @@ def test_a_sudden_deceleration_inside_the_dwell_time_is_no_dead_end():
     """US06 at 0.5 s, 500-530 s, modified CVPST: a braking step the ratio-rate limit cannot
     follow from 1:1 comes less than the minimum dwell after the controller entered its mode;
     the mode that cannot go on is left early (`ControllerSettings.min_dwell_s`), every row
-    balances, and the car is parked in neutral as it stops."""
+    balances, and the car is parked in neutral as it stops. Strictly causal (no preview:
+    with it the controller does not enter that mode there, and the release is not needed)."""
     from drive_cycles import variants
+    from ocp.control.causal import ControllerSettings
     cycle = variants.resampled(drive_cycles.get("us06").window(500, 530), 0.5)
-    table = simulate(cycle, "modified_cvpst", allow_trace_miss=True).to_dataframe()
+    table = simulate(cycle, "modified_cvpst", allow_trace_miss=True,
+                     settings=ControllerSettings(preview_s=0.0)).to_dataframe()
     check_rows(table)
     runs = (table["mode"] != table["mode"].shift()).cumsum()
     held = table.groupby(runs).dt_s.sum().to_numpy()[1:-1]  # whole runs only
