@@ -316,7 +316,7 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
         return None
     n = len(part.dt_s)
     out = np.zeros((n, st.size))
-    after = np.searchsorted(part.t_start_s, part.t_start_s + part.dt_s + window_s - 1e-9, side="left")
+    after = window_end(part.t_start_s, part.dt_s, window_s)
     seen = after < n  # the interval after the window is in the stage data
     chain = preview_intervals(part.t_start_s, part.dt_s, window_s)
     for m in engaged_modes:
@@ -343,12 +343,18 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
     return out
 
 
+def window_end(t_start_s: np.ndarray, dt_s: np.ndarray, window_s: float) -> np.ndarray:
+    """Per interval: the index of the first interval that starts ``window_s`` or more after
+    its end (the intervals it reads are those between)."""
+    return np.searchsorted(t_start_s, t_start_s + dt_s + window_s - 1e-9, side="left")
+
+
 def preview_intervals(t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float) -> int:
     """The most intervals that start within ``preview_s`` after the end of one (at most
     ``MAX_PREVIEW_INTERVALS``)."""
     if preview_s <= 0 or t_start_s.size == 0:
         return 0
-    end = np.searchsorted(t_start_s, t_start_s + dt_s + preview_s - 1e-9, side="left")
+    end = window_end(t_start_s, dt_s, preview_s)
     return int(min(MAX_PREVIEW_INTERVALS, (end - np.arange(t_start_s.size) - 1).max(initial=1)))
 
 
