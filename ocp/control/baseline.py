@@ -34,7 +34,7 @@ from models.powertrain import Powertrain, as_powertrain
 from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
-                                ready_for_next, reserve_target_rad_s, run_causal)
+                                reserve_target_rad_s, run_causal)
 from ocp.solution import Solution, as_cycle, cycle_meta
 
 __all__ = ["POLICIES", "simulate", "drive", "policy"]
@@ -58,9 +58,6 @@ def policy(name: str, settings: ControllerSettings = ControllerSettings()):
         return float(offer.engine_speed_rad_s[np.argmin(np.where(keep, offer.fuel_base_kg_s, np.inf))])
 
     def choose(offer: Offer) -> int:
-        ready = ready_for_next(offer)
-        if ready is not None:
-            return ready
         goal = target(offer)
         serving = offer.full & offer.engaged
         return nearest(offer, serving, goal) if serving.any() else fallback(offer, goal)

@@ -89,9 +89,11 @@ class ControllerSettings:
     #: (`spin_up_need_rad_s`); 0: strictly causal, the interval to come only
     preview_s: float = 4.0
     #: shortest time a mode is held, s, unless it cannot serve the demand held steady
-    #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state allowed
-    #: from where the history left it (a sudden deceleration the ratio-rate limit cannot
-    #: follow: the causal controller did not see it coming, the DP did)
+    #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state that serves
+    #: the interval in full from where the history left it (a sudden deceleration the
+    #: ratio-rate limit cannot follow, the split mode at 1:1 short where the lock serves:
+    #: the causal controller did not see it coming, the DP did; the dwell time never forces
+    #: a miss)
     min_dwell_s: float = 2.0
 
     def __post_init__(self):
@@ -380,7 +382,9 @@ def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
 
 def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: ControllerSettings = ControllerSettings(),
                st: States | None = None) -> dict:
-    """Drive the demand causally: ``choose(offer) -> state index`` at every interval.
+    """Drive the demand causally: ``choose(offer) -> state index`` at every interval where
+    the preview does not decide (`ready_for_next`: the car at its limit, or the engine to
+    be spun up free of the wheels).
 
     Returns the schedule: ``modes`` (names), ``ratio``, ``engine_speed_rad_s``, ``state`` per
     interval, and ``time_s``. Where ``choose`` returns a state that is not allowed, a
@@ -426,7 +430,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             side = engine_side(data, part, r, energy_prev, pump, neutral)
             switching = st.mode_of != previous_mode
             possible = data["ok"][r] & in_band & side["admissible"]
-            stuck = not possible[st.mode_of == previous_mode].any()  # the mode cannot go on from here
+            # the mode cannot serve this interval in full from here: the dwell time never forces a miss
+            stuck = not (possible & (side["category"] != rules.SHORT))[st.mode_of == previous_mode].any()
             may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode] or stuck
             allowed = possible & (~switching | may_switch)
             full = allowed & (side["category"] != rules.SHORT)
@@ -443,7 +448,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                           float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
                           bool(short_first[r]) and chain > 0)
-            j = int(choose(offer))
+            ready = ready_for_next(offer)  # the preview's call where the car is at its limit, before the policy's
+            j = int(choose(offer)) if ready is None else ready
             if not allowed[j]:
                 raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "
                                  "which is not allowed there")

@@ -17,7 +17,7 @@ from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
 from ocp.api import optimise
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
-                                ready_for_next, reserve_target_rad_s, run_causal)
+                                reserve_target_rad_s, run_causal)
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
 from ocp.solution import Solution, cycle_meta
@@ -30,16 +30,12 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
     the floor every controller keeps (what the preview of the trace and the demand need,
     the downshift floor while decelerating: `ocp.control.causal`), the mode the lock score
     asks for (the lock engages where the score reaches ``lock_engage``, is kept down to
-    ``lock_release``; the dwell time is the loop's), then the state of that mode nearest
+    ``lock_release`` while the car is in it; the dwell time is the loop's), then the state of that mode nearest
     the map's engine-speed target (raised to the floor); the other engaged mode where that
     one cannot serve; neutral or a miss where nothing engaged can."""
     lay = layouts.layout(policy.layout)
-    engaged = {"mode": lay.drive_mode}
 
     def choose(offer: Offer) -> int:
-        ready = ready_for_next(offer)
-        if ready is not None:
-            return ready
         pt = offer.states.pt
         names = np.array(pt.modes, dtype=object)[offer.states.mode_of]
         floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
@@ -51,13 +47,12 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
         serving = above if above.any() else serving
         if lay.has_lock:
             score = float(policy.lock_score_at(offer.v_m_s, offer.wheel_power_W))
-            threshold = policy.lock_release if engaged["mode"] == "lock" else policy.lock_engage
+            locked = pt.modes[offer.previous_mode] == "lock"  # the hysteresis: the mode the car is in
+            threshold = policy.lock_release if locked else policy.lock_engage
             want = "lock" if score >= threshold else lay.drive_mode
             wanted = serving & (names == want)
             serving = wanted if wanted.any() else serving
-        j = nearest(offer, serving, target)
-        engaged["mode"] = str(names[j])
-        return j
+        return nearest(offer, serving, target)
 
     return choose
 
