@@ -37,3 +37,17 @@ def test_the_preview_follows_at_0_2_s_what_the_interval_alone_misses():
     seeing = baseline.drive(pt, demand, allow_trace_miss=True)
     assert blind.trace_miss.sum() > 0
     assert seeing.trace_miss.sum() == 0
+
+
+def test_the_dwell_time_never_holds_a_mode_into_a_miss():
+    """WLTC 3b 1060-1110 s at 0.1 s, modified CVPST: near 1105 s the split mode at 1:1 falls
+    short of the demand where the lock serves it at the same engine speed; the split mode
+    entered less than the dwell time before is released for the lock (held, it missed five
+    intervals the DP follows)."""
+    pt = powertrain("modified_cvpst")
+    cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(1060, 1110), 0.1)
+    demand = wheel_demand(cycle, pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    assert not dp.trace_miss.any()
+    run = baseline.drive(pt, demand, allow_trace_miss=True)
+    assert run.trace_miss.sum() == 0
