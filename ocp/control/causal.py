@@ -272,14 +272,23 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
 
     def lowest(rows, after_rad_s):
         grid = np.linspace(e.idle_speed_rad_s, e.max_speed_rad_s, coarse)
-        ok = np.stack([serves(rows, np.full(rows.size, g), after_rad_s) for g in grid], axis=1)
-        first = np.argmax(ok, axis=1)  # too fast may not serve either: the first that does
-        hi, lo = grid[first], grid[np.maximum(first - 1, 0)]
+        first = np.full(rows.size, -1)  # too fast may not serve either: the first speed that does
+        todo = np.arange(rows.size)
+        for i, g in enumerate(grid):  # upwards, each row until a speed serves it
+            if todo.size == 0:
+                break
+            good = serves(rows[todo], np.full(todo.size, g), after_rad_s[todo])
+            first[todo[good]] = i
+            todo = todo[~good]
+        hi, lo = grid[np.maximum(first, 0)], grid[np.maximum(first - 1, 0)]
+        b = np.flatnonzero(first > 0)
         for _ in range(levels):  # between the first speed of the grid that serves and the one below it
-            mid = 0.5 * (lo + hi)
-            good = serves(rows, mid, after_rad_s)
-            hi, lo = np.where(good, mid, hi), np.where(good, lo, mid)
-        return np.where(ok.any(axis=1), np.where(first == 0, e.idle_speed_rad_s, hi), 0.0)
+            if b.size == 0:
+                break
+            mid = 0.5 * (lo[b] + hi[b])
+            good = serves(rows[b], mid, after_rad_s[b])
+            hi[b], lo[b] = np.where(good, mid, hi[b]), np.where(good, lo[b], mid)
+        return np.where(first >= 0, np.where(first == 0, e.idle_speed_rad_s, hi), 0.0)
 
     alone = lowest(np.arange(n), np.zeros(n))  # each interval by itself
     need, short_first = alone.copy(), np.zeros(n, dtype=bool)
