@@ -1,7 +1,7 @@
 """The causal loop every controller shares: interval by interval, what the car can do now.
 
 A controller knows the history it made itself and reads the trace a fixed time ahead
-(`ControllerSettings.preview_s`, 4 s; 0 for the interval to come only), nothing further.
+(`ControllerSettings.preview_s`, 10 s; 0 for the interval to come only), nothing further.
 At each interval the loop offers it every state of the candidate grid (`ocp.candidates`:
 the DP's states), judged by the same rules as every other solver
 (`models.constraints.engine_rule` through the stage arrays, the ratio-rate band from the
@@ -57,8 +57,9 @@ DOWNSHIFT_RATE_SHARE = 0.5
 CHUNK_INTERVALS = 2000
 #: engine speed added to the preview's need where it is above idle, rad/s
 NEED_MARGIN_RAD_S = 1.0
-#: the preview's need is passed back over at most this many intervals
-MAX_PREVIEW_INTERVALS = 50
+#: the preview's need is passed back over at most this many intervals (the default preview
+#: at 0.05 s)
+MAX_PREVIEW_INTERVALS = 200
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,11 @@ class ControllerSettings:
     #: how far beyond the interval to come the controller reads the trace, s (a driver's
     #: view of the trace ahead, the same at any sampling): the engine is kept at least at
     #: the speed from which each interval it reads can be served in turn
-    #: (`spin_up_need_rad_s`); 0: strictly causal, the interval to come only
-    preview_s: float = 4.0
+    #: (`spin_up_need_rad_s`); 0: strictly causal, the interval to come only. 10 s: the
+    #: farthest ahead a shipped trace asks the controller to act (at 0.1 s on the lock
+    #: layouts the lock must be left for the split mode while the split mode near 1:1 still
+    #: carries the demand: WLTC 3b, 8.1 s before the climb at 1566 s; bench/README.md)
+    preview_s: float = 10.0
     #: shortest time a mode is held, s, unless it cannot serve the demand held steady
     #: (`ocp.candidates.stage_data` ``can_go_on``, the DP's rule) or has no state that serves
     #: the interval in full from where the history left it (a sudden deceleration the

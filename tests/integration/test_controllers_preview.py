@@ -51,3 +51,19 @@ def test_the_dwell_time_never_holds_a_mode_into_a_miss():
     assert not dp.trace_miss.any()
     run = baseline.drive(pt, demand, allow_trace_miss=True)
     assert run.trace_miss.sum() == 0
+
+
+def test_the_preview_leaves_the_lock_while_the_split_mode_can_still_take_over():
+    """WLTC 3b 1530-1570 s at 0.1 s, modified CVPST: the climb at 1566 s needs the engine
+    above the lock's speed, reached only through the split mode near 1:1, which carries the
+    demand only until 1557.9 s (8.1 s before); the DP leaves the lock there. Read 4 s ahead
+    the controller sees the climb too late and misses two intervals; the default preview
+    (10 s) follows."""
+    pt = powertrain("modified_cvpst")
+    cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(1530, 1570), 0.1)
+    demand = wheel_demand(cycle, pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    assert not dp.trace_miss.any()
+    short_sighted = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=4.0), allow_trace_miss=True)
+    assert short_sighted.trace_miss.sum() > 0
+    assert baseline.drive(pt, demand, allow_trace_miss=True).trace_miss.sum() == 0
