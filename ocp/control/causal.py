@@ -250,6 +250,9 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
     lock = np.array(pt.modes, dtype=object)[st.mode_of] == "lock"
     ratio = np.where(lock, 1.0, st.ratio_of)  # where each engaged state's CVT must be
     w = data["engine_speed_rad_s"]
+    # a need is a speed of the search, the states' speeds a grid: ready for the next is at
+    # its need or at the fastest engaged state where none reaches it
+    fastest = np.max(np.where(data["ok"] & engaged[None, :], w, 0.0), axis=1)
 
     def serves(rows, speed_rad_s, after_rad_s, in_full=True, short=False):
         # the CVT where that engine speed had it (its launch ratio at rest or slipping), shifted at its rate limit
@@ -262,7 +265,7 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
         full = data["ok"][rows] & side["admissible"] & engaged[None, :]
         if in_full:
             full = full & (side["category"] != rules.SHORT)
-        pool = full & band & (w[rows] >= after_rad_s[:, None] - 1e-6)
+        pool = full & band & (w[rows] >= np.minimum(after_rad_s, fastest[rows])[:, None] - 1e-6)
         if short:  # the least power short of those, W (inf where none)
             return np.min(np.where(pool, side["power_short_W"], np.inf), axis=1)
         return pool.any(axis=1)
@@ -481,8 +484,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
 def ready_for_next(offer: Offer) -> int | None:
     """Where no engaged state that serves the interval in full reaches the preview's floor:
     if the preview finds the interval cannot be served in full at a speed that serves the
-    next (``short_first``), the least short engaged state at or above the floor (ties: the
-    lowest speed); else (or where none is) neutral at the floor where it serves in full
+    next (``short_first``), the least short engaged state at or above the floor (the fastest
+    where none reaches it; ties: the lowest speed); else (or where none is) neutral at the floor where it serves in full
     (braking or at rest: the engine spun up free of the wheels, as the DP does before a
     launch); None otherwise (the policy's own choice)."""
     floor = offer.preview_floor_rad_s
@@ -490,8 +493,11 @@ def ready_for_next(offer: Offer) -> int | None:
     ready = w >= floor - 1e-6
     if floor <= 0 or (offer.full & offer.engaged & ready).any():
         return None
-    pool = offer.allowed & offer.engaged & ready
+    pool = offer.allowed & offer.engaged
     if offer.short_first and pool.any():
+        # the floor is a speed of the search, the states' speeds a grid: where none reaches
+        # it, the fastest (nearest it from below)
+        pool = pool & ready if (pool & ready).any() else pool & (w >= np.max(w[pool]) - 1e-6)
         short = np.where(pool, offer.power_short_W, np.inf)
         tie = pool & (short <= short.min() + 1e-6)
         return int(np.argmin(np.where(tie, w, np.inf)))

@@ -67,3 +67,22 @@ def test_the_preview_leaves_the_lock_while_the_split_mode_can_still_take_over():
     short_sighted = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=4.0), allow_trace_miss=True)
     assert short_sighted.trace_miss.sum() > 0
     assert baseline.drive(pt, demand, allow_trace_miss=True).trace_miss.sum() == 0
+
+
+def test_at_the_cars_limit_the_preview_gives_up_about_what_the_dp_gives_up():
+    """US06 30-70 s at 0.5 s, CVPST: the launch at 48-50 s asks more than the car can give.
+    The DP revs the engine to the top of its grid before the launch and gives up some of one
+    interval to follow the next; the preview's need there lies above every state's speed, and
+    the controller takes the fastest state instead (it dropped to idle before, 3.9 kJ short
+    where the DP is 1.0 kJ short)."""
+    pt = powertrain("cvpst")
+    cycle = variants.resampled(drive_cycles.get("us06").window(30, 70), 0.5)
+    demand = wheel_demand(cycle, pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    run = baseline.drive(pt, demand, allow_trace_miss=True)
+
+    def short_J(frame):
+        return float((frame.power_short_W * frame.dt_s).sum())
+
+    assert short_J(dp) > 0
+    assert short_J(run) <= 1.05 * short_J(dp)
