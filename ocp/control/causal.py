@@ -69,13 +69,15 @@ class ControllerSettings:
     #: fraction of the engine's maximum torque kept free at the target speed (for the
     #: acceleration that may follow and the inertia of reaching it), -; a reserve at every
     #: instant costs fuel at every instant (bench/README.md, "Real driving: the causal
-    #: controllers"), so none by default: the anticipation below keeps one only where the
-    #: demand nears the limit
+    #: controllers"), so none by default
     reserve_fraction: float = 0.0
     #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s,
     #: in full where the demand reaches what the car can deliver at its speed, not at all
-    #: below ``anticipation_load`` of it (linear between)
-    anticipation_s: float = 2.0
+    #: below ``anticipation_load`` of it (linear between). Off by default: the preview reads
+    #: the demand that comes instead of guessing it from the trend (with 2 s, the default
+    #: before the 10 s preview, the controllers burnt up to 2 % more fuel, NYCC, and followed
+    #: no interval more: bench/README.md)
+    anticipation_s: float = 0.0
     anticipation_load: float = 0.5
     #: a step of the acceleration demand the engine can take at its present speed (torque
     #: free for the car's mass times this at its speed), m/s^2
