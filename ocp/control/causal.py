@@ -47,7 +47,8 @@ from models.vehicle import WheelDemand
 from models.candidate import pump_rate_power_W
 from ocp.candidates import States, stage_data, states
 
-__all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback", "ready_for_next"]
+__all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback", "ready_for_next",
+           "in_launch"]
 
 #: the share of the ratio-rate limit a planned downshift to the launch ratio counts on (the
 #: rest is margin for a deceleration that grows)
@@ -180,13 +181,25 @@ def reserve_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     return max(_own_target_rad_s(offer, settings), offer.preview_floor_rad_s)
 
 
+def slipping(st: States) -> np.ndarray:
+    """Per state: the launch clutch slips (a drive state whose engine speed is raised above
+    what the CVT turns)."""
+    return st.drive_of & (st.floor_of > st.pt.engine.idle_speed_rad_s + 1e-9)
+
+
+def in_launch(offer: Offer) -> bool:
+    """Only a slipping clutch serves the demand held steady, and something serves it in full
+    after the history: a launch, whose best engine speed depends on where the engine comes
+    from (its kinetic energy given up through the clutch), not on the speed and demand alone."""
+    candidates = offer.steady_ok & offer.engaged
+    return bool((offer.full & offer.engaged).any() and not (candidates & ~slipping(offer.states)).any())
+
+
 def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     """`reserve_target_rad_s` from the present interval alone."""
     candidates = offer.steady_ok & offer.engaged
-    st = offer.states
-    launch = st.drive_of & (st.floor_of > st.pt.engine.idle_speed_rad_s + 1e-9)
     serving = offer.full & offer.engaged
-    if not (candidates & ~launch).any() and serving.any():
+    if in_launch(offer):
         return float(np.min(offer.engine_speed_rad_s[serving]))
     if not candidates.any():
         held = offer.held_ok & offer.engaged

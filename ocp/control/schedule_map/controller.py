@@ -16,7 +16,7 @@ from models.powertrain import Powertrain, powertrain
 from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
 from ocp.api import optimise
-from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
+from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, in_launch, nearest,
                                 reserve_target_rad_s, run_causal)
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
@@ -39,7 +39,10 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
         pt = offer.states.pt
         names = np.array(pt.modes, dtype=object)[offer.states.mode_of]
         floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
-        target = max(float(policy.engine_speed_rad_s(offer.v_m_s, offer.wheel_power_W)), floor)
+        # in a launch the best speed depends on where the engine comes from: the floor's (the
+        # map's table holds the DP's steady choices at a speed and demand)
+        target = floor if in_launch(offer) else max(float(policy.engine_speed_rad_s(offer.v_m_s, offer.wheel_power_W)),
+                                                     floor)
         serving = offer.full & offer.engaged
         if not serving.any():
             return fallback(offer, target)
