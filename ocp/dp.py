@@ -309,6 +309,52 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
                 chunks=len(bounds), states=st.size)
 
 
+def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, rows: slice, start_state: int,
+                 start_held_s: float, start_speed_rad_s: float, settings: OCPSettings, first: bool = False) -> np.ndarray:
+    """The DP's optimum over the intervals ``rows`` of precomputed stage data (`stage_data`
+    of ``demand``, every row), starting from ``start_state`` held ``start_held_s`` at
+    ``start_speed_rad_s`` in the interval before (``first``: before the cycle, the CVT where
+    the first interval needs it): the same sweep and lexicographic cost as `solve_dp`, for a
+    receding horizon (`ocp.control.receding`). Returns the state per interval of the window;
+    raises `NoAdmissibleState` where none can be reached."""
+    from models.engine import kinetic_energy_J
+
+    k0, k1 = rows.start, rows.stop
+    part = demand.take(rows)
+    rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
+                else float(settings.ratio_rate_max_per_s))
+    dwell = dwell_counters(demand.t_start_s, settings.min_dwell_s)
+    window = {name: data[name][k0:k1] for name in (*STAGE_FIELDS, "ok", "can_go_on")}
+    window["band"], window["pump_power"] = pump_power_table(pt, st, part, rate_max)
+    if first:
+        window["band"][0] = st.grid_size
+        window["pump_power"][0] = 0.0
+    window["held"] = _held(demand.t_start_s, k0, k1, dwell)
+    window["demand"] = part
+    # the cell of the state the car is in: its dwell counter from the time it has held the mode
+    t_end = demand.t_start_s[k0 - 1] + demand.dt_s[k0 - 1] if k0 > 0 else 0.0
+    entered = int(np.searchsorted(demand.t_start_s, t_end - start_held_s - 1e-9, side="left")) if k0 > 0 else -1
+    counter = dwell - 1 if (first or not np.isfinite(start_held_s) or entered < 0) else min(k0 - 1 - entered, dwell - 1)
+    short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
+    fuel_v = np.full((st.size, dwell), np.inf)
+    short_v[start_state, max(counter, 0)] = 0
+    fuel_v[start_state, max(counter, 0)] = 0.0
+    energy_prev = np.full(st.size, float(kinetic_energy_J(start_speed_rad_s, pt.engine)))
+    back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
+    sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, None, True)
+    failed = sweep.run(window, short_v, fuel_v, energy_prev, back)
+    if failed >= 0:
+        k = k0 + failed
+        raise NoAdmissibleState(k, f"receding horizon: no admissible state at interval {k} "
+                                   f"(t = {demand.t_start_s[k]:g} s)")
+    cell = int(np.lexsort((fuel_v.ravel(), short_v.ravel()))[0])
+    state = np.empty(k1 - k0, dtype=np.int64)
+    for k in range(k1 - k0 - 1, -1, -1):
+        state[k] = cell // dwell
+        cell = int(back[k].ravel()[cell])
+    return state
+
+
 def evaluate_dp(pt: Powertrain, demand: WheelDemand, dp: dict, settings: OCPSettings = OCPSettings(),
                 where: str = ""):
     """The exact evaluation of a DP schedule (`models.evaluation.evaluate_schedule`; trace

@@ -21,7 +21,8 @@ def add_arguments(p):
     add_solution_arguments(p)
     p.add_argument("--ratio-policy", default=None, choices=list(POLICIES),
                    help="min_engine_speed (default): lowest engine speed that meets the demand; "
-                        "best_efficiency: lowest fuel rate at each instant")
+                        "best_efficiency: lowest fuel rate at each instant; receding_horizon: the DP over the "
+                        "trace the preview reads, from where the car is, replanned every 2 s")
     p.add_argument("--policy", metavar="DIR",
                    help="drive with the schedule map in DIR (from `cvpst schedule-map`) instead; reports the gap to "
                         "the optimum on the same cycle")

@@ -14,6 +14,9 @@ braking with the engine below idle). Policies:
   inertia of the climb fed forward by the rule.
 * ``best_efficiency``: the engine speed of the lowest steady fuel among the states at or above
   that speed (the operating-line choice of a CVT controller).
+* ``receding_horizon``: no rule but the DP's sweep over the trace the preview reads, from
+  where the car is, replanned every 2 s (`ocp.control.receding`): the reference of what a
+  controller that reads as far ahead can do.
 
 Where nothing serves the demand in full the interval is a trace miss: the least energy
 short, the engine not dropping away from the target (`ocp.control.causal.fallback`). The
@@ -33,20 +36,23 @@ from models.parameters_base import unknown_name_message
 from models.powertrain import Powertrain, as_powertrain
 from models.vehicle import WheelDemand, wheel_demand
 from models.vehicle_file import vehicle_meta
+from ocp.control import receding
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
                                 reserve_target_rad_s, run_causal)
 from ocp.solution import Solution, as_cycle, cycle_meta
 
 __all__ = ["POLICIES", "simulate", "drive", "policy"]
 
-#: ratio policies by name
-POLICIES = ("min_engine_speed", "best_efficiency")
+#: ratio policies by name (the last: the DP's sweep over the preview, `ocp.control.receding`)
+POLICIES = ("min_engine_speed", "best_efficiency", receding.NAME)
 
 
 def policy(name: str, settings: ControllerSettings = ControllerSettings()):
     """The choice function of a ratio policy (module docstring), for `run_causal`."""
     if not isinstance(name, str) or name not in POLICIES:
         raise ModelInputError(unknown_name_message(name, list(POLICIES), "ratio policy"))
+    if name == receding.NAME:
+        return receding.policy(settings)
 
     def target(offer: Offer) -> float:
         floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
@@ -68,7 +74,7 @@ def policy(name: str, settings: ControllerSettings = ControllerSettings()):
 def drive(pt: Powertrain, demand: WheelDemand, ratio_policy: str = "min_engine_speed",
           settings: ControllerSettings = ControllerSettings(), allow_trace_miss: bool = False, where: str = ""):
     """The exact frame (`models.evaluation.evaluate_schedule`) of a causal run of a ratio policy."""
-    run = run_causal(pt, demand, policy(ratio_policy, settings), settings)
+    run = run_causal(pt, demand, policy(ratio_policy, settings), settings, floors=ratio_policy != receding.NAME)
     return evaluate_schedule(pt, demand, run["modes"], run["ratio"], engine_speeds_rad_s=run["engine_speed_rad_s"],
                              allow_trace_miss=allow_trace_miss, where=where,
                              ratio_rate_max_per_s=settings.ratio_rate_max_per_s)

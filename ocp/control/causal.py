@@ -155,6 +155,13 @@ class Offer:
     #: the preview finds no state that serves this interval in full and is ready for the
     #: next: this one is to be short (`ready_for_next`)
     short_first: bool = False
+    #: what the loop computed ahead, for a planning policy (`ocp.control.receding`): the stage
+    #: data of the chunk and the intervals its preview reads (``stage_demand``'s), this
+    #: interval its row ``row``, the preview reaching up to row ``preview_end`` (exclusive)
+    stage: dict | None = None
+    stage_demand: WheelDemand | None = None
+    row: int = 0
+    preview_end: int = 0
 
 
 def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
@@ -412,10 +419,11 @@ def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
 
 
 def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: ControllerSettings = ControllerSettings(),
-               st: States | None = None) -> dict:
+               st: States | None = None, floors: bool = True) -> dict:
     """Drive the demand causally: ``choose(offer) -> state index`` at every interval where
     the preview does not decide (`ready_for_next`: the car at its limit, or the engine to
-    be spun up free of the wheels).
+    be spun up free of the wheels). ``floors``: the preview's floors, entry floors and that
+    call (False for a policy that plans over the preview itself, `ocp.control.receding`).
 
     Returns the schedule: ``modes`` (names), ``ratio``, ``engine_speed_rad_s``, ``state`` per
     interval, and ``time_s``. Where ``choose`` returns a state that is not allowed, a
@@ -442,13 +450,17 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                                                    + settings.preview_s))))
         part = demand.take(slice(k0, k_end))
         data = stage_data(pt, st, part)
-        chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s)
-        need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max, chain=max(chain - 1, 0))
-        # the need's CVT state is read from the engine speed, not the history: a margin for that
-        need = np.where(need > pt.engine.idle_speed_rad_s + 1e-6, need + NEED_MARGIN_RAD_S, need)
-        floor = np.r_[need[1:], 0.0] if chain > 0 else np.zeros(len(part.dt_s))
-        entry = entry_floors_rad_s(st, data, part, neutral, rate_max, min(settings.preview_s, settings.min_dwell_s),
-                                   need)
+        chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s) if floors else 0
+        reach = np.minimum(window_end(part.t_start_s, part.dt_s, settings.preview_s), len(part.dt_s))
+        floor, short_first, entry = np.zeros(len(part.dt_s)), np.zeros(len(part.dt_s), dtype=bool), None
+        if floors:
+            need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max,
+                                                   chain=max(chain - 1, 0))
+            # the need's CVT state is read from the engine speed, not the history: a margin for that
+            need = np.where(need > pt.engine.idle_speed_rad_s + 1e-6, need + NEED_MARGIN_RAD_S, need)
+            floor = np.r_[need[1:], 0.0] if chain > 0 else floor
+            entry = entry_floors_rad_s(st, data, part, neutral, rate_max,
+                                       min(settings.preview_s, settings.min_dwell_s), need)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -478,8 +490,8 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                           data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged,
                           float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
-                          bool(short_first[r]) and chain > 0)
-            ready = ready_for_next(offer)  # the preview's call where the car is at its limit, before the policy's
+                          bool(short_first[r]) and chain > 0, data, part, r, int(reach[r]))
+            ready = ready_for_next(offer) if floors else None  # the preview's call at the car's limit, first
             j = int(choose(offer)) if ready is None else ready
             if not allowed[j]:
                 raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "

@@ -86,3 +86,24 @@ def test_at_the_cars_limit_the_preview_gives_up_about_what_the_dp_gives_up():
 
     assert short_J(dp) > 0
     assert short_J(run) <= 1.05 * short_J(dp)
+
+
+@pytest.mark.parametrize("layout, cycle, dt_s, window", [
+    ("modified_cvpst", "wltc_class3b", 0.1, (1530, 1570)),  # the lock left 8.1 s before the climb
+    ("cvpst", "us06", 0.5, (30, 70)),  # a launch beyond the car's limit
+])
+def test_the_receding_horizon_does_what_the_dp_does_where_it_reads_far_enough(layout, cycle, dt_s, window):
+    """The DP's own sweep over the 10 s the preview reads, from where the car is, replanned
+    every 2 s: it misses no interval the DP follows, the energy it misses within 1 % of the
+    DP's and its fuel within 0.5 %."""
+    pt = powertrain(layout)
+    demand = wheel_demand(variants.resampled(drive_cycles.get(cycle).window(*window), dt_s), pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    run = baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True)
+
+    def total(frame, column):
+        return float((frame[column] * frame.dt_s).sum())
+
+    assert not (run.trace_miss.to_numpy() & ~dp.trace_miss.to_numpy()).any()
+    assert total(run, "power_short_W") <= 1.01 * total(dp, "power_short_W") + 1.0
+    assert total(run, "fuel_rate_kg_s") <= 1.005 * total(dp, "fuel_rate_kg_s")
