@@ -2,12 +2,13 @@
 (run by hand; the table of bench/README.md, issue #14 C).
 
     .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
-        [--preview-s S] [--csv PATH [--resume]]
+        [--preview-s S] [--receding] [--csv PATH [--resume]]
 
 For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
 the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
 (trained on WLTC 3b, UDDS and HWFET at 1 s with the DP) misses, and the fuel of each
-against the DP's (on the same demand only where neither misses). One line per case,
+against the DP's (on the same demand only where neither misses); with ``--receding`` the
+receding-horizon DP (`ocp.control.receding`) too, and the energy it misses beyond the DP's. One line per case,
 then a summary; `--csv PATH` writes the lines (as it goes). ``--preview-s``: the controllers'
 preview of the trace (default `ControllerSettings`'s; 0: strictly causal). A case that fails is reported and
 left out of the summary.
@@ -65,6 +66,7 @@ def main():
     ap.add_argument("--csv")
     ap.add_argument("--preview-s", type=float, default=ControllerSettings().preview_s)
     ap.add_argument("--resume", action="store_true", help="keep the cases already in --csv and run the rest")
+    ap.add_argument("--receding", action="store_true", help="also the receding-horizon DP (ocp.control.receding)")
     args = ap.parse_args()
     layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
     cycles = drive_cycles.names(extra=True) if args.cycles == "all" else args.cycles.split(",")
@@ -92,6 +94,10 @@ def main():
                     mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True, settings=ControllerSettings(
                         min_dwell_s=policy.min_dwell_s, preview_s=args.preview_s))
                     t3 = time.perf_counter()
+                    planned = (baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True,
+                                              settings=ControllerSettings(preview_s=args.preview_s))
+                               if args.receding else None)
+                    t4 = time.perf_counter()
                     dp_miss = dp.trace_miss.to_numpy()
                     row.update({"dp_miss": int(dp_miss.sum()),
                                 "baseline_extra_miss": int((base.trace_miss.to_numpy() & ~dp_miss).sum()),
@@ -102,6 +108,13 @@ def main():
                                 "dp_fuel_g": fuel_g(dp), "baseline_gap_percent": 100 * (fuel_g(base) / fuel_g(dp) - 1),
                                 "map_gap_percent": 100 * (fuel_g(mapped) / fuel_g(dp) - 1),
                                 "dp_s": t1 - t0, "baseline_s": t2 - t1, "map_s": t3 - t2})
+                    if planned is not None:
+                        row.update({"receding_extra_miss": int((planned.trace_miss.to_numpy() & ~dp_miss).sum()),
+                                    "receding_extra_short_J": short_J(planned, dp_miss),
+                                    "receding_short_over_dp_J": float(((planned.power_short_W - dp.power_short_W)
+                                                                       * dp.dt_s).sum()),
+                                    "receding_gap_percent": 100 * (fuel_g(planned) / fuel_g(dp) - 1),
+                                    "receding_s": t4 - t3})
                 except Exception as exc:  # a failure is a result too: name it, go on
                     row["error"] = f"{type(exc).__name__}: {exc}"[:200]
                 rows.append(row)
@@ -114,7 +127,9 @@ def main():
         print("\nfailed cases:\n", table[table.error.notna()][["layout", "cycle", "variant", "error"]].to_string())
         table = table[table.error.isna()]
     print("\ncases where a controller misses an interval the DP follows (of", len(table), "):")
-    for who in ("baseline", "map"):
+    for who in ("baseline", "map", "receding"):
+        if f"{who}_extra_miss" not in table:
+            continue
         bad = table[table[f"{who}_extra_miss"] > 0]
         print(f"  {who}: {len(bad)}; by variant:", bad.groupby("variant").size().to_dict())
     clean = table[(table.baseline_extra_miss == 0) & (table.map_extra_miss == 0) & (table.dp_miss == 0)]
