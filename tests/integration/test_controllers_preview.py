@@ -107,3 +107,18 @@ def test_the_receding_horizon_does_what_the_dp_does_where_it_reads_far_enough(la
     assert not (run.trace_miss.to_numpy() & ~dp.trace_miss.to_numpy()).any()
     assert total(run, "power_short_W") <= 1.01 * total(dp, "power_short_W") + 1.0
     assert total(run, "fuel_rate_kg_s") <= 1.005 * total(dp, "fuel_rate_kg_s")
+
+
+def test_the_window_sweep_over_the_whole_cycle_from_its_start_is_the_dp():
+    """`ocp.dp.sweep_window` is `solve_dp`'s sweep: over every interval from idle neutral
+    before the cycle, the same states to the last one."""
+    from ocp.candidates import stage_data, states
+    from ocp.dp import sweep_window
+    from ocp.settings import OCPSettings
+
+    pt = powertrain("modified_cvpst")
+    demand = wheel_demand(drive_cycles.get("wltc_class3b").window(0, 300), pt.vehicle)
+    st = states(pt)
+    window = sweep_window(pt, st, stage_data(pt, st, demand), demand, slice(0, len(demand.dt_s)), st.idle_neutral,
+                          np.inf, pt.engine.idle_speed_rad_s, OCPSettings(), first=True)
+    assert np.array_equal(window, solve_dp(pt, demand)["state"])
