@@ -12,9 +12,11 @@ over what it reads, as the DP does over the whole cycle, where they follow rules
 (bench/README.md, "Real driving"). Between replans each decision reads between
 ``preview_s - replan_s`` and ``preview_s`` ahead.
 
-Where a planned state is not allowed by the loop (its dwell and entry rules differ from the
-DP's in a few corners) the policy takes the allowed state nearest the plan's engine speed
-and replans at the next interval.
+The loop's dwell rule is the DP's but for one corner: it releases a mode that cannot serve
+the interval in full from where the car is. Where the DP's sweep finds no way on from the
+mode's dwell so far, it plans again free to switch; where a planned state is not allowed
+by the loop, or no plan is found, the policy takes the allowed state nearest the plan's (or
+the present) engine speed and replans at the next interval.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ import numpy as np
 
 from models.checks import number
 from ocp.control.causal import ControllerSettings, Offer, fallback, nearest
-from ocp.dp import sweep_window
+from ocp.dp import NoAdmissibleState, sweep_window
 from ocp.settings import OCPSettings
 
 __all__ = ["NAME", "policy"]
@@ -45,18 +47,30 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
 
     def replan(offer: Offer) -> None:
         r = offer.row
-        end = max(offer.preview_end, r + 1)
-        plan["states"] = sweep_window(offer.states.pt, offer.states, offer.stage, offer.stage_demand, slice(r, end),
-                                      offer.previous, offer.held_s, offer.previous_speed_rad_s, ocp,
-                                      first=offer.k == 0)
+        window = slice(r, max(offer.preview_end, r + 1))
         t = offer.stage_demand.t_start_s
         plan.update(demand=offer.stage_demand, first=r,
                     until=int(np.searchsorted(t, t[r] + replan_s - 1e-9, side="left")))
+        # the dwell time held so far; where the DP's dwell rule finds no way on from there
+        # (the loop releases a mode that cannot serve in full), free to switch as the loop is
+        for held_s in (offer.held_s, np.inf):
+            try:
+                plan["states"] = sweep_window(offer.states.pt, offer.states, offer.stage, offer.stage_demand, window,
+                                              offer.previous, held_s, offer.previous_speed_rad_s, ocp,
+                                              first=offer.k == 0)
+                return
+            except NoAdmissibleState:
+                continue
+        plan.update(states=np.zeros(0, dtype=np.int64), until=r + 1)  # no plan: the loop's rules, this interval
 
     def choose(offer: Offer) -> int:
         r = offer.row
         if plan["demand"] is not offer.stage_demand or r >= plan["until"] or r - plan["first"] >= plan["states"].size:
             replan(offer)
+        if r - plan["first"] >= plan["states"].size:  # no plan from here: the state serving nearest where it is
+            serving = offer.full & offer.engaged
+            target = offer.previous_speed_rad_s
+            return nearest(offer, serving, target) if serving.any() else fallback(offer, target)
         j = int(plan["states"][r - plan["first"]])
         if offer.allowed[j]:
             return j
