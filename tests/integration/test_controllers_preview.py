@@ -122,3 +122,18 @@ def test_the_window_sweep_over_the_whole_cycle_from_its_start_is_the_dp():
     window = sweep_window(pt, st, stage_data(pt, st, demand), demand, slice(0, len(demand.dt_s)), st.idle_neutral,
                           np.inf, pt.engine.idle_speed_rad_s, OCPSettings(), first=True)
     assert np.array_equal(window, solve_dp(pt, demand)["state"])
+
+
+def test_the_receding_horizon_goes_on_where_the_dps_neutral_is_a_trap():
+    """US06 with jittered time stamps, shaft CVT: at 118.1 s the jitter makes a -3.4 m/s^2
+    braking at 52 km/h that no engaged state can take. The global DP can enter neutral only
+    with its CVT parked at the launch ratio (docs/powertrain.md, limits), so it parks in
+    neutral 64 s early and misses about 1 MJ (measured 2026-12-22); the receding horizon, on
+    the causal loop (whose neutral lets the CVT shift on), plans again where its window finds
+    no way on, and misses no more than the DP."""
+    pt = powertrain("shaft_cvt")
+    demand = wheel_demand(variants.jittered(drive_cycles.get("us06")), pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    run = baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True)
+    dp_short, run_short = (float((f.power_short_W * f.dt_s).sum()) for f in (dp, run))
+    assert run_short <= dp_short
