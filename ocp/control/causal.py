@@ -368,10 +368,12 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
         # holds it (one it serves held steady: the dwell time does not let it go there)
         fails = (need <= 0) | short
         cannot = fails & data["can_go_on"][:, m]
-        if of_mode.sum() == 1:  # released there, but its engine too slow for what that interval needs
+        if of_mode.sum() == 1:  # its engine speed is the car's: the speed before is its own
             s = int(np.flatnonzero(of_mode)[0])
             before = data["engine_speed_rad_s"][np.maximum(index - 1, 0), s]
-            cannot |= fails & (before < need_rad_s - 1e-6)
+            # held, it needs more speed before than it had (it serves only from faster: the
+            # engine's kinetic energy of another mode); released, too slow for what the interval needs
+            cannot |= (need > before + 1e-6) | (fails & (before < need_rad_s - 1e-6))
         for offset in range(1, chain + 1):
             ahead = (index + offset < np.minimum(after, n)) & cannot[np.minimum(index + offset, n - 1)]
             floor[ahead] = np.inf
