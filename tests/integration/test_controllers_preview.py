@@ -25,14 +25,20 @@ def test_a_negative_preview_is_refused_by_name():
         ControllerSettings(preview_s=-1.0)
 
 
+def followed_window(layout, cycle, window, dt_s):
+    """(powertrain, demand, the DP's exact frame) of a shipped cycle's window resampled at
+    ``dt_s``, where the DP follows every interval."""
+    pt = powertrain(layout)
+    demand = wheel_demand(variants.resampled(drive_cycles.get(cycle).window(*window), dt_s), pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    assert not dp.trace_miss.any()
+    return pt, demand, dp
+
+
 def test_the_preview_follows_at_0_2_s_what_the_interval_alone_misses():
     """WLTC 3b 900-960 s at 0.2 s (linear): the acceleration changes in a step at each
     second's end; read ahead, the engine is up in time where the DP's is."""
-    pt = powertrain("cvpst")
-    cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(900, 960), 0.2)
-    demand = wheel_demand(cycle, pt.vehicle)
-    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
-    assert not dp.trace_miss.any()
+    pt, demand, _ = followed_window("cvpst", "wltc_class3b", (900, 960), 0.2)
     blind = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=0.0), allow_trace_miss=True)
     seeing = baseline.drive(pt, demand, allow_trace_miss=True)
     assert blind.trace_miss.sum() > 0
@@ -44,11 +50,7 @@ def test_the_dwell_time_never_holds_a_mode_into_a_miss():
     short of the demand where the lock serves it at the same engine speed; the split mode
     entered less than the dwell time before is released for the lock (held, it missed five
     intervals the DP follows)."""
-    pt = powertrain("modified_cvpst")
-    cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(1060, 1110), 0.1)
-    demand = wheel_demand(cycle, pt.vehicle)
-    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
-    assert not dp.trace_miss.any()
+    pt, demand, _ = followed_window("modified_cvpst", "wltc_class3b", (1060, 1110), 0.1)
     run = baseline.drive(pt, demand, allow_trace_miss=True)
     assert run.trace_miss.sum() == 0
 
@@ -59,11 +61,7 @@ def test_the_preview_leaves_the_lock_while_the_split_mode_can_still_take_over():
     demand only until 1557.9 s (8.1 s before); the DP leaves the lock there. Read 4 s ahead
     the controller sees the climb too late and misses two intervals; the default preview
     (10 s) follows."""
-    pt = powertrain("modified_cvpst")
-    cycle = variants.resampled(drive_cycles.get("wltc_class3b").window(1530, 1570), 0.1)
-    demand = wheel_demand(cycle, pt.vehicle)
-    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
-    assert not dp.trace_miss.any()
+    pt, demand, _ = followed_window("modified_cvpst", "wltc_class3b", (1530, 1570), 0.1)
     short_sighted = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=4.0), allow_trace_miss=True)
     assert short_sighted.trace_miss.sum() > 0
     assert baseline.drive(pt, demand, allow_trace_miss=True).trace_miss.sum() == 0
