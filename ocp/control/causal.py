@@ -76,8 +76,8 @@ class ControllerSettings:
     #: in full where the demand reaches what the car can deliver at its speed, not at all
     #: below ``anticipation_load`` of it (linear between). Off by default: the preview reads
     #: the demand that comes instead of guessing it from the trend (with 2 s, the default
-    #: before the 10 s preview, the controllers burnt up to 2 % more fuel, NYCC, and followed
-    #: no interval more: bench/README.md)
+    #: before the 10 s preview, the controllers burnt up to 2 % more fuel, NYCC; the few
+    #: intervals it kept on the lock layouts the lock's entry floor keeps: bench/README.md)
     anticipation_s: float = 0.0
     anticipation_load: float = 0.5
     #: a step of the acceleration demand the engine can take at its present speed (torque
