@@ -61,23 +61,22 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
                 return
             except NoAdmissibleState:
                 continue
-        plan.update(states=np.zeros(0, dtype=np.int64), until=r + 1)  # no plan: the loop's rules, this interval
+        plan["states"] = np.zeros(0, dtype=np.int64)  # no plan: the loop's rules, this interval
+
+    def off_plan(offer: Offer, target_rad_s: float) -> int:
+        """The state serving in full nearest the target (the loop's rules); a replan next."""
+        plan["until"] = offer.row + 1
+        serving = offer.full & offer.engaged
+        return nearest(offer, serving, target_rad_s) if serving.any() else fallback(offer, target_rad_s)
 
     def choose(offer: Offer) -> int:
         r = offer.row
         if plan["demand"] is not offer.stage_demand or r >= plan["until"] or r - plan["first"] >= plan["states"].size:
             replan(offer)
-        if r - plan["first"] >= plan["states"].size:  # no plan from here: the state serving nearest where it is
-            serving = offer.full & offer.engaged
-            target = offer.previous_speed_rad_s
-            return nearest(offer, serving, target) if serving.any() else fallback(offer, target)
+        if r - plan["first"] >= plan["states"].size:  # no plan from here: nearest where the engine is
+            return off_plan(offer, offer.previous_speed_rad_s)
         j = int(plan["states"][r - plan["first"]])
-        if offer.allowed[j]:
-            return j
-        plan["until"] = r + 1  # off the plan: replan at the next interval
-        target = float(offer.engine_speed_rad_s[j])
-        serving = offer.full & offer.engaged
-        return nearest(offer, serving, target) if serving.any() else fallback(offer, target)
+        return j if offer.allowed[j] else off_plan(offer, float(offer.engine_speed_rad_s[j]))
 
     return choose
 
