@@ -315,7 +315,7 @@ def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, ro
     of ``demand``, every row), starting from ``start_state`` held ``start_held_s`` at
     ``start_speed_rad_s`` in the interval before (``first``: before the cycle, the CVT where
     the first interval needs it): the same sweep and lexicographic cost as `solve_dp`, for a
-    receding horizon (`ocp.control.receding`). Returns the state per interval of the window;
+    receding horizon (`ocp.control.receding`); the band table is added to ``data`` once. Returns the state per interval of the window;
     raises `NoAdmissibleState` where none can be reached."""
     from models.engine import kinetic_energy_J
 
@@ -324,9 +324,11 @@ def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, ro
     rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
                 else float(settings.ratio_rate_max_per_s))
     dwell = dwell_counters(demand.t_start_s, settings.min_dwell_s)
-    window = {name: data[name][k0:k1] for name in (*STAGE_FIELDS, "ok", "can_go_on")}
-    window["band"], window["pump_power"] = pump_power_table(pt, st, part, rate_max)
+    if "band" not in data:  # the ratio-rate band of every row, once for all the windows of ``data``
+        data["band"], data["pump_power"] = pump_power_table(pt, st, demand, rate_max)
+    window = {name: data[name][k0:k1] for name in (*STAGE_FIELDS, "ok", "can_go_on", "band", "pump_power")}
     if first:
+        window["band"], window["pump_power"] = window["band"].copy(), window["pump_power"].copy()
         window["band"][0] = st.grid_size
         window["pump_power"][0] = 0.0
     window["held"] = _held(demand.t_start_s, k0, k1, dwell)
