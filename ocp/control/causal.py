@@ -42,7 +42,7 @@ from models import constraints as rules
 from models.checks import number
 from models.engine import kinetic_energy_J
 from models.driveline import output_speed_rad_s
-from models.powertrain import Powertrain
+from models.powertrain import Powertrain, input_speed_rad_s
 from models.vehicle import WheelDemand
 from models.candidate import pump_rate_power_W
 from ocp.candidates import States, stage_data, states
@@ -195,11 +195,19 @@ def slipping(st: States) -> np.ndarray:
 
 
 def in_launch(offer: Offer) -> bool:
-    """Only a slipping clutch serves the demand held steady, and something serves it in full
-    after the history: a launch, whose best engine speed depends on where the engine comes
-    from (its kinetic energy given up through the clutch), not on the speed and demand alone."""
-    candidates = offer.steady_ok & offer.engaged
-    return bool((offer.full & offer.engaged).any() and not (candidates & ~slipping(offer.states)).any())
+    """Something serves the demand in full after the history, and the launch clutch slips in
+    every engaged state that serves it held steady (the car too slow for the launch ratio at
+    idle, or only a raised floor serves): a launch, whose best engine speed depends on where
+    the engine comes from (its kinetic energy given up through the clutch, the slip's loss
+    growing with the engine speed), not on the speed and demand alone."""
+    if not (offer.full & offer.engaged).any():
+        return False
+    pt = offer.states.pt
+    if offer.stage_demand is not None:
+        slow = input_speed_rad_s(pt, offer.stage_demand.wheel_speed_rad_s[offer.row], pt.ratio_range(pt.drive_mode)[1])
+        if slow < pt.engine.idle_speed_rad_s * (1 - 1e-12):
+            return True
+    return not (offer.steady_ok & offer.engaged & ~slipping(offer.states)).any()
 
 
 def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:

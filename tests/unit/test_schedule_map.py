@@ -232,3 +232,27 @@ def test_train_on_three_cycles_and_meet_the_goal_on_an_unseen_one():
     gap, _ = policy_gap(drive_cycles.get("nedc"), "modified_cvpst", policy)
     assert abs(gap["fuel_gap_percent"]) < 2.0
     assert gap["mode_switches"] <= 2 * gap["optimum_mode_switches"]
+
+
+@pytest.mark.parametrize("variant", ["as shipped", "jittered"])
+def test_at_a_crawl_the_map_takes_the_lowest_speed_that_serves(variant):
+    """NYCC (crawls and launches, unseen in training; the issue's goal: within 3 % of the
+    DP): where the car is too slow for the launch ratio at idle, the clutch slips in every
+    state and the map's table (the DP's steady choices at a speed and demand) does not
+    hold; there it takes the loop's floor, as in a launch (its table's 900-1000 rpm there
+    burnt 3.0 % over the DP as shipped, 3.3 % jittered)."""
+    from drive_cycles import variants
+    from models.vehicle import wheel_demand
+    from ocp.control.causal import ControllerSettings
+    from ocp.control.schedule_map import controller
+    from ocp.dp import evaluate_dp, solve_dp
+
+    policy, _, _ = train_policy(["wltc_class3b", "udds", "hwfet"], "cvpst", check=False)
+    nycc = drive_cycles.get("nycc")
+    pt = powertrain("cvpst")
+    demand = wheel_demand(nycc if variant == "as shipped" else variants.jittered(nycc), pt.vehicle)
+    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    run = controller.drive(pt, demand, policy, settings=ControllerSettings(min_dwell_s=policy.min_dwell_s))
+    assert not dp.trace_miss.any() and not run.trace_miss.any()
+    fuel = [float((f.fuel_rate_kg_s * f.dt_s).sum()) for f in (run, dp)]
+    assert fuel[0] < 1.03 * fuel[1]
