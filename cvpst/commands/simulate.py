@@ -40,6 +40,9 @@ def add_arguments(p):
     g.add_argument("--preview-s", type=float, default=d.preview_s,
                    help="how far beyond the interval to come the controller reads the trace, s: the engine is brought "
                         f"up in time for what it reads (default {d.preview_s:g}; 0: strictly causal)")
+    g.add_argument("--rules-at-limit", action="store_true",
+                   help="where the preview reads the car at its limit, the rules' own choice; by default the "
+                        "receding horizon's plan decides there which intervals to give up")
 
 
 def controller_settings(args, min_dwell_s: float | None = None) -> ControllerSettings:
@@ -47,7 +50,7 @@ def controller_settings(args, min_dwell_s: float | None = None) -> ControllerSet
     extra = {} if min_dwell_s is None else {"min_dwell_s": min_dwell_s}
     return ControllerSettings(reserve_fraction=args.reserve_fraction, anticipation_s=args.anticipation_s,
                               acceleration_reserve_m_s2=args.acceleration_reserve_m_s2, preview_s=args.preview_s,
-                              **extra)
+                              plan_at_limit=not args.rules_at_limit, **extra)
 
 
 def run(args) -> int:

@@ -74,7 +74,9 @@ def policy(name: str, settings: ControllerSettings = ControllerSettings()):
 def drive(pt: Powertrain, demand: WheelDemand, ratio_policy: str = "min_engine_speed",
           settings: ControllerSettings = ControllerSettings(), allow_trace_miss: bool = False, where: str = ""):
     """The exact frame (`models.evaluation.evaluate_schedule`) of a causal run of a ratio policy."""
-    run = run_causal(pt, demand, policy(ratio_policy, settings), settings, floors=ratio_policy != receding.NAME)
+    planning = ratio_policy == receding.NAME
+    run = run_causal(pt, demand, policy(ratio_policy, settings), settings, floors=not planning,
+                     at_limit=None if planning else receding.at_limit(settings))
     return evaluate_schedule(pt, demand, run["modes"], run["ratio"], engine_speeds_rad_s=run["engine_speed_rad_s"],
                              allow_trace_miss=allow_trace_miss, where=where,
                              ratio_rate_max_per_s=settings.ratio_rate_max_per_s)

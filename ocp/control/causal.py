@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models import constraints as rules
-from models.checks import number
+from models.checks import flag, number
 from models.engine import kinetic_energy_J
 from models.driveline import output_speed_rad_s
 from models.powertrain import Powertrain, input_speed_rad_s
@@ -48,7 +48,7 @@ from models.candidate import pump_rate_power_W
 from ocp.candidates import States, stage_data, states
 
 __all__ = ["Offer", "ControllerSettings", "run_causal", "reserve_target_rad_s", "nearest", "fallback", "ready_for_next",
-           "in_launch"]
+           "in_launch", "at_limit_ahead", "steady_load"]
 
 #: the share of the ratio-rate limit a planned downshift to the launch ratio counts on (the
 #: rest is margin for a deceleration that grows)
@@ -58,6 +58,9 @@ DOWNSHIFT_RATE_SHARE = 0.5
 CHUNK_INTERVALS = 2000
 #: engine speed added to the preview's need where it is above idle, rad/s
 NEED_MARGIN_RAD_S = 1.0
+#: a demand at least this share of what the car delivers held steady at its speed is at the
+#: car's limit (`at_limit_ahead`; where the DP misses on US06 at 0.5 s it is 0.93 or more)
+LIMIT_LOAD = 0.9
 #: the preview's need is passed back over at most this many intervals (the default preview
 #: at 0.05 s)
 MAX_PREVIEW_INTERVALS = 200
@@ -102,6 +105,12 @@ class ControllerSettings:
     #: the causal controller did not see it coming, the DP did; the dwell time never forces
     #: a miss)
     min_dwell_s: float = 2.0
+    #: where the preview reads an interval the car cannot serve in full (`at_limit_ahead`),
+    #: the receding horizon's plan decides (`ocp.control.receding`: the DP's sweep over the
+    #: preview; which intervals to give up, and how, is an optimiser's question: the rules
+    #: alone gave up other intervals than the DP on US06 at 0.1-0.5 s); False: the preview's
+    #: rule (`ready_for_next`)
+    plan_at_limit: bool = True
 
     def __post_init__(self):
         for name in ("preview_s", "anticipation_s", "acceleration_reserve_m_s2", "trend_time_constant_s",
@@ -112,6 +121,7 @@ class ControllerSettings:
         if self.ratio_rate_max_per_s is not None:
             number(self.ratio_rate_max_per_s, "ControllerSettings.ratio_rate_max_per_s", low=0.0, low_open=True,
                    unit="1/s")
+        flag(self.plan_at_limit, "ControllerSettings.plan_at_limit")
 
 
 @dataclass
@@ -351,19 +361,23 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
 
 
 def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.ndarray, rate_max_per_s: float,
-                       window_s: float, need_rad_s: np.ndarray) -> np.ndarray | None:
+                       window_s: float, need_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Per interval and state ``[n, S]``: the lowest engine speed at which the state's mode may
     be entered there, that mode alone then serving each interval that starts within
     ``window_s`` after it in turn (`spin_up_need_rad_s` of that mode, passed back over the
     window; infinite where it cannot serve one) and, for a mode of one state (the lock,
     whose engine speed the car's sets), leaving the engine at the window's end at the speed
     ``need_rad_s`` (the preview's need of every mode) asks of the interval after it; 0 for
-    neutral; None where the layout has one engaged mode only."""
+    neutral. With it, per interval and mode ``[n, modes]``: the mode held cannot serve the
+    interval in full (where it could go on held steady; the lock also where, released, it
+    leaves the engine too slow for what the interval needs). None where the layout has one
+    engaged mode only."""
     engaged_modes = [m for m, name in enumerate(st.pt.modes) if name != "neutral"]
     if len(engaged_modes) < 2 or window_s <= 0:
         return None
     n = len(part.dt_s)
     out = np.zeros((n, st.size))
+    held_fails = np.zeros((n, len(st.pt.modes)), dtype=bool)
     after = window_end(part.t_start_s, part.dt_s, window_s)
     seen = after < n  # the interval after the window is in the stage data
     chain = preview_intervals(part.t_start_s, part.dt_s, window_s)
@@ -382,6 +396,7 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
             # held, it needs more speed before than it had (it serves only from faster: the
             # engine's kinetic energy of another mode); released, too slow for what the interval needs
             cannot |= (need > before + 1e-6) | (fails & (before < need_rad_s - 1e-6))
+        held_fails[:, m] = cannot
         for offset in range(1, chain + 1):
             ahead = (index + offset < np.minimum(after, n)) & cannot[np.minimum(index + offset, n - 1)]
             floor[ahead] = np.inf
@@ -390,7 +405,7 @@ def entry_floors_rad_s(st: States, data: dict, part: WheelDemand, neutral: np.nd
             slow_exit = seen & (data["engine_speed_rad_s"][last, s] < need_rad_s[np.minimum(after, n - 1)] - 1e-6)
             floor = np.where(slow_exit, np.inf, floor)
         out[:, of_mode] = floor[:, None]
-    return out
+    return out, held_fails
 
 
 def window_end(t_start_s: np.ndarray, dt_s: np.ndarray, window_s: float) -> np.ndarray:
@@ -429,11 +444,15 @@ def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
 
 
 def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: ControllerSettings = ControllerSettings(),
-               st: States | None = None, floors: bool = True) -> dict:
+               st: States | None = None, floors: bool = True, at_limit=None) -> dict:
     """Drive the demand causally: ``choose(offer) -> state index`` at every interval where
     the preview does not decide (`ready_for_next`: the car at its limit, or the engine to
     be spun up free of the wheels). ``floors``: the preview's floors, entry floors and that
     call (False for a policy that plans over the preview itself, `ocp.control.receding`).
+    ``at_limit``: a choice function that takes over wherever the preview reads an interval
+    the car cannot serve in full (`at_limit_ahead`; e.g. the receding horizon's plan,
+    `ocp.control.receding.policy`: which intervals to give up is the optimiser's question);
+    None: the preview's own rule there (`ready_for_next`).
 
     Returns the schedule: ``modes`` (names), ``ratio``, ``engine_speed_rad_s``, ``state`` per
     interval, and ``time_s``. Where ``choose`` returns a state that is not allowed, a
@@ -463,6 +482,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s) if floors else 0
         reach = np.minimum(window_end(part.t_start_s, part.dt_s, settings.preview_s), len(part.dt_s))
         floor, short_first, entry = np.zeros(len(part.dt_s)), np.zeros(len(part.dt_s), dtype=bool), None
+        limit = np.zeros(len(part.dt_s), dtype=bool)
         if floors:
             need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max,
                                                    chain=max(chain - 1, 0))
@@ -471,6 +491,12 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             floor = np.r_[need[1:], 0.0] if chain > 0 else floor
             entry = entry_floors_rad_s(st, data, part, neutral, rate_max,
                                        min(settings.preview_s, settings.min_dwell_s), need)
+            if entry is not None:  # per interval and mode: the next interval the mode held cannot serve
+                entry, held_fails = entry
+                rows = np.where(held_fails, np.arange(len(part.dt_s))[:, None], len(part.dt_s))
+                next_fail = np.minimum.accumulate(rows[::-1], axis=0)[::-1]
+            if at_limit is not None:
+                limit = at_limit_ahead(need, short_first, steady_load(data, part, engaged), part, reach)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -486,6 +512,9 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             # the mode cannot serve this interval in full from here: the dwell time never forces a miss
             stuck = not (possible & (side["category"] != rules.SHORT))[st.mode_of == previous_mode].any()
             may_switch = held >= settings.min_dwell_s - 1e-9 or not data["can_go_on"][r, previous_mode] or stuck
+            if entry is not None and not may_switch:  # nor a miss the preview reads within the dwell time left
+                dwell_end = np.searchsorted(part.t_start_s, part.t_start_s[r] + settings.min_dwell_s - held - 1e-9)
+                may_switch = next_fail[r, previous_mode] < dwell_end
             allowed = possible & (~switching | may_switch)
             full = allowed & (side["category"] != rules.SHORT)
             if entry is not None:  # a mode entered must serve what the preview reads within its dwell time
@@ -501,8 +530,11 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                           float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
                           bool(short_first[r]) and chain > 0, data, part, r, int(reach[r]))
-            ready = ready_for_next(offer) if floors else None  # the preview's call at the car's limit, first
-            j = int(choose(offer)) if ready is None else ready
+            if limit[r]:  # the car at its limit within the preview: the planner's call
+                j = int(at_limit(offer))
+            else:  # the preview's call at the car's limit (or the engine spun up free of the wheels), first
+                ready = ready_for_next(offer) if floors else None
+                j = int(choose(offer)) if ready is None else ready
             if not allowed[j]:
                 raise ValueError(f"controller chose state {j} at interval {k} (t = {demand.t_start_s[k]:g} s), "
                                  "which is not allowed there")
@@ -516,6 +548,30 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
     modes = np.array(pt.modes, dtype=object)[st.mode_of[state]]
     return {"modes": modes, "ratio": st.ratio_of[state], "engine_speed_rad_s": speed, "state": state,
             "time_s": time.perf_counter() - t0}
+
+
+def steady_load(data: dict, part: WheelDemand, engaged: np.ndarray) -> np.ndarray:
+    """Per interval of stage data: the wheel power demand over the most an engaged state
+    delivers held steady at the interval's speed (the demand plus its engine torque to spare
+    times the wheel power per N m), -; 0 where nothing engaged is admissible (at rest)."""
+    per_nm = np.maximum(data["wheel_power_per_Nm"], 1e-9)
+    spare = np.where(data["ok"] & engaged[None, :], (data["max_torque_Nm"] - data["torque_base_Nm"]) * per_nm, -np.inf)
+    most = part.wheel_power_W + spare.max(axis=1)
+    return np.where(np.isfinite(most), part.wheel_power_W / np.maximum(most, 1e-9), 0.0)
+
+
+def at_limit_ahead(need_rad_s: np.ndarray, short_first: np.ndarray, load: np.ndarray, part: WheelDemand,
+                   reach: np.ndarray) -> np.ndarray:
+    """Per interval: whether the preview reads (from this interval up to ``reach``, exclusive)
+    an interval in traction that no engine speed serves in full, that cannot be served in
+    full at a speed that serves the next (`spin_up_need_rad_s`), or whose demand is at least
+    ``LIMIT_LOAD`` of what the car delivers held steady (`steady_load`; the need search reads
+    the CVT state from the engine speed, not the history, and can miss the limit by a few
+    hundred W): the car at its limit."""
+    limit = short_first | ((need_rad_s <= 0) & (part.wheel_power_W > 0)) | (load >= LIMIT_LOAD)
+    count = np.r_[0, np.cumsum(limit)]
+    rows = np.arange(len(part.dt_s))
+    return count[np.maximum(reach, rows + 1)] > count[rows]
 
 
 def ready_for_next(offer: Offer) -> int | None:

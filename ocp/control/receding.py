@@ -27,7 +27,7 @@ from ocp.control.causal import ControllerSettings, Offer, fallback, nearest
 from ocp.dp import NoAdmissibleState, sweep_window
 from ocp.settings import OCPSettings
 
-__all__ = ["NAME", "policy"]
+__all__ = ["NAME", "policy", "at_limit"]
 
 #: the policy's name where ratio policies are named (`ocp.control.baseline.POLICIES`)
 NAME = "receding_horizon"
@@ -43,7 +43,7 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
     number(replan_s, "replan_s", low=0.0, low_open=True, unit="s")
     ocp = ocp_settings or OCPSettings(min_dwell_s=settings.min_dwell_s,
                                       ratio_rate_max_per_s=settings.ratio_rate_max_per_s)
-    plan = {"demand": None, "first": 0, "until": 0, "states": np.zeros(0, dtype=np.int64)}
+    plan = {"demand": None, "first": 0, "until": 0, "next": 0, "states": np.zeros(0, dtype=np.int64)}
 
     def replan(offer: Offer) -> None:
         r = offer.row
@@ -71,8 +71,10 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
 
     def choose(offer: Offer) -> int:
         r = offer.row
-        if plan["demand"] is not offer.stage_demand or r >= plan["until"] or r - plan["first"] >= plan["states"].size:
+        if (plan["demand"] is not offer.stage_demand or r >= plan["until"] or r != plan["next"]
+                or r - plan["first"] >= plan["states"].size):  # (not asked last interval: another rule chose)
             replan(offer)
+        plan["next"] = r + 1
         if r - plan["first"] >= plan["states"].size:  # no plan from here: nearest where the engine is
             return off_plan(offer, offer.previous_speed_rad_s)
         j = int(plan["states"][r - plan["first"]])
@@ -80,3 +82,10 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
 
     return choose
 
+
+
+def at_limit(settings: ControllerSettings):
+    """The choice function a rule-based controller hands the car's limit to
+    (`ocp.control.causal.run_causal` ``at_limit``): this policy where
+    `ControllerSettings.plan_at_limit`, else None."""
+    return policy(settings) if settings.plan_at_limit else None

@@ -67,23 +67,58 @@ def test_the_preview_leaves_the_lock_while_the_split_mode_can_still_take_over():
     assert baseline.drive(pt, demand, allow_trace_miss=True).trace_miss.sum() == 0
 
 
+def short_J(frame):
+    return float((frame.power_short_W * frame.dt_s).sum())
+
+
+def limit_window(layout, window, dt_s):
+    """(powertrain, demand, the DP's exact frame) of a US06 window resampled at ``dt_s``."""
+    pt = powertrain(layout)
+    demand = wheel_demand(variants.resampled(drive_cycles.get("us06").window(*window), dt_s), pt.vehicle)
+    return pt, demand, evaluate_dp(pt, demand, solve_dp(pt, demand))
+
+
 def test_at_the_cars_limit_the_preview_gives_up_about_what_the_dp_gives_up():
     """US06 30-70 s at 0.5 s, CVPST: the launch at 48-50 s asks more than the car can give.
     The DP revs the engine to the top of its grid before the launch and gives up some of one
-    interval to follow the next; the preview's need there lies above every state's speed, and
-    the controller takes the fastest state instead (it dropped to idle before, 3.9 kJ short
-    where the DP is 1.0 kJ short)."""
-    pt = powertrain("cvpst")
-    cycle = variants.resampled(drive_cycles.get("us06").window(30, 70), 0.5)
-    demand = wheel_demand(cycle, pt.vehicle)
-    dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
-    run = baseline.drive(pt, demand, allow_trace_miss=True)
-
-    def short_J(frame):
-        return float((frame.power_short_W * frame.dt_s).sum())
-
+    interval to follow the next. The rules alone (no planner at the limit): the preview's
+    need there lies above every state's speed, and the controller takes the fastest state
+    instead (it dropped to idle before, 3.9 kJ short where the DP is 1.0 kJ short)."""
+    pt, demand, dp = limit_window("cvpst", (30, 70), 0.5)
+    run = baseline.drive(pt, demand, allow_trace_miss=True, settings=ControllerSettings(plan_at_limit=False))
     assert short_J(dp) > 0
     assert short_J(run) <= 1.05 * short_J(dp)
+
+
+@pytest.mark.parametrize("layout, window, dt_s", [
+    ("modified_cvpst", (40, 60), 0.5),  # the launch at 48-51 s
+    ("cvpst", (30, 70), 0.5),
+])
+def test_at_the_cars_limit_the_controllers_give_up_what_the_dp_gives_up(layout, window, dt_s):
+    """Where the preview reads the car at its limit (a demand at 90 % or more of what it
+    delivers held steady at its speed, or one no speed serves in full in turn), the receding
+    horizon's plan decides which intervals to give up: the baseline and the map miss none
+    that the DP follows, and no more energy (the rules alone, modified CVPST 40-60 s: 13 J
+    more, at 49.5 s, an interval the DP follows)."""
+    from ocp.control.schedule_map import controller, train_policy
+
+    pt, demand, dp = limit_window(layout, window, dt_s)
+    policy = train_policy(["wltc_class3b"], layout, check=False)[0]
+    for run in (baseline.drive(pt, demand, allow_trace_miss=True),
+                controller.drive(pt, demand, policy, allow_trace_miss=True)):
+        assert not (run.trace_miss.to_numpy() & ~dp.trace_miss.to_numpy()).any()
+        assert short_J(run) <= short_J(dp) + 1.0
+
+
+def test_the_dwell_time_never_holds_a_mode_into_a_miss_the_preview_reads():
+    """US06 145-170 s at 0.2 s, modified CVPST: at 158.8 s the split mode near 1:1 falls
+    short where the lock serves; entered there, the lock held for its dwell time meets
+    160.4 s (27 kW at 95 km/h), which it cannot serve and from where the split mode can no
+    longer climb in time. The lock is released as soon as the preview reads that within the
+    dwell time left (held to the dwell's end, 764 J short where the DP misses nothing)."""
+    pt, demand, dp = limit_window("modified_cvpst", (145, 170), 0.2)
+    run = baseline.drive(pt, demand, allow_trace_miss=True, settings=ControllerSettings(plan_at_limit=False))
+    assert not (run.trace_miss.to_numpy() & ~dp.trace_miss.to_numpy()).any()
 
 
 @pytest.mark.parametrize("layout, cycle, dt_s, window", [

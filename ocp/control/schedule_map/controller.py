@@ -18,6 +18,7 @@ from models.vehicle_file import vehicle_meta
 from ocp.api import optimise
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, in_launch, nearest,
                                 reserve_target_rad_s, run_causal)
+from ocp.control import receding
 from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
 from ocp.solution import Solution, cycle_meta
@@ -70,7 +71,7 @@ def drive(pt: Powertrain, demand: WheelDemand, policy: SchedulePolicy, allow_tra
           settings: ControllerSettings | None = None):
     """The exact frame (`models.evaluation.evaluate_schedule`) of the map's causal run."""
     settings = settings or ControllerSettings(min_dwell_s=policy.min_dwell_s)
-    run = run_causal(pt, demand, chooser(policy, settings), settings)
+    run = run_causal(pt, demand, chooser(policy, settings), settings, at_limit=receding.at_limit(settings))
     return evaluate_schedule(pt, demand, run["modes"], run["ratio"], engine_speeds_rad_s=run["engine_speed_rad_s"],
                              allow_trace_miss=allow_trace_miss, where=where,
                              ratio_rate_max_per_s=settings.ratio_rate_max_per_s)
