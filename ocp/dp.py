@@ -259,13 +259,8 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
     sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, held_modes, neutral_in_traction)
     length = _chunk_length(st, dwell, n, memory_budget_bytes)
     bounds = [(k, min(n, k + length)) for k in range(0, n, length)]
-    from models.engine import kinetic_energy_J
-
-    short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
-    fuel_v = np.full((st.size, dwell), np.inf)
-    short_v[st.idle_neutral, dwell - 1] = 0  # idling in neutral before the cycle, free to switch
-    fuel_v[st.idle_neutral, dwell - 1] = 0.0
-    energy_prev = np.full(st.size, float(kinetic_energy_J(pt.engine.idle_speed_rad_s, pt.engine)))
+    # idling in neutral before the cycle, free to switch
+    short_v, fuel_v, energy_prev = _start(pt, st, dwell, st.idle_neutral, dwell - 1, pt.engine.idle_speed_rad_s)
     checkpoints, single = [], len(bounds) == 1
     back = data = None
     with _ChunkStore(enabled=not single) as store:
@@ -281,11 +276,10 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
                                            f"(t = {demand.t_start_s[k]:g} s)")
             if not single:
                 store.put(number, data)
-        best = np.lexsort((fuel_v.ravel(), short_v.ravel()))[0]
-        short_mJ, cost_g = int(short_v.ravel()[best]), float(fuel_v.ravel()[best])
+        cell = _best(short_v, fuel_v)
+        short_mJ, cost_g = int(short_v.ravel()[cell]), float(fuel_v.ravel()[cell])
         state = np.empty(n, dtype=np.int64)
         speed = np.empty(n)
-        cell = int(best)
         for number in range(len(bounds) - 1, -1, -1):
             k0, k1 = bounds[number]
             if not single:  # the chunk's back pointers, swept again from its start
@@ -297,11 +291,8 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
                     data["demand"] = demand.take(slice(k0, k1))
                 back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
                 sweep.run(data, s0, f0, e0, back)
-            for k in range(k1 - 1, k0 - 1, -1):
-                s = cell // dwell
-                state[k] = s
-                speed[k] = data["engine_speed_rad_s"][k - k0, s]
-                cell = int(back[k - k0].ravel()[cell])
+            state[k0:k1], cell = _trace_back(back, cell, dwell)
+            speed[k0:k1] = data["engine_speed_rad_s"][np.arange(k1 - k0), state[k0:k1]]
     mode_idx = st.mode_of[state]
     return dict(modes=mode_idx, state=state, ratio=st.ratio_of[state], engine_speed_rad_s=speed,
                 cost_g=cost_g, short_J=short_mJ / 1e3, time_s=time.perf_counter() - t_begin,
@@ -317,8 +308,6 @@ def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, ro
     the first interval needs it): the same sweep and lexicographic cost as `solve_dp`, for a
     receding horizon (`ocp.control.receding`); the band table is added to ``data`` once. Returns the state per interval of the window;
     raises `NoAdmissibleState` where none can be reached."""
-    from models.engine import kinetic_energy_J
-
     k0, k1 = rows.start, rows.stop
     part = demand.take(rows)
     rate_max = (pt.max_ratio_rate_per_s if settings.ratio_rate_max_per_s is None
@@ -337,11 +326,7 @@ def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, ro
     t_end = demand.t_start_s[k0 - 1] + demand.dt_s[k0 - 1] if k0 > 0 else 0.0
     entered = int(np.searchsorted(demand.t_start_s, t_end - start_held_s - 1e-9, side="left")) if k0 > 0 else -1
     counter = dwell - 1 if (first or not np.isfinite(start_held_s) or entered < 0) else min(k0 - 1 - entered, dwell - 1)
-    short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
-    fuel_v = np.full((st.size, dwell), np.inf)
-    short_v[start_state, max(counter, 0)] = 0
-    fuel_v[start_state, max(counter, 0)] = 0.0
-    energy_prev = np.full(st.size, float(kinetic_energy_J(start_speed_rad_s, pt.engine)))
+    short_v, fuel_v, energy_prev = _start(pt, st, dwell, start_state, max(counter, 0), start_speed_rad_s)
     back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
     sweep = _Sweep(pt, st, demand, settings, rate_max, dwell, None, True)
     failed = sweep.run(window, short_v, fuel_v, energy_prev, back)
@@ -349,12 +334,35 @@ def sweep_window(pt: Powertrain, st: States, data: dict, demand: WheelDemand, ro
         k = k0 + failed
         raise NoAdmissibleState(k, f"receding horizon: no admissible state at interval {k} "
                                    f"(t = {demand.t_start_s[k]:g} s)")
-    cell = int(np.lexsort((fuel_v.ravel(), short_v.ravel()))[0])
-    state = np.empty(k1 - k0, dtype=np.int64)
-    for k in range(k1 - k0 - 1, -1, -1):
+    return _trace_back(back, _best(short_v, fuel_v), dwell)[0]
+
+
+def _start(pt: Powertrain, st: States, dwell: int, state: int, counter: int, speed_rad_s: float):
+    """The value arrays (energy short in mJ, fuel) of a sweep from one cell, ``state`` with
+    dwell counter ``counter``, the engine at ``speed_rad_s`` before; and the kinetic energy
+    before each state."""
+    from models.engine import kinetic_energy_J
+
+    short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
+    fuel_v = np.full((st.size, dwell), np.inf)
+    short_v[state, counter] = 0
+    fuel_v[state, counter] = 0.0
+    return short_v, fuel_v, np.full(st.size, float(kinetic_energy_J(speed_rad_s, pt.engine)))
+
+
+def _best(short_v: np.ndarray, fuel_v: np.ndarray) -> int:
+    """The cell of the least energy short, then the least fuel (the lexicographic cost)."""
+    return int(np.lexsort((fuel_v.ravel(), short_v.ravel()))[0])
+
+
+def _trace_back(back: np.ndarray, cell: int, dwell: int) -> tuple[np.ndarray, int]:
+    """The state of each row of back pointers, from ``cell`` of the last row back; and the
+    cell before the first row."""
+    state = np.empty(len(back), dtype=np.int64)
+    for k in range(len(back) - 1, -1, -1):
         state[k] = cell // dwell
         cell = int(back[k].ravel()[cell])
-    return state
+    return state, cell
 
 
 def evaluate_dp(pt: Powertrain, demand: WheelDemand, dp: dict, settings: OCPSettings = OCPSettings(),

@@ -15,9 +15,12 @@ from which the engine, by the one rule (its inertia fed forward, the ratio-rate 
 the pump's work of the shift), can serve each interval it reads in turn
 (`spin_up_need_rad_s`, passed back from the end of the preview); a mode is entered only
 where it alone serves what the preview reads within its dwell time (`entry_floors_rad_s`);
-where the car is at its limit and an interval cannot be served in full at a speed that
-serves the next, the controller gives up some of that one to follow the next
-(`ready_for_next`), as the DP does. Why a preview and not only a reserve: a
+where the preview reads the car at its limit (`at_limit_ahead`), a planner decides instead
+of the rules (``run_causal(at_limit=...)``: the receding horizon's plan, which intervals to
+give up being an optimiser's question; `ControllerSettings.plan_at_limit`), or, without
+one, where an interval cannot be served in full at a speed that serves the next, the
+controller gives up some of that one to follow the next (`ready_for_next`), as the DP
+does. Why a preview and not only a reserve: a
 trace sampled at 0.1-0.5 s asks an acceleration step within one short interval, too short
 for the engine to climb; without seeing it coming, only a reserve held at every instant
 meets it, at a fuel price larger than the layouts differ (bench/README.md, "Real driving:

@@ -203,6 +203,28 @@ def test_cli_acceleration_reserve_keeps_the_torque_free_and_is_recorded(tmp_path
     assert code == 2 and "acceleration_reserve_m_s2" in err and "Traceback" not in err
 
 
+def test_cli_rules_at_limit_keeps_the_rules_where_the_car_is_at_its_limit(tmp_path, only_simulate):
+    """US06 40-60 s at 0.5 s (modified CVPST; the launch beyond the car at 48-51 s): by
+    default the receding horizon's plan decides there, with ``--rules-at-limit`` the rules
+    (tests/integration/test_controllers_preview.py: they give up another interval, 13 J
+    more); summary.json records which."""
+    from drive_cycles import variants
+    cycle = tmp_path / "launch.csv"
+    variants.resampled(drive_cycles.get("us06").window(40, 60), 0.5).to_dataframe()[["t_s", "v_kmh"]].to_csv(
+        cycle, index=False)
+    summaries = {}
+    for extra in ([], ["--rules-at-limit"]):
+        out = tmp_path / ("rules" if extra else "plan")
+        code, _, err = run(["simulate", "--cycle-file", str(cycle), "--layout", "modified_cvpst", "--out", str(out),
+                            "--no-plots", "--allow-trace-miss", *extra])
+        assert code == 0, err
+        summaries[out.name] = json.loads((out / "summary.json").read_text())
+    assert summaries["plan"]["controller"]["plan_at_limit"] is True
+    assert summaries["rules"]["controller"]["plan_at_limit"] is False
+    short = {k: v["trace_miss"]["energy_short_J"] for k, v in summaries.items()}
+    assert short["plan"] < short["rules"]
+
+
 def test_cli_rejects_a_bad_cycle_file_and_a_trace_miss_with_exit_2(tmp_path, only_simulate):
     bad = tmp_path / "nan.csv"
     bad.write_text("t_s,v_kmh\n0,0\n1,5\n2,nan\n3,10\n")
