@@ -2,20 +2,22 @@
 (run by hand; the table of bench/README.md, issue #14 C).
 
     .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
-        [--preview-s S] [--receding] [--csv PATH [--resume]]
+        [--preview-s S] [--receding] [--baseline-policy NAME] [--rules-at-limit] [--csv PATH [--resume]]
 
 For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
-the intervals the DP follows but the baseline (`min_engine_speed`) or the schedule map
+the intervals the DP follows but the baseline (`--baseline-policy`, default `min_engine_speed`) or the schedule map
 (trained on WLTC 3b, UDDS and HWFET at 1 s with the DP) misses, and the fuel of each
 against the DP's (on the same demand only where neither misses); with ``--receding`` the
 receding-horizon DP (`ocp.control.receding`) too, and the energy it misses beyond the DP's. One line per case,
 then a summary; `--csv PATH` writes the lines (as it goes). ``--preview-s``: the controllers'
-preview of the trace (default `ControllerSettings`'s; 0: strictly causal). A case that fails is reported and
-left out of the summary.
+preview of the trace (default `ControllerSettings`'s; 0: strictly causal); ``--rules-at-limit``: the
+rules decide at the car's limit too (`ControllerSettings.plan_at_limit` False). A case that fails is
+reported and left out of the summary.
 """
 import argparse
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -67,6 +69,8 @@ def main():
     ap.add_argument("--preview-s", type=float, default=ControllerSettings().preview_s)
     ap.add_argument("--resume", action="store_true", help="keep the cases already in --csv and run the rest")
     ap.add_argument("--receding", action="store_true", help="also the receding-horizon DP (ocp.control.receding)")
+    ap.add_argument("--baseline-policy", default="min_engine_speed", choices=baseline.POLICIES[:2])
+    ap.add_argument("--rules-at-limit", action="store_true")
     args = ap.parse_args()
     layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
     cycles = drive_cycles.names(extra=True) if args.cycles == "all" else args.cycles.split(",")
@@ -88,11 +92,11 @@ def main():
                     t0 = time.perf_counter()
                     dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
                     t1 = time.perf_counter()
-                    base = baseline.drive(pt, demand, settings=ControllerSettings(preview_s=args.preview_s),
-                                          allow_trace_miss=True)
+                    settings = ControllerSettings(preview_s=args.preview_s, plan_at_limit=not args.rules_at_limit)
+                    base = baseline.drive(pt, demand, args.baseline_policy, settings=settings, allow_trace_miss=True)
                     t2 = time.perf_counter()
-                    mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True, settings=ControllerSettings(
-                        min_dwell_s=policy.min_dwell_s, preview_s=args.preview_s))
+                    mapped = map_controller.drive(pt, demand, policy, allow_trace_miss=True,
+                                                  settings=replace(settings, min_dwell_s=policy.min_dwell_s))
                     t3 = time.perf_counter()
                     planned = (baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True,
                                               settings=ControllerSettings(preview_s=args.preview_s))

@@ -239,7 +239,8 @@ def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     # the demand's rise as engine torque at each candidate (wheel power per engine N m),
     # anticipated where the demand comes near what the car can deliver at this speed
     per_nm = np.maximum(offer.wheel_power_per_Nm, 1e-9)
-    available = offer.wheel_power_W + np.max(((offer.max_torque_Nm - offer.torque_base_Nm) * per_nm)[candidates])
+    available = most_delivered_W(offer.wheel_power_W, offer.max_torque_Nm, offer.torque_base_Nm,
+                                 offer.wheel_power_per_Nm, candidates)
     load = offer.wheel_power_W / available if available > 0 else 0.0
     near = min(max((load - settings.anticipation_load) / max(1.0 - settings.anticipation_load, 1e-9), 0.0), 1.0)
     extra = near * offer.trend_W_s * settings.anticipation_s / per_nm
@@ -553,13 +554,20 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             "time_s": time.perf_counter() - t0}
 
 
+def most_delivered_W(wheel_power_W, max_torque_Nm, torque_base_Nm, wheel_power_per_Nm, pool):
+    """The most the states of ``pool`` (last axis) deliver at the wheels held steady: the
+    demand plus their engine torque to spare times the wheel power per N m near the demand,
+    W (-inf where the pool is empty)."""
+    spare = np.where(pool, (max_torque_Nm - torque_base_Nm) * np.maximum(wheel_power_per_Nm, 1e-9), -np.inf)
+    return wheel_power_W + spare.max(axis=-1)
+
+
 def steady_load(data: dict, part: WheelDemand, engaged: np.ndarray) -> np.ndarray:
     """Per interval of stage data: the wheel power demand over the most an engaged state
-    delivers held steady at the interval's speed (the demand plus its engine torque to spare
-    times the wheel power per N m), -; 0 where nothing engaged is admissible (at rest)."""
-    per_nm = np.maximum(data["wheel_power_per_Nm"], 1e-9)
-    spare = np.where(data["ok"] & engaged[None, :], (data["max_torque_Nm"] - data["torque_base_Nm"]) * per_nm, -np.inf)
-    most = part.wheel_power_W + spare.max(axis=1)
+    delivers held steady at the interval's speed (`most_delivered_W`), -; 0 where nothing
+    engaged is admissible (at rest)."""
+    most = most_delivered_W(part.wheel_power_W, data["max_torque_Nm"], data["torque_base_Nm"],
+                            data["wheel_power_per_Nm"], data["ok"] & engaged[None, :])
     return np.where(np.isfinite(most), part.wheel_power_W / np.maximum(most, 1e-9), 0.0)
 
 
