@@ -170,3 +170,18 @@ def test_the_receding_horizon_goes_on_where_the_dps_neutral_is_a_trap():
     run = baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True)
     dp_short, run_short = (float((f.power_short_W * f.dt_s).sum()) for f in (dp, run))
     assert run_short <= dp_short
+
+
+def test_the_map_climbs_where_its_lock_would_stay_below_the_floor():
+    """SC03 30-70 s at 0.1 s, modified CVPST, the map trained as in the benchmark (WLTC 3b,
+    UDDS, HWFET): it takes the lock at 34 km/h and 2.4 kW; at 52.5 s the preview's floor
+    rises above the lock's speed for the step to 10 kW at 53 s and no serving state reaches
+    it. The fastest serving state (split), not the lock its score asks for: held in the
+    lock, the map missed six intervals the DP follows (1.9 kJ)."""
+    from ocp.control.schedule_map import controller, train_policy
+
+    pt, demand, dp = followed_window("modified_cvpst", "sc03", (30, 70), 0.1)
+    policy = train_policy(["wltc_class3b", "udds", "hwfet"], "modified_cvpst", check=False)[0]
+    run = controller.drive(pt, demand, policy, allow_trace_miss=True,
+                           settings=ControllerSettings(min_dwell_s=policy.min_dwell_s))
+    assert not run.trace_miss.any()

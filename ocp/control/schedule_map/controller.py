@@ -33,7 +33,8 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
     asks for (the lock engages where the score reaches ``lock_engage``, is kept down to
     ``lock_release`` while the car is in it; the dwell time is the loop's), then the state of that mode nearest
     the map's engine-speed target (raised to the floor); the other engaged mode where that
-    one cannot serve; neutral or a miss where nothing engaged can."""
+    one cannot serve; the fastest serving state, whatever its mode, where none reaches the
+    floor; neutral or a miss where nothing engaged can."""
     lay = layouts.layout(policy.layout)
 
     def choose(offer: Offer) -> int:
@@ -48,7 +49,9 @@ def chooser(policy: SchedulePolicy, settings: ControllerSettings):
         if not serving.any():
             return fallback(offer, target)
         above = serving & (offer.engine_speed_rad_s >= floor - 1e-6)  # the floor first, the map's mode then
-        serving = above if above.any() else serving
+        if not above.any():  # none reaches the floor: the fastest, whatever its mode (the climb comes first)
+            return nearest(offer, serving, floor)
+        serving = above
         if lay.has_lock:
             score = float(policy.lock_score_at(offer.v_m_s, offer.wheel_power_W))
             locked = pt.modes[offer.previous_mode] == "lock"  # the hysteresis: the mode the car is in
