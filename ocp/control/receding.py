@@ -12,6 +12,11 @@ over what it reads, as the DP does over the whole cycle, where they follow rules
 (bench/README.md, "Real driving"). Between replans each decision reads between
 ``preview_s - replan_s`` and ``preview_s`` ahead.
 
+The rule-based controllers (the baselines, the schedule map) hand it the car's limit
+(`at_limit`, `ControllerSettings.plan_at_limit`): wherever their preview reads an interval
+the car cannot serve in full, this policy chooses, replanning where it was not asked the
+interval before.
+
 The loop's dwell rule is the DP's but for one corner: it releases a mode that cannot serve
 the interval in full from where the car is. Where the DP's sweep finds no way on from the
 mode's dwell so far, it plans again free to switch; where a planned state is not allowed
@@ -81,7 +86,6 @@ def policy(settings: ControllerSettings = ControllerSettings(), replan_s: float 
         return j if offer.allowed[j] else off_plan(offer, float(offer.engine_speed_rad_s[j]))
 
     return choose
-
 
 
 def at_limit(settings: ControllerSettings):
