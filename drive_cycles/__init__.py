@@ -14,8 +14,8 @@ Variants for testing on messy data (`resampled`, `noisy`, `jittered`, `test_set`
 from drive_cycles.cycle import IDLE_SPEED_M_S, DriveCycle
 from drive_cycles.errors import CycleError
 from drive_cycles.logged import (
-    DEFAULT_MAX_GAP_S, TimeGap, TraceReport, describe, prepare, refuse_gaps, resample, smooth,
-    speed_noise_m_s, split_at_gaps, time_gaps,
+    DEFAULT_MAX_GAP_S, TimeGap, TraceReport, describe, noise_note, positive_kinetic_energy_J_kg, prepare,
+    refuse_gaps, resample, smooth, smoothing_pke_share, speed_noise_m_s, split_at_gaps, time_gaps,
 )
 from drive_cycles.nedc import nedc, nedc_breakpoints
 from drive_cycles.reader import MAX_ACCEL_M_S2, accepted_headers, cycle_files, load_csv, load_dir
@@ -25,6 +25,7 @@ from drive_cycles.variants import jittered, noisy, resampled, test_set
 __all__ = [
     "CycleError", "DEFAULT_MAX_GAP_S", "DriveCycle", "IDLE_SPEED_M_S", "MAX_ACCEL_M_S2",
     "TimeGap", "TraceReport", "accepted_headers", "all_names", "canonical_name", "describe", "get", "jittered",
-    "cycle_files", "load_csv", "load_dir", "manifest", "names", "nedc", "nedc_breakpoints", "noisy", "prepare", "refuse_gaps",
-    "resample", "resampled", "smooth", "speed_noise_m_s", "split_at_gaps", "test_set", "time_gaps",
+    "cycle_files", "load_csv", "load_dir", "manifest", "names", "nedc", "nedc_breakpoints", "noise_note", "noisy",
+    "positive_kinetic_energy_J_kg", "prepare", "refuse_gaps", "resample", "resampled", "smooth", "smoothing_pke_share",
+    "speed_noise_m_s", "split_at_gaps", "test_set", "time_gaps",
 ]

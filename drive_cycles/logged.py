@@ -35,6 +35,12 @@ MIN_NOISE_TRIPLES = 10
 #: Consistency factor of the median absolute deviation for Gaussian data, 1/Phi^-1(3/4).
 MAD_TO_SIGMA = 1.482602218505602
 
+#: The noise check: the smoothing window (s), and the share of the trace's positive kinetic
+#: energy whose removal by that smoothing marks the trace as noisy: above what the shipped
+#: 1 Hz cycles lose, below what GPS noise at 10 Hz makes (bench/README.md, "Logged traces").
+NOISE_CHECK_WINDOW_S = 2.0
+NOISY_PKE_SHARE = 0.25
+
 #: The choices of `prepare(gaps=...)`.
 GAP_POLICIES = ("refuse", "split")
 
@@ -122,6 +128,14 @@ class TraceReport:
     trailing_stop_s: float
     #: The largest |dv/dt| between consecutive samples.
     max_abs_acceleration_m_s2: float
+    #: The share of the positive kinetic energy that smoothing over `NOISE_CHECK_WINDOW_S`
+    #: removes (`smoothing_pke_share`): at `NOISY_PKE_SHARE` or more the trace asks the car
+    #: to follow its speed noise.
+    smoothing_pke_share: float
+
+    @property
+    def noisy(self) -> bool:
+        return self.smoothing_pke_share >= NOISY_PKE_SHARE
 
     def to_dict(self) -> dict:
         """The report as plain JSON-ready types (gaps as a list of dicts)."""
@@ -153,7 +167,18 @@ class TraceReport:
             f"  speed noise: {noise}",
             f"  stops: {self.leading_stop_s:g} s at the start, {self.trailing_stop_s:g} s at the end",
             f"  max |acceleration|: {self.max_abs_acceleration_m_s2:.3g} m/s^2",
+            f"  acceleration work: {noise_note(self)}",
         ])
+
+
+def noise_note(report: TraceReport) -> str:
+    """What smoothing would take from the trace's acceleration work, and where that is speed
+    noise the car would be asked to follow (`TraceReport.noisy`), that it is."""
+    text = (f"smoothing over {NOISE_CHECK_WINDOW_S:g} s would remove "
+            f"{100 * max(report.smoothing_pke_share, 0.0):.0f} % of its positive kinetic energy")
+    if report.noisy:
+        text += ": speed noise that the car would be asked to follow, in the fuel and in any trace miss"
+    return text
 
 
 def time_gaps(cycle: DriveCycle, max_gap_s: float = DEFAULT_MAX_GAP_S) -> tuple[TimeGap, ...]:
@@ -191,6 +216,21 @@ def speed_noise_m_s(t_s, v_m_s, max_gap_s: float = math.inf) -> tuple[float | No
     return float(MAD_TO_SIGMA * np.median(np.abs(residual - np.median(residual)))), int(residual.size)
 
 
+def positive_kinetic_energy_J_kg(cycle: DriveCycle) -> float:
+    """The acceleration work a trace asks per kg of vehicle: the sum of the increases of
+    v^2 / 2 between samples (J/kg)."""
+    return float(np.clip(np.diff(cycle.v_m_s ** 2 / 2.0), 0.0, None).sum())
+
+
+def smoothing_pke_share(cycle: DriveCycle, window_s: float = NOISE_CHECK_WINDOW_S) -> float:
+    """The share of `positive_kinetic_energy_J_kg` that `smooth(cycle, window_s)` removes (0
+    for a trace that never speeds up). White speed noise adds to the positive kinetic energy
+    in every step (each rise is paid, each fall braked away), the more the shorter the steps;
+    on a clean trace the smoothing removes only what rounds its sharpest corners."""
+    energy = positive_kinetic_energy_J_kg(cycle)
+    return 0.0 if energy <= 0.0 else 1.0 - positive_kinetic_energy_J_kg(smooth(cycle, window_s)) / energy
+
+
 def _stops_s(t: np.ndarray, v: np.ndarray) -> tuple[float, float]:
     """(leading, trailing) stop: time from the start to the last idle sample before the car
     first moves, and from the first idle sample after it last moves to the end. Idle is
@@ -206,7 +246,8 @@ def _stops_s(t: np.ndarray, v: np.ndarray) -> tuple[float, float]:
 
 def describe(cycle: DriveCycle, max_gap_s: float = DEFAULT_MAX_GAP_S) -> TraceReport:
     """The `TraceReport` of `cycle`: samples, sampling, time gaps (steps longer than
-    `max_gap_s`), speed noise (`speed_noise_m_s`), leading and trailing stops, max |dv/dt|.
+    `max_gap_s`), speed noise (`speed_noise_m_s`), leading and trailing stops, max |dv/dt|,
+    the acceleration work smoothing would remove (`smoothing_pke_share`).
     Changes nothing."""
     max_gap_s = _positive(max_gap_s, "max_gap_s", cycle)
     steps = cycle.dt_s
@@ -221,6 +262,7 @@ def describe(cycle: DriveCycle, max_gap_s: float = DEFAULT_MAX_GAP_S) -> TraceRe
         max_gap_s=max_gap_s, gaps=time_gaps(cycle, max_gap_s),
         speed_noise_m_s=noise, noise_triples=triples, leading_stop_s=leading, trailing_stop_s=trailing,
         max_abs_acceleration_m_s2=float(np.max(np.abs(cycle.acceleration_m_s2))),
+        smoothing_pke_share=smoothing_pke_share(cycle),
     )
 
 

@@ -22,6 +22,11 @@ from drive_cycles.errors import CycleError
 
 #: Default limit on |dv/dt|; the steepest regulatory trace (US06) stays below 4 m/s^2.
 MAX_ACCEL_M_S2 = 6.0
+#: the limit bounds the mean acceleration over spans of at least this length (s): on a
+#: 10 Hz log speed noise alone makes dv/dt between neighbours exceed any physical limit
+#: (0.3 km/h of noise: about 1.2 m/s^2 rms), over 1 s it adds about 0.1 m/s^2; at 1 Hz
+#: and coarser the span is the step between neighbours
+ACCEL_SPAN_S = 1.0
 
 #: Quantity -> names accepted in a header (case-insensitive).
 NAMES = {"time": ("t", "time"), "speed": ("v", "speed", "velocity"), "grade": ("grade", "slope")}
@@ -123,15 +128,6 @@ def _number(path, line, fields, column) -> float:
     return value
 
 
-def _short_step_hint(step_s: float) -> str:
-    """A note for an acceleration refused over a step under 1 s, where speed noise alone can
-    exceed the limit (0.3 km/h of noise at 10 Hz is about 1.2 m/s^2 rms of dv/dt)."""
-    if step_s >= 1.0:
-        return ""
-    return (f"; over this {step_s:.3g} s step, speed noise alone can do that: if the trace is a "
-            f"noisy logged one, read it with a higher limit and smooth it (docs/cycles.md)")
-
-
 def _rows(path, handle):
     """(line number, fields) of the non-blank, non-comment lines."""
     reader = csv.reader(handle)
@@ -144,7 +140,8 @@ def _rows(path, handle):
 def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL_M_S2,
              metadata: dict | None = None) -> DriveCycle:
     """Read a drive cycle from CSV (time, speed with its unit, optional grade), checking
-    every cell; `max_accel_m_s2` bounds |dv/dt| between samples (default 6 m/s^2).
+    every cell; `max_accel_m_s2` bounds the mean |dv/dt| over every span of at least
+    `ACCEL_SPAN_S` = 1 s between samples (default 6 m/s^2; 1 Hz: between neighbours).
 
     Any strictly increasing sampling is accepted (1 Hz, 10 Hz, irregular, with gaps; the
     time need not start at zero), and so are stops at the start and end: what a logged
@@ -184,7 +181,7 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
 
     t_s, v_m_s, grade_rad, lines = [], [], [], []
     time, speed, grade = columns["time"], columns["speed"], columns.get("grade")
-    previous_line = None
+    span_start = 0  # the last sample at least ACCEL_SPAN_S before this one (or the first)
     for line, fields in data:
         if len(fields) > len(header):
             raise CycleError(f"{path}: line {line}: {len(fields)} fields but the header "
@@ -204,19 +201,22 @@ def load_csv(path, *, name: str | None = None, max_accel_m_s2: float = MAX_ACCEL
         if t_s and t <= t_s[-1]:
             problem = "repeats" if t == t_s[-1] else "is before"
             raise CycleError(f"{_where(path, line, time[0] + 1, time[1])}: time {t:.15g} s {problem} "
-                             f"the previous sample's {t_s[-1]:.15g} s (line {previous_line}); time must "
+                             f"the previous sample's {t_s[-1]:.15g} s (line {lines[-1]}); time must "
                              f"increase strictly {_LINE_NOTE}")
-        if t_s and abs(v - v_m_s[-1]) > max_accel_m_s2 * (t - t_s[-1]):
-            accel = (v - v_m_s[-1]) / (t - t_s[-1])
-            raise CycleError(f"{_where(path, line, speed[0] + 1, speed[1])}: acceleration "
-                             f"{accel:.3g} m/s^2 from line {previous_line} exceeds the limit of "
-                             f"{max_accel_m_s2:g} m/s^2 (argument max_accel_m_s2)"
-                             f"{_short_step_hint(t - t_s[-1])} {_LINE_NOTE}")
+        if t_s:
+            while span_start + 1 < len(t_s) and t_s[span_start + 1] <= t - ACCEL_SPAN_S:
+                span_start += 1
+            span = max(t - t_s[span_start], ACCEL_SPAN_S)
+            if abs(v - v_m_s[span_start]) > max_accel_m_s2 * span:
+                accel = (v - v_m_s[span_start]) / span
+                raise CycleError(f"{_where(path, line, speed[0] + 1, speed[1])}: acceleration "
+                                 f"{accel:.3g} m/s^2 from line {lines[span_start]} (the mean over {span:.3g} s) "
+                                 f"exceeds the limit of {max_accel_m_s2:g} m/s^2 (argument max_accel_m_s2, "
+                                 f"checked over spans of at least {ACCEL_SPAN_S:g} s) {_LINE_NOTE}")
         t_s.append(t)
         v_m_s.append(v)
         grade_rad.append(g)
         lines.append(line)
-        previous_line = line
 
     info = {"file": str(path), "columns": {q: c[1] for q, c in columns.items()}, "file_lines": lines,
             **(metadata or {})}

@@ -124,10 +124,12 @@ def cycles_from_args(args) -> list:
 
 def prepared(args, cycle) -> list:
     """``cycle`` through the trace options; a note on stderr for every long step while
-    moving that no option handles (the trace is taken as a straight line across it)."""
+    moving that no option handles (the trace is taken as a straight line across it), and
+    for a trace whose acceleration work is largely speed noise (`drive_cycles.noise_note`)."""
     import drive_cycles
 
     pieces = apply_trace_options(args, cycle)
+    noise_notes(pieces)
     if args.gaps is None and args.max_gap_s is None:
         for piece in pieces:
             for gap in drive_cycles.time_gaps(piece, drive_cycles.DEFAULT_MAX_GAP_S):
@@ -137,6 +139,19 @@ def prepared(args, cycle) -> list:
                           f"{gap.start_s:g} s, taken as a straight line (--gaps refuse|split to handle it)",
                           file=sys.stderr)
     return pieces
+
+
+def noise_notes(cycles, file=None) -> None:
+    """A note for every cycle whose acceleration work is largely speed noise
+    (`drive_cycles.TraceReport.noisy`), with the option that smooths it; on stderr unless ``file``."""
+    import drive_cycles
+    from drive_cycles.logged import NOISE_CHECK_WINDOW_S
+
+    for cycle in cycles:
+        report = drive_cycles.describe(cycle)
+        if report.noisy:
+            print(f"cvpst: note: {cycle.name}: {drive_cycles.noise_note(report)} "
+                  f"(--smooth {NOISE_CHECK_WINDOW_S:g} to smooth it; docs/cycles.md)", file=file or sys.stderr)
 
 
 def study_cycles(args) -> tuple[list, list]:

@@ -18,7 +18,7 @@ import pandas as pd
 import drive_cycles
 from cvpst.commands.common import output_file
 from cvpst.commands.trace_options import add_trace_options, apply_trace_options, describe_preprocessing
-from drive_cycles.reader import MAX_ACCEL_M_S2
+from drive_cycles.reader import ACCEL_SPAN_S, MAX_ACCEL_M_S2
 from models.vehicle import wheel_demand
 
 HELP = "list the drive cycles (or check a CSV file) with distance, speeds and wheel energies"
@@ -43,7 +43,8 @@ def add_arguments(parser) -> None:
                         help="resample every cycle to this time step first (s); it must divide "
                              "the duration (--resample does not ask that)")
     parser.add_argument("--max-accel-m-s2", type=float, default=MAX_ACCEL_M_S2, metavar="A",
-                        help=f"with --file: reject |dv/dt| above A (default {MAX_ACCEL_M_S2:g} m/s^2)")
+                        help=f"with --file: reject a mean |dv/dt| above A over any span of at least "
+                             f"{ACCEL_SPAN_S:g} s (default {MAX_ACCEL_M_S2:g} m/s^2)")
     add_trace_options(parser)
 
 
@@ -84,7 +85,7 @@ def run(args) -> int:
         return _usage_error("--json writes the trace report of a --file")
     if args.json == "-" and args.csv == "-":
         return _usage_error("--csv - and --json - cannot both write to stdout")
-    from cvpst.commands.common import vehicle_from_args
+    from cvpst.commands.common import noise_notes, vehicle_from_args
 
     vehicle = vehicle_from_args(args).vehicle
     if args.file:
@@ -106,6 +107,7 @@ def run(args) -> int:
     if args.file:
         report = drive_cycles.describe(loaded[0], args.max_gap_s or drive_cycles.DEFAULT_MAX_GAP_S)
         print("\n" + report.to_text() + "\n" + describe_preprocessing(cycles), file=words)
+        noise_notes(cycles, file=words)
         if args.json is not None:
             prepared = [{"name": c.name, "preprocessing": c.metadata.get("preprocessing", [])}
                         for c in cycles]

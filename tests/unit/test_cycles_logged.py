@@ -64,12 +64,26 @@ def test_a_repeated_epoch_time_is_named_to_the_full_digit(tmp_path):
     assert "line 4" in str(info.value)
 
 
-def test_an_acceleration_refused_over_a_short_step_names_the_step(tmp_path):
-    path = write(tmp_path, [(0.0, 10.0), (0.1, 10.0), (0.2, 13.0)])   # 8.3 m/s^2 over 0.1 s
+def test_a_noisy_jittered_ten_hertz_log_is_read_at_the_default_limit(tmp_path):
+    """0.3 km/h of GPS noise over steps of 1-190 ms makes dv/dt between neighbours far
+    beyond any car's; the limit bounds the mean over spans of at least 1 s, where the noise
+    adds about 0.1 m/s^2, so the log reads as logged (smoothing it is the user's choice)."""
+    rng = np.random.default_rng(7)
+    t = np.round(np.r_[0.0, np.cumsum(rng.uniform(0.001, 0.19, 12000))], 3)
+    t = np.unique(t[t <= 1200.0])
+    v = smooth_speed(t)
+    v = np.where(v > 0, np.maximum(v + rng.normal(0, 0.3 * KMH, t.size), 0.0), 0.0)
+    cycle = load_csv(write(tmp_path, zip(t.tolist(), np.round(v / KMH, 3).tolist())))
+    assert np.abs(cycle.acceleration_m_s2).max() > 6.0   # what a check between neighbours would refuse
+    assert cycle.t_s.size == t.size
+
+
+def test_a_step_in_speed_is_refused_over_its_one_second_span(tmp_path):
+    rows = [(round(0.1 * k, 1), 10.0) for k in range(11)] + [(1.1, 40.0), (1.2, 40.0)]  # +30 km/h in 0.1 s
     with pytest.raises(CycleError) as info:
-        load_csv(path)
+        load_csv(write(tmp_path, rows))
     message = str(info.value)
-    assert "line 4" in message and "acceleration 8.33 m/s^2" in message and "0.1 s step" in message
+    assert "line 13" in message and "acceleration 8.33 m/s^2 from line 3 (the mean over 1 s)" in message
 
 
 # --- describe ------------------------------------------------------------------------------
@@ -122,6 +136,33 @@ def test_noise_estimate_ignores_stops_and_needs_moving_samples():
     assert describe(DriveCycle("parked", t, np.zeros(50))).speed_noise_m_s is None
     few = np.where(t < 45, 0.0, 5.0)  # 5 moving samples: 3 triples
     assert describe(DriveCycle("few", t, few)).noise_triples == 3
+
+
+def test_positive_kinetic_energy_is_the_sum_of_the_rises_of_half_v_squared():
+    cycle = DriveCycle("up-down-up", [0.0, 1.0, 2.0, 3.0], [0.0, 2.0, 1.0, 3.0])
+    assert drive_cycles.positive_kinetic_energy_J_kg(cycle) == pytest.approx(2.0 + 4.0)  # 0->2, 1->3
+
+
+@pytest.mark.parametrize("name", drive_cycles.names())
+def test_no_shipped_cycle_at_one_hertz_reads_as_noisy(name):
+    report = describe(drive_cycles.get(name))
+    assert not report.noisy and 0.0 <= report.smoothing_pke_share < drive_cycles.logged.NOISY_PKE_SHARE
+
+
+@pytest.mark.parametrize("dt_s, sigma_kmh", [(0.1, 0.3), (0.1, 0.1), (0.2, 0.3)])
+def test_a_high_rate_trace_with_gps_noise_reads_as_noisy_and_its_smoothed_self_does_not(dt_s, sigma_kmh):
+    """White speed noise adds to the acceleration work in every step (each rise paid, each fall
+    braked away); at 5-10 Hz even 0.1 km/h of it is a large share, which the 2 s smoothing
+    removes, so the check reads the smoothed trace as clean."""
+    clean = resample(SMOOTH, dt_s)
+    assert not describe(clean).noisy
+    logged = noisy(clean, sigma_kmh=sigma_kmh, seed=3)
+    report = describe(logged)
+    assert report.noisy
+    energy = drive_cycles.positive_kinetic_energy_J_kg
+    assert energy(logged) > energy(clean) / (1.0 - drive_cycles.logged.NOISY_PKE_SHARE)
+    assert not describe(smooth(logged, drive_cycles.logged.NOISE_CHECK_WINDOW_S)).noisy
+    assert "speed noise that the car would be asked to follow" in report.to_text()
 
 
 # --- resample ------------------------------------------------------------------------------

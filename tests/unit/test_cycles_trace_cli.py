@@ -117,3 +117,36 @@ def test_bad_gaps_choice(capsys):
     with pytest.raises(SystemExit) as info:
         cli.main(["cycles", "--gaps", "ignore"])
     assert info.value.code == 2 and "argument --gaps" in capsys.readouterr().err
+
+
+@pytest.fixture
+def noisy_log(tmp_path):
+    """Two minutes at 10 Hz of a smooth trip with 0.3 km/h of GPS noise on the moving samples."""
+    import numpy as np
+
+    t = np.round(np.arange(0.0, 120.0 + 1e-9, 0.1), 1)
+    v = 50.0 * np.sin(np.pi * t / 120.0) ** 2
+    v = np.where(v > 0.5, v + np.random.default_rng(1).normal(0.0, 0.3, t.size), 0.0)
+    path = tmp_path / "noisy.csv"
+    path.write_text("t_s,v_kmh\n" + "".join(f"{a:.1f},{b:.3f}\n" for a, b in zip(t, np.maximum(v, 0.0))))
+    return path
+
+
+def test_a_noisy_log_is_named_with_the_option_that_smooths_it(noisy_log, capsys):
+    assert cli.main(["cycles", "--file", str(noisy_log)]) == 0
+    out = capsys.readouterr().out
+    assert "note: noisy: smoothing over 2 s would remove" in out and "(--smooth 2 to smooth it" in out
+    assert cli.main(["cycles", "--file", str(noisy_log), "--smooth", "2"]) == 0
+    assert "note:" not in capsys.readouterr().out   # the report still says it of the trace as read
+
+
+def test_every_command_that_reads_a_trace_notes_its_noise_on_stderr(noisy_log, capsys):
+    import drive_cycles
+    from cvpst.commands.common import prepared
+
+    options = dict(resample=None, max_gap_s=None, gaps=None)
+    cycle = drive_cycles.load_csv(noisy_log)
+    prepared(argparse.Namespace(smooth=None, **options), cycle)
+    assert "cvpst: note: noisy: smoothing over 2 s" in capsys.readouterr().err
+    prepared(argparse.Namespace(smooth=2.0, **options), cycle)
+    assert capsys.readouterr().err == ""
