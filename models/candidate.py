@@ -159,11 +159,13 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     traction = (p_w > 0) & (mode != "neutral")
     with np.errstate(divide="ignore", invalid="ignore"):
         per_nm = np.where(traction & (span > 1e-9), p_w / np.where(span > 1e-9, span, 1.0), w_in)
-    # the most the transmission may take: the clutch torque at which the CVT reaches its
-    # rating (a linear estimate between nothing delivered and the demand, `CAP_SHARE` of the
-    # rating; or, exact, solved for at the rating itself)
+    # the most the transmission may take (traction; braking: the most it may absorb, the
+    # brakes taking the rest): the clutch torque at which the CVT reaches its rating (a
+    # linear estimate between nothing delivered and the demand, `CAP_SHARE` of the rating;
+    # or, exact, solved for at the rating itself)
     rated = pt.rated_cvt_torque_Nm * (1.0 if exact else CAP_SHARE)
-    over_rating = traction & (np.abs(t_cvt) > rated) & (np.abs(t_cvt) > np.abs(cvt0))
+    engaged_braking = braking & (mode != "neutral")
+    over_rating = (traction | engaged_braking) & (np.abs(t_cvt) > rated) & (np.abs(t_cvt) > np.abs(cvt0))
     with np.errstate(divide="ignore", invalid="ignore"):
         share = (rated - np.abs(cvt0)) / np.where(over_rating, np.abs(t_cvt) - np.abs(cvt0), 1.0)
     cap = np.where(over_rating, clutch0 + np.clip(share, 0.0, 1.0) * span, np.inf)
@@ -185,7 +187,9 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
         static_ok &= np.abs(cvt0) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm
     base = clutch + pump_e
     zero = clutch0 + pump_e
-    out = {"torque_cap_Nm": cap + pump_e, "input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
+    out = {"torque_cap_Nm": np.where(traction, cap, np.inf) + pump_e,
+           "torque_floor_Nm": np.where(engaged_braking, np.where(over_rating, cap, -np.inf), -np.inf) + pump_e,
+           "input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
            "clutch_torque_zero_Nm": clutch0, "cvt_torque_zero_Nm": cvt0, "torque_base_Nm": base,
            "torque_zero_Nm": zero, "pump_torque_per_W": per_w, "pump_input_Nm": pump_in, "pump_engine_Nm": pump_e,
            "max_torque_Nm": t_max, "motoring_torque_Nm": t_mot, "energy_J": energy, "wheel_power_per_Nm": per_nm,
@@ -208,7 +212,7 @@ def engine_side(pt: Powertrain, mode: str, candidates: dict, energy_prev_J, pump
     c = candidates
     return rules.engine_rule_numbers(
         torque_base_Nm=c["torque_base_Nm"], torque_zero_Nm=c["torque_zero_Nm"], torque_cap_Nm=c["torque_cap_Nm"],
-        energy_prev_J=energy_prev_J,
+        torque_floor_Nm=c["torque_floor_Nm"], energy_prev_J=energy_prev_J,
         energy_J=c["energy_J"], engine_speed_rad_s=c["engine_speed_rad_s"], dt_s=dt_s, pump_power_W=pump_power_W,
         pump_torque_per_W=c["pump_torque_per_W"], max_torque_Nm=c["max_torque_Nm"],
         motoring_torque_Nm=c["motoring_torque_Nm"], braking=c["braking"], neutral=float(mode == "neutral"),

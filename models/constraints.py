@@ -18,9 +18,10 @@ written here once, in two forms of the same rules:
   - **pump**: the ratio rate's extra pump power at the engine's speed
     (`models.pump.torque_per_W`);
   - **brakes** (braking demand, engaged): the engine absorbs what it can down to its
-    motoring torque (fuel cut), the friction brakes take the rest; not admissible if even
-    with all the braking on the brakes the engine would fall below its motoring torque
-    (it cannot release its inertia energy that fast);
+    motoring torque (fuel cut) and down to what the transmission may carry within its
+    CVT's rated torque (the floor, engine side), the friction brakes take the rest; not
+    admissible if even with all the braking on the brakes the engine would fall below
+    that (it cannot release its inertia energy that fast);
   - **trace miss** (traction demand): above the engine's maximum torque, or above what the
     transmission may take within its CVT's rated torque, the engine runs at that limit and
     the wheels get less (the energy short); not admissible if the engine could not even
@@ -65,7 +66,7 @@ TORQUE_TOLERANCE_Nm = 1e-6
 FULL, BRAKES, SHORT = 1.0, 2.0, 3.0
 
 #: inputs of :func:`engine_rule`, in order
-RULE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "energy_prev_J", "energy_J",
+RULE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque_floor_Nm", "energy_prev_J", "energy_J",
                "engine_speed_rad_s", "dt_s", "pump_power_W", "pump_torque_per_W", "max_torque_Nm",
                "motoring_torque_Nm", "braking",
                "neutral", "wheel_power_per_Nm", "wheel_power_demand_W", "tolerance_Nm")
@@ -122,7 +123,7 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     return c
 
 
-def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s,
+def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, torque_floor_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s,
                 pump_power_W, pump_torque_per_W, max_torque_Nm, motoring_torque_Nm, braking, neutral,
                 wheel_power_per_Nm, wheel_power_demand_W, tolerance_Nm):
     """The engine side of one candidate after a history (module docstring), as expressions.
@@ -130,7 +131,10 @@ def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, energy_prev_J, en
     ``torque_base_Nm``: engine torque for the full demand held steady (the torque through
     the launch clutch plus the engine-driven pump at rest); ``torque_zero_Nm``: the same
     with the transmission delivering nothing (equal to the base in neutral and wherever
-    the demand is zero). ``energy_*``: the engine's kinetic energy before and in the
+    the demand is zero). ``torque_cap_Nm``/``torque_floor_Nm``: held steady, the most and
+    the least engine torque at which the transmission carries the demand's direction within
+    the CVT's rated torque (traction: the wheels get less above the cap; braking: the brakes
+    take more below the floor; +-inf where the rating does not bind). ``energy_*``: the engine's kinetic energy before and in the
     interval; ``pump_power_W``: the pump's extra power for the ratio rate;
     ``wheel_power_per_Nm``: wheel power per N m of engine torque near the demand (for the
     energy short; the exact evaluation solves the transmission forwards instead);
@@ -148,19 +152,20 @@ def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, energy_prev_J, en
     zero = torque_zero_Nm + coupling
     engaged_braking = (braking > 0.5) * (neutral < 0.5)
     traction = (wheel_power_demand_W > 0.0) * (braking < 0.5)
-    # braking: down to the motoring torque by the engine, the rest by the brakes
-    shared = engaged_braking * (need < motoring_torque_Nm)
-    # traction above the engine's maximum: the engine at its maximum, the wheels short
+    # braking: down to the motoring torque, and to what the transmission may carry, by the
+    # engine; the rest by the brakes
+    floor = ca.fmax(motoring_torque_Nm, torque_floor_Nm + coupling)
+    shared = engaged_braking * (need < floor)
     # traction above what the engine or the transmission may take: at that limit, the wheels short
     limit = ca.fmin(max_torque_Nm, torque_cap_Nm + coupling)
     over = (neutral < 0.5) * traction * (need > limit + tolerance_Nm)
-    torque = ca.if_else(shared, motoring_torque_Nm, ca.if_else(over, limit, need))
+    torque = ca.if_else(shared, floor, ca.if_else(over, limit, need))
     category = ca.if_else(shared, BRAKES, ca.if_else(over + (neutral > 0.5) * traction, SHORT, FULL))
     short = ca.if_else(over, (need - limit) * wheel_power_per_Nm,
                        ca.if_else((neutral > 0.5) * traction, wheel_power_demand_W, 0.0))
     within = (torque <= max_torque_Nm + tolerance_Nm) * (torque >= motoring_torque_Nm - tolerance_Nm)
     # braking: the brakes can take enough; a miss: the engine still carries the transmission
-    enough = (ca.if_else(shared, zero >= motoring_torque_Nm - tolerance_Nm, 1.0)
+    enough = (ca.if_else(shared, zero >= floor - tolerance_Nm, 1.0)
               * ca.if_else(over, zero <= limit + tolerance_Nm, 1.0))
     return torque, category, short, within * enough, need, zero
 

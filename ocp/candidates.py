@@ -34,7 +34,7 @@ from models.vehicle import WheelDemand
 __all__ = ["States", "states", "stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
 
 #: the per-interval, per-state arrays of `stage_data` that the DP's sweep reads
-STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "energy_J", "engine_speed_rad_s",
+STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque_floor_Nm", "energy_J", "engine_speed_rad_s",
                 "pump_torque_per_W",
                 "max_torque_Nm", "motoring_torque_Nm", "wheel_power_per_Nm", "fuel_base_kg_s",
                 "engine_torque_base_Nm")

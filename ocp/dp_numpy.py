@@ -92,7 +92,8 @@ def sweep(st, data: dict, dwell: int, min_dwell_s: float, switch_g: float, table
             j, i = tgt[jj], src[ii]
             inputs = {
                 "torque_base_Nm": data["torque_base_Nm"][k, j], "torque_zero_Nm": data["torque_zero_Nm"][k, j],
-                "torque_cap_Nm": data["torque_cap_Nm"][k, j], "energy_prev_J": energy_prev[i],
+                "torque_cap_Nm": data["torque_cap_Nm"][k, j], "torque_floor_Nm": data["torque_floor_Nm"][k, j],
+                "energy_prev_J": energy_prev[i],
                 "energy_J": data["energy_J"][k, j], "engine_speed_rad_s": data["engine_speed_rad_s"][k, j],
                 "dt_s": dt,
                 "pump_power_W": np.where(drive[j], pump_power[k, np.minimum(steps[jj, ii], B)], 0.0),

@@ -11,7 +11,7 @@
    the uniform grid; neutral's is the launch ratio, where the CVT is parked), drive_of[s] (1
    where the ratio rate drives the pump), neutral_of[s]; order[] the states sorted by grid
    index, those of grid index g at order[first[g] .. first[g + 1]). Per interval k of the chunk and state s ([K][S], C order):
-   torque_base/zero/cap, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
+   torque_base/zero/cap/floor, energy (J w^2/2), speed w, pump torque per W, torque limits, wheel
    power per N m, steady fuel and steady engine torque, ok (the candidate is admissible
    at all). Per interval: dt, braking, wheel demand, can_go_on[k][m] (mode m can serve the
    interval in full: its dwell may be cut short), band[k] (grid steps the state may move),
@@ -74,7 +74,8 @@ static inline int better(long long s1, double f1, long long s2, double f2) {
 
 long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *grid_of, const unsigned char *drive_of,
               const unsigned char *neutral_of, long G, const long *order, const long *first,
-              const double *torque_base, const double *torque_zero, const double *torque_cap, const double *energy,
+              const double *torque_base, const double *torque_zero, const double *torque_cap,
+              const double *torque_floor, const double *energy,
               const double *w,
               const double *per_w, const double *t_max, const double *t_mot, const double *per_nm,
               const double *fuel_base, const double *torque_steady, const unsigned char *ok, const double *dt,
@@ -123,6 +124,7 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
       arg_v[RULE_TORQUE_BASE_NM] = torque_base[row + j];
       arg_v[RULE_TORQUE_ZERO_NM] = torque_zero[row + j];
       arg_v[RULE_TORQUE_CAP_NM] = torque_cap[row + j];
+      arg_v[RULE_TORQUE_FLOOR_NM] = torque_floor[row + j];
       arg_v[RULE_ENERGY_J] = energy[row + j];
       arg_v[RULE_ENGINE_SPEED_RAD_S] = w[row + j];
       arg_v[RULE_DT_S] = step_dt;

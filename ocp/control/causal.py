@@ -259,7 +259,8 @@ def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W
     column = (lambda x: x) if np.ndim(rows) == 0 else (lambda x: x[:, None])
     return rules.engine_rule_numbers(
         torque_base_Nm=data["torque_base_Nm"][rows], torque_zero_Nm=data["torque_zero_Nm"][rows],
-        torque_cap_Nm=data["torque_cap_Nm"][rows], energy_prev_J=energy_prev_J, energy_J=data["energy_J"][rows],
+        torque_cap_Nm=data["torque_cap_Nm"][rows], torque_floor_Nm=data["torque_floor_Nm"][rows],
+        energy_prev_J=energy_prev_J, energy_J=data["energy_J"][rows],
         engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][rows], 1e-9), dt_s=column(part.dt_s[rows]),
         pump_power_W=pump_power_W, pump_torque_per_W=data["pump_torque_per_W"][rows],
         max_torque_Nm=data["max_torque_Nm"][rows], motoring_torque_Nm=data["motoring_torque_Nm"][rows],

@@ -43,7 +43,7 @@ def check_every_solver(layout, cycle, nlp=True):
     settings = OCPSettings()
     dp = solve_dp(pt, demand, settings)
     frame = evaluate_dp(pt, demand, dp, settings)  # would raise ModelInputError on a broken rule
-    modes = frame["mode"].to_numpy()
+    modes = np.concatenate([["neutral"], frame["mode"].to_numpy()])  # before the cycle the engine idles in neutral
     exact = fuel_g(frame) + settings.mode_switch_cost_g * int((modes[1:] != modes[:-1]).sum())
     # the fuel table (ocp.dp): 1e-5 or 1 mg; where the schedule misses, the DP's rated-torque
     # cap sits 0.5 % inside the rating (the exact evaluation lets the CVT take all of it)
@@ -76,6 +76,37 @@ def check_every_solver(layout, cycle, nlp=True):
 def test_every_schedule_passes_the_exact_evaluation(layout, kind):
     urban = drive_cycles.get("wltc_class3b").window(0, 200)
     assert check_every_solver(layout, variant(urban, kind), nlp=kind in ("1s", "jitter")) == []
+
+
+def firm_stop(v_kmh: float, decel_m_s2: float, dt_s: float = 1.0):
+    """Up to ``v_kmh`` at 0.8 m/s^2, cruise to 60 s, brake at ``decel_m_s2`` to a stop, 10 s at rest."""
+    from drive_cycles import DriveCycle
+
+    v = v_kmh / 3.6
+    t = np.arange(0.0, 60.0 + v / decel_m_s2 + 10.0, dt_s)
+    speed = np.where(t < 60.0, np.minimum(0.8 * t, v), np.maximum(v - decel_m_s2 * (t - 60.0), 0.0))
+    return DriveCycle(f"stop_{v_kmh:g}kmh_{decel_m_s2:g}", t, speed)
+
+
+@pytest.mark.parametrize("layout", LAYOUT_NAMES)
+@pytest.mark.parametrize("v_kmh, decel_m_s2", [(80.0, 3.0), (50.0, 6.0)])
+def test_a_firm_stop_from_speed_is_braked_engaged_with_the_brakes_taking_the_rest(layout, v_kmh, decel_m_s2):
+    """Braking harder than the CVT's rated torque could carry to the engine: the engine
+    absorbs down to its motoring torque or what the CVT may carry, the friction brakes take
+    the rest, and the car stays engaged. Until 2026-12-22 the candidates judged the rating
+    on the whole braking torque, so no engaged state was admissible there, neutral had to be
+    entered at the launch ratio, and the DP parked in neutral from 12 s on (80 km/h, shaft
+    CVT: 108 intervals, 946 kJ short of a trace every causal controller followed)."""
+    cycle = firm_stop(v_kmh, decel_m_s2)
+    assert check_every_solver(layout, cycle) == []
+    pt = powertrain(layout)
+    demand = wheel_demand(cycle, pt.vehicle)
+    frame = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    assert not frame.trace_miss.any()
+    braking = (demand.wheel_torque_Nm < 0) & (demand.v_m_s > 20 / 3.6)
+    assert braking.any() and (frame["mode"].to_numpy()[braking] != "neutral").all()
+    assert (frame.brake_torque_Nm.to_numpy()[braking] > 0).all()   # the friction brakes share
+    assert (np.abs(frame.cvt_torque_in_Nm.to_numpy()[braking]) <= pt.rated_cvt_torque_Nm + 1e-6).all()
 
 
 @pytest.mark.slow

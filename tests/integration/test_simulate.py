@@ -113,22 +113,24 @@ def test_constant_speed_cruise_holds_ratio_and_mode(layout):
     assert (table[table.v_kmh == 0]["mode"] == "neutral").all()
 
 
-def test_a_sudden_deceleration_inside_the_dwell_time_is_no_dead_end():
-    """US06 at 0.5 s, 500-530 s, modified CVPST: a braking step the ratio-rate limit cannot
-    follow from 1:1 comes less than the minimum dwell after the controller entered its mode;
-    the mode that cannot go on is left early (`ControllerSettings.min_dwell_s`), every row
-    balances, and the car is parked in neutral as it stops. Strictly causal (no preview:
-    with it the controller does not enter that mode there, and the release is not needed)."""
+def test_a_step_inside_the_dwell_time_is_no_dead_end():
+    """US06 at 0.5 s, 180-200 s, modified CVPST: a traction step (84 -> 88 km/h at 185-186 s,
+    and again at 188-189 s) that the lock cannot serve comes less than the minimum dwell after
+    the controller entered it; the mode that cannot go on is left early
+    (`ControllerSettings.min_dwell_s`) and every row balances. Strictly causal (no preview:
+    with it the controller does not enter the lock there, and the release is not needed).
+    (Until 2026-12-22 this was a braking step at 500-530 s that no engaged state could take:
+    the candidates judged the CVT's rating on the whole braking torque, not on the share the
+    transmission carries with the brakes taking the rest.)"""
     from drive_cycles import variants
     from ocp.control.causal import ControllerSettings
-    cycle = variants.resampled(drive_cycles.get("us06").window(500, 530), 0.5)
+    cycle = variants.resampled(drive_cycles.get("us06").window(180, 200), 0.5)
     table = simulate(cycle, "modified_cvpst", allow_trace_miss=True,
                      settings=ControllerSettings(preview_s=0.0)).to_dataframe()
     check_rows(table)
     runs = (table["mode"] != table["mode"].shift()).cumsum()
-    held = table.groupby(runs).dt_s.sum().to_numpy()[1:-1]  # whole runs only
-    assert (held < 2.0 - 1e-9).any()  # a mode left before its dwell: it could not go on
-    assert table["mode"].iloc[-1] == "neutral"
+    held = table.groupby(runs).agg(mode=("mode", "first"), held=("dt_s", "sum")).iloc[1:-1]  # whole runs only
+    assert ((held["mode"] == "lock") & (held["held"] < 2.0 - 1e-9)).any()  # the lock left before its dwell
 
 
 @pytest.mark.parametrize("policy", ["min_engine_speed", "best_efficiency"])

@@ -8,7 +8,7 @@ from models import constraints as rules
 def rule(**changes):
     """A traction interval at 200 rad/s held steady (no inertia, no pump): base 80 N m,
     80 N m of it drag-free; limits -25..110 N m; 250 W of wheel power per N m."""
-    inputs = dict(torque_base_Nm=80.0, torque_zero_Nm=5.0, torque_cap_Nm=np.inf, energy_prev_J=3000.0, energy_J=3000.0,
+    inputs = dict(torque_base_Nm=80.0, torque_zero_Nm=5.0, torque_cap_Nm=np.inf, torque_floor_Nm=-np.inf, energy_prev_J=3000.0, energy_J=3000.0,
                   engine_speed_rad_s=200.0, dt_s=1.0, pump_power_W=0.0, pump_torque_per_W=1 / 200.0,
                   max_torque_Nm=110.0, motoring_torque_Nm=-25.0, braking=0.0, neutral=0.0, wheel_power_per_Nm=250.0,
                   wheel_power_demand_W=18750.0, tolerance_Nm=0.0)
@@ -60,6 +60,24 @@ def test_braking_below_the_motoring_torque_is_shared_with_the_brakes():
     assert fast["engine_torque_zero_Nm"] < -25.0 and not fast["admissible"]
 
 
+def test_braking_beyond_what_the_transmission_may_carry_leaves_the_rest_to_the_brakes():
+    # the CVT's rating floors the engine side at -15 N m held steady (above the motoring -25):
+    # the engine absorbs down to it, not to its motoring torque; a spin-down of 2 N m (inertia
+    # released into the transmission) lowers the floor to -17 N m
+    r = rule(braking=1.0, torque_base_Nm=-60.0, torque_zero_Nm=4.0, torque_floor_Nm=-15.0,
+             wheel_power_demand_W=-15000.0)
+    assert r["category"] == rules.BRAKES and r["engine_torque_Nm"] == -15.0 and r["admissible"]
+    spun = rule(braking=1.0, torque_base_Nm=-60.0, torque_zero_Nm=4.0, torque_floor_Nm=-15.0, energy_prev_J=3400.0,
+                wheel_power_demand_W=-15000.0)
+    assert spun["engine_torque_Nm"] == pytest.approx(-17.0)
+    # a floor below the motoring torque does not bind: fuel cut, as without it
+    assert rule(braking=1.0, torque_base_Nm=-60.0, torque_zero_Nm=4.0, torque_floor_Nm=-40.0,
+                wheel_power_demand_W=-15000.0)["engine_torque_Nm"] == -25.0
+    # gentle braking above the floor: the engine alone
+    assert rule(braking=1.0, torque_base_Nm=-10.0, torque_zero_Nm=4.0, torque_floor_Nm=-15.0,
+                wheel_power_demand_W=-2000.0)["category"] == rules.FULL
+
+
 def test_a_spin_down_in_traction_below_the_motoring_torque_is_not_admissible():
     assert rule(torque_base_Nm=5.0, energy_J=0.0)["admissible"]  # -15 N m of inertia: -10 N m, within
     assert not rule(torque_base_Nm=5.0, energy_prev_J=10000.0, energy_J=0.0)["admissible"]  # -50: -45 N m
@@ -80,7 +98,7 @@ def test_the_tolerance_admits_what_lies_within_it():
 
 def test_the_rule_broadcasts_and_names_missing_inputs():
     out = rules.engine_rule_numbers(**{**dict(torque_base_Nm=np.array([80.0, 120.0]), torque_zero_Nm=5.0,
-                                              torque_cap_Nm=np.inf,
+                                              torque_cap_Nm=np.inf, torque_floor_Nm=-np.inf,
                                               energy_prev_J=0.0, energy_J=0.0, engine_speed_rad_s=200.0, dt_s=1.0,
                                               pump_power_W=0.0, pump_torque_per_W=0.0, max_torque_Nm=110.0,
                                               motoring_torque_Nm=-25.0, braking=0.0, neutral=0.0,

@@ -169,3 +169,29 @@ def rules_error():
     from models.trace_miss import TraceMissError
 
     return TraceMissError
+
+
+@pytest.mark.parametrize("layout", list(LAYOUTS))
+def test_braking_beyond_the_cvts_rating_is_shared_so_that_the_cvt_stays_within_it(layout):
+    """80 km/h, then -3 m/s^2: the whole braking torque through the transmission would load
+    the CVT beyond its rated torque. The candidate is admissible (the brakes can take any
+    share); the engine absorbs down to its motoring torque (or the floor where the CVT
+    reaches its rating), and the exact evaluation finds the CVT within its rating, the
+    friction brakes taking the rest, the row in balance."""
+    from models.candidate import steady
+    from models.powertrain import input_speed_rad_s
+
+    pt = powertrain(layout)
+    cycle = DriveCycle("firm", [0.0, 1.0, 2.0], [80 / 3.6, 80 / 3.6 - 3.0, 80 / 3.6 - 6.0])
+    demand = wheel_demand(cycle, pt.vehicle)
+    ratio = 0.6 if pt.drive_mode == "drive" else 1.1
+    modes, ratios = [pt.drive_mode] * 2, [ratio] * 2
+    c = steady(pt, pt.drive_mode, demand.wheel_speed_rad_s, demand.wheel_torque_Nm, ratio,
+               input_speed_rad_s(pt, demand.wheel_speed_rad_s, ratio), demand.dt_s)   # engaged: no slip braking
+    assert (np.abs(c["cvt_torque_in_Nm"]) > pt.rated_cvt_torque_Nm).all()   # the whole braking torque
+    assert c["static_ok"].all() and c["steady_ok"].all()
+    assert (c["torque_floor_Nm"] < c["motoring_torque_Nm"]).all()           # the rating lets fuel cut stand
+    f = evaluate_schedule(pt, demand, modes, ratios, cvt_state_initial=ratio)
+    assert (np.abs(f.cvt_torque_in_Nm) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm).all()
+    assert (f.brake_torque_Nm > 0).all() and (f.category == rules.BRAKES).all()
+    assert balance_residual(f).max() < 1e-9
