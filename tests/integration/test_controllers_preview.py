@@ -157,19 +157,21 @@ def test_the_window_sweep_over_the_whole_cycle_from_its_start_is_the_dp():
     assert np.array_equal(window, solve_dp(pt, demand)["state"])
 
 
-def test_the_receding_horizon_goes_on_where_the_dps_neutral_is_a_trap():
+def test_a_jitter_made_hard_braking_is_no_neutral_trap_for_the_dp():
     """US06 with jittered time stamps, shaft CVT: at 118.1 s the jitter makes a -3.4 m/s^2
-    braking at 52 km/h that no engaged state can take. The global DP can enter neutral only
-    with its CVT parked at the launch ratio (docs/powertrain.md, limits), so it parks in
-    neutral 64 s early and misses about 1 MJ (measured 2026-12-22); the receding horizon, on
-    the causal loop (whose neutral lets the CVT shift on), plans again where its window finds
-    no way on, and misses no more than the DP."""
+    braking at 52 km/h. Until 2026-12-22 no engaged state could take it (the candidates
+    judged the CVT's rating on the whole braking torque), and the DP, which enters neutral
+    only with its CVT at the launch ratio, parked in neutral from 53.9 s and missed about
+    1 MJ. Braked engaged, the brakes taking what the CVT cannot carry, the DP drives on: no
+    neutral at speed before the stop, and it misses no more than the receding horizon."""
     pt = powertrain("shaft_cvt")
     demand = wheel_demand(variants.jittered(drive_cycles.get("us06")), pt.vehicle)
     dp = evaluate_dp(pt, demand, solve_dp(pt, demand))
+    before = (dp.t_s > 53.0) & (dp.t_s < 118.0) & (dp.v_m_s > 20 / 3.6)
+    assert before.any() and not (dp["mode"][before] == "neutral").any()
     run = baseline.drive(pt, demand, "receding_horizon", allow_trace_miss=True)
     dp_short, run_short = (float((f.power_short_W * f.dt_s).sum()) for f in (dp, run))
-    assert run_short <= dp_short
+    assert dp_short <= run_short + 1.0
 
 
 def test_the_map_climbs_where_its_lock_would_stay_below_the_floor():
