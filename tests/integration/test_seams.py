@@ -95,8 +95,8 @@ def test_a_firm_stop_from_speed_is_braked_engaged_with_the_brakes_taking_the_res
     absorbs down to its motoring torque or what the CVT may carry, the friction brakes take
     the rest, and the car stays engaged. Until 2026-12-22 the candidates judged the rating
     on the whole braking torque, so no engaged state was admissible there, neutral had to be
-    entered at the launch ratio, and the DP parked in neutral from 12 s on (80 km/h, shaft
-    CVT: 108 intervals, 946 kJ short of a trace every causal controller followed)."""
+    entered at the launch ratio, and the DP parked in neutral long before the stop (80 km/h,
+    -3 m/s^2, shaft CVT: 45 intervals, 490 kJ short of a trace the causal baseline followed)."""
     cycle = firm_stop(v_kmh, decel_m_s2)
     assert check_every_solver(layout, cycle) == []
     pt = powertrain(layout)
