@@ -2,7 +2,8 @@
 refuse must be one the exact evaluation refuses too (else they miss what the car can do),
 and one they accept the exact evaluation accepts (else their schedules are refused).
 
-A single interval held steady (the engine's speed and the CVT's state as before it), drawn
+A single interval (the CVT's state as before it, the engine's speed as before it or spun up
+or down into it), drawn
 over speeds, traction and braking torques, ratios and steps: the candidate screening
 (`models.candidate.steady`, its static constraints and the engine rule) against
 `models.evaluation.evaluate_schedule`. Near a limit the screening is conservative by
@@ -14,7 +15,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models.candidate import CAP_SHARE, steady
+from models.candidate import CAP_SHARE, engine_side, steady
+from models.engine import kinetic_energy_J
 from models.errors import ModelInputError
 from models.evaluation import evaluate_schedule
 from models.layouts import LAYOUTS
@@ -35,8 +37,11 @@ def one_interval(pt, v_m_s, wheel_torque_Nm, dt_s):
 
 @settings(max_examples=300, deadline=None)
 @given(layout=st.sampled_from(list(LAYOUTS)), lock=st.booleans(), v_kmh=st.floats(10.0, 150.0),
-       torque=st.floats(-2500.0, 1200.0), x=st.floats(0.0, 1.0), dt=st.sampled_from([0.1, 0.5, 1.0]))
-def test_the_screening_and_the_exact_evaluation_judge_a_held_interval_alike(layout, lock, v_kmh, torque, x, dt):
+       torque=st.floats(-2500.0, 1200.0), x=st.floats(0.0, 1.0), dt=st.sampled_from([0.1, 0.5, 1.0]),
+       before=st.sampled_from([1.0, 1.0, 0.8, 0.95, 1.05, 1.3]))
+def test_the_screening_and_the_exact_evaluation_judge_an_interval_alike(layout, lock, v_kmh, torque, x, dt, before):
+    """``before``: the engine's speed before the interval over its speed in it (1: held
+    steady; else the inertia of a spin-up or spin-down, judged by the engine rule)."""
     pt = POWERTRAINS[layout]
     mode = "lock" if lock and "lock" in pt.modes else pt.drive_mode
     lo, hi = pt.ratio_range(pt.drive_mode)
@@ -47,15 +52,19 @@ def test_the_screening_and_the_exact_evaluation_judge_a_held_interval_alike(layo
     if not e.idle_speed_rad_s + 1.0 < w_in < e.max_speed_rad_s - 1.0:
         return  # outside the engine's speed window: both refuse it; launch slip is another rule
     c = steady(pt, mode, demand.wheel_speed_rad_s, demand.wheel_torque_Nm, ratio, w_in, demand.dt_s)
-    screened = bool(c["steady_ok"][0]) and c["category_base"][0] != 3.0   # serves the demand in full
+    w_prev = before * w_in
+    side = engine_side(pt, mode, c, kinetic_energy_J(w_prev, e), 0.0, demand.dt_s)
+    screened = bool(c["static_ok"][0] and side["admissible"][0]) and side["category"][0] != 3.0  # serves in full
     rated = pt.rated_cvt_torque_Nm
-    t_cvt, base = abs(float(c["cvt_torque_in_Nm"][0])), float(c["torque_base_Nm"][0])   # the demand's, before the rule
+    t_cvt, base = abs(float(c["cvt_torque_in_Nm"][0])), float(side["engine_torque_demand_Nm"][0])  # before the rule
     t_max, t_mot = float(c["max_torque_Nm"][0]), float(c["motoring_torque_Nm"][0])
-    near = (CAP_SHARE * rated * 0.999 < t_cvt < rated * 1.001 or abs(base - t_max) < 0.5 or abs(base - t_mot) < 0.5)
+    zero = float(side["engine_torque_zero_Nm"][0])
+    near = (CAP_SHARE * rated * 0.999 < t_cvt < rated * 1.001
+            or min(abs(base - t_max), abs(base - t_mot), abs(zero - t_max), abs(zero - t_mot)) < 0.5)
     if near:
         return
     try:
-        frame = evaluate_schedule(pt, demand, [mode], [ratio], engine_speeds_rad_s=[w_in], engine_speed_initial_rad_s=w_in,
+        frame = evaluate_schedule(pt, demand, [mode], [ratio], engine_speeds_rad_s=[w_in], engine_speed_initial_rad_s=w_prev,
                                   cvt_state_initial=ratio, allow_trace_miss=True)
         exact = not bool(frame.trace_miss.iloc[0])
     except ModelInputError:
