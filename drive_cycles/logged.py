@@ -167,16 +167,16 @@ class TraceReport:
             f"  speed noise: {noise}",
             f"  stops: {self.leading_stop_s:g} s at the start, {self.trailing_stop_s:g} s at the end",
             f"  max |acceleration|: {self.max_abs_acceleration_m_s2:.3g} m/s^2",
-            f"  acceleration work: {noise_note(self)}",
+            f"  acceleration work: {noise_note(self.smoothing_pke_share)}",
         ])
 
 
-def noise_note(report: TraceReport) -> str:
-    """What smoothing would take from the trace's acceleration work, and where that is speed
-    noise the car would be asked to follow (`TraceReport.noisy`), that it is."""
+def noise_note(smoothing_pke_share: float) -> str:
+    """What smoothing would take from a trace's acceleration work (`smoothing_pke_share`), and
+    where that is speed noise the car would be asked to follow (`NOISY_PKE_SHARE`), that it is."""
     text = (f"smoothing over {NOISE_CHECK_WINDOW_S:g} s would remove "
-            f"{100 * max(report.smoothing_pke_share, 0.0):.0f} % of its positive kinetic energy")
-    if report.noisy:
+            f"{100 * max(smoothing_pke_share, 0.0):.0f} % of its positive kinetic energy")
+    if smoothing_pke_share >= NOISY_PKE_SHARE:
         text += ": speed noise that the car would be asked to follow, in the fuel and in any trace miss"
     return text
 

@@ -188,7 +188,7 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     base = clutch + pump_e
     zero = clutch0 + pump_e
     out = {"torque_cap_Nm": np.where(traction, cap, np.inf) + pump_e,
-           "torque_floor_Nm": np.where(engaged_braking, np.where(over_rating, cap, -np.inf), -np.inf) + pump_e,
+           "torque_floor_Nm": np.where(engaged_braking & over_rating, cap, -np.inf) + pump_e,
            "input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
            "clutch_torque_zero_Nm": clutch0, "cvt_torque_zero_Nm": cvt0, "torque_base_Nm": base,
            "torque_zero_Nm": zero, "pump_torque_per_W": per_w, "pump_input_Nm": pump_in, "pump_engine_Nm": pump_e,

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from models.compiled import CompilerError, fallback_warning, library
+from models.engine import kinetic_energy_J
 from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.scratch import scratch_dir
@@ -341,8 +342,6 @@ def _start(pt: Powertrain, st: States, dwell: int, state: int, counter: int, spe
     """The value arrays (energy short in mJ, fuel) of a sweep from one cell, ``state`` with
     dwell counter ``counter``, the engine at ``speed_rad_s`` before; and the kinetic energy
     before each state."""
-    from models.engine import kinetic_energy_J
-
     short_v = np.full((st.size, dwell), _SHORT_INF, dtype=np.int64)
     fuel_v = np.full((st.size, dwell), np.inf)
     short_v[state, counter] = 0

@@ -125,7 +125,7 @@ def cycles_from_args(args) -> list:
 def prepared(args, cycle) -> list:
     """``cycle`` through the trace options; a note on stderr for every long step while
     moving that no option handles (the trace is taken as a straight line across it), and
-    for a trace whose acceleration work is largely speed noise (`drive_cycles.noise_note`)."""
+    for a trace whose acceleration work is largely speed noise (`noise_notes`)."""
     import drive_cycles
 
     pieces = apply_trace_options(args, cycle)
@@ -143,14 +143,15 @@ def prepared(args, cycle) -> list:
 
 def noise_notes(cycles, file=None) -> None:
     """A note for every cycle whose acceleration work is largely speed noise
-    (`drive_cycles.TraceReport.noisy`), with the option that smooths it; on stderr unless ``file``."""
+    (`drive_cycles.smoothing_pke_share` at `NOISY_PKE_SHARE` or more), with the option that
+    smooths it; on stderr unless ``file``."""
     import drive_cycles
-    from drive_cycles.logged import NOISE_CHECK_WINDOW_S
+    from drive_cycles.logged import NOISE_CHECK_WINDOW_S, NOISY_PKE_SHARE
 
     for cycle in cycles:
-        report = drive_cycles.describe(cycle)
-        if report.noisy:
-            print(f"cvpst: note: {cycle.name}: {drive_cycles.noise_note(report)} "
+        share = drive_cycles.smoothing_pke_share(cycle)
+        if share >= NOISY_PKE_SHARE:
+            print(f"cvpst: note: {cycle.name}: {drive_cycles.noise_note(share)} "
                   f"(--smooth {NOISE_CHECK_WINDOW_S:g} to smooth it; docs/cycles.md)", file=file or sys.stderr)
 
 
