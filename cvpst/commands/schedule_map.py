@@ -56,7 +56,7 @@ def run(args) -> int:
     out = args.out if args.out is not None else f"out/schedule-map/{args.layout}"
 
     def progress(text):
-        print(f"cvpst schedule-map: {text}", file=sys.stderr, flush=True)
+        print(f"cvpst schedule-map: note: {text}", file=sys.stderr, flush=True)
 
     with OutFolder(out, POLICY_FOLDER) as folder:  # tested before training; written at once at the end
         policy, solutions, runs = train_policy(cycles, args.layout, args.solver, args.model, vehicle, settings,

@@ -60,6 +60,9 @@ def interrupt_when(process, ready, timeout=180.0, after_s: float = 0.0):
         assert time.perf_counter() - t0 < timeout
         time.sleep(0.05)
     time.sleep(after_s)
+    # an interrupt after the end interrupts nothing: the workload must outlast the point asked
+    assert process.poll() is None, ("the command ended before the interrupt was sent "
+                                    f"({after_s:g} s after it was ready): lengthen its workload", process.communicate())
     os.killpg(process.pid, signal.SIGINT)
     return process.communicate(timeout=timeout)
 

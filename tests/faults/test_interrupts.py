@@ -65,6 +65,9 @@ def test_ctrl_c_inside_ipopt_on_optimise_is_an_interrupt_not_a_solver_failure(tm
 
 # --- performance: its NLPs --------------------------------------------------------------------------------
 PERFORMANCE = ("performance", "--layouts", "cvpst", "--intervals", "10", "--out", "perf")
+#: three layouts: about 20 s of solving, past the last point of the many-point test
+PERFORMANCE_LONG = ("performance", "--layouts", "cvpst,modified_cvpst,direct_drive_cvpst", "--intervals", "10",
+                    "--out", "perf")
 
 
 def test_ctrl_c_on_performance_ends_it(tmp_path):
@@ -130,7 +133,7 @@ def test_ctrl_c_at_many_points_of_optimise_nlp(tmp_path, after_s):
 @pytest.mark.slow
 @pytest.mark.parametrize("after_s", [0.0, 1.0, 3.0, 5.0, 8.0, 11.0])
 def test_ctrl_c_at_many_points_of_performance(tmp_path, after_s):
-    p = popen(*PERFORMANCE, cwd=tmp_path)
+    p = popen(*PERFORMANCE_LONG, cwd=tmp_path)
     _, err = interrupt_when(p, staged(tmp_path, "perf"), after_s=after_s)
     interrupted(p, err)
     assert not (tmp_path / "perf").exists() and temporaries(tmp_path) == []
@@ -151,4 +154,4 @@ def test_ctrl_c_at_many_points_of_compare(tmp_path, after_s):
 @pytest.mark.slow
 @pytest.mark.parametrize("after_s", [0.0, 1.0, 3.0])
 def test_ctrl_c_at_many_points_of_compare_on_a_local_cluster(tmp_path, after_s):
-    check_study(tmp_path, "compare", compare_args(tmp_path, repeats=40, workers=2), after_s)
+    check_study(tmp_path, "compare", compare_args(tmp_path, repeats=120, workers=2), after_s)
