@@ -40,7 +40,11 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every sub-command. With ``argv`` naming one, only that command's module
+    is imported (its options in full; the others listed by name): a command loads what it
+    needs and no more (a simulation neither the optimisers nor the study engine)."""
+    wanted = _command_in(argv)
     parser = _Parser(
         prog="cvpst",
         description="Power-split CVT (CVPST) transmission models, drive cycles and optimal control.",
@@ -51,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, module_name in COMMANDS.items():
+        if wanted is not None and name != wanted:
+            sub.add_parser(name)  # not run: its name only
+            continue
         module = importlib.import_module(f"cvpst.commands.{module_name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
@@ -59,6 +66,15 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(_run=module.run, _resume=getattr(module, "RESUME", None),
                        _options=getattr(module, "OPTIONS", {}))
     return parser
+
+
+def _command_in(argv: list[str] | None) -> str | None:
+    """The sub-command ``argv`` runs (its first word that is not an option), or None (none
+    named, or not one of ours: then every command is loaded, for the help and the error)."""
+    if argv is None:
+        return None
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in COMMANDS else None
 
 
 def named(text: str, options: dict) -> str:
@@ -73,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     from cvpst.errors import exit_status, message, one_line_warning
     from ocp import interrupt
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     with interrupt.watching():  # a Ctrl-C a solver swallowed is still one (`ocp.interrupt`)
         try:
