@@ -150,14 +150,20 @@ def evaluate(f, *arrays) -> list:
     ``f.map(n)`` through a `casadi.FunctionBuffer` on the NumPy memory: no conversion to
     and from ``DM`` (which costs more than the evaluation itself).
     """
-    batch = elementwise(f)
-    f = resolve(f)
-    if len(arrays) != f.n_in():
-        raise ValueError(f"{f.name()}: {len(arrays)} inputs, {f.n_in()} expected")
     sizes = {np.size(a) for a in arrays}
     if len(sizes) > 1:
-        raise ValueError(f"{f.name()}: inputs of sizes {[np.size(a) for a in arrays]}")
-    ins = np.array([np.ravel(a) for a in arrays], dtype=float).reshape(len(arrays), -1)  # one row per input
+        raise ValueError(f"{resolve(f).name()}: inputs of sizes {[np.size(a) for a in arrays]}")
+    return evaluate_rows(f, np.array([np.ravel(a) for a in arrays], dtype=float).reshape(len(arrays), -1))
+
+
+def evaluate_rows(f, ins: np.ndarray) -> list:
+    """`evaluate` on the inputs as the rows of one 2-D float64 array (n_in x n): for a loop
+    that fills the same array interval after interval."""
+    batch = elementwise(f)
+    f = resolve(f)
+    if ins.ndim != 2 or ins.shape[0] != f.n_in():
+        raise ValueError(f"{f.name()}: {ins.shape[0] if ins.ndim == 2 else ins.ndim} inputs, {f.n_in()} expected")
+    ins = np.ascontiguousarray(ins, dtype=float)
     n = ins.shape[1]
     # zeros, not empty: CasADi writes nothing for a structurally zero output (e.g. a derivative
     # that vanishes identically), which must then read as 0, not as whatever the memory held

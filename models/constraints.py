@@ -51,7 +51,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from models.compiled import compiled, evaluate
+from models.compiled import compiled, evaluate_rows
 
 __all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "FULL", "BRAKES", "SHORT",
            "interval_constraints", "engine_rule", "engine_rule_numbers", "engine_rule_numpy", "engine_rule_c_source"]
@@ -193,8 +193,14 @@ def engine_rule_numbers(**inputs) -> dict:
         raise TypeError(f"engine_rule_numbers: missing inputs {sorted(missing)}")
     arrays = np.broadcast_arrays(*(np.asarray(inputs[name], dtype=float) for name in RULE_INPUTS))
     shape = arrays[0].shape
-    values = evaluate(_rule_compiled(), *(a.ravel() for a in arrays))
-    out = {name: v.reshape(shape) for name, v in zip(RULE_OUTPUTS, values)}
+    out = engine_rule_rows(np.array([a.ravel() for a in arrays], dtype=float).reshape(len(arrays), -1))
+    return {name: v.reshape(shape) for name, v in out.items()}
+
+
+def engine_rule_rows(inputs: np.ndarray) -> dict:
+    """:func:`engine_rule` on the ``RULE_INPUTS`` as the rows of one array (17 x n, float64;
+    booleans as 0/1): `engine_rule_numbers` for a loop that refills the same array."""
+    out = dict(zip(RULE_OUTPUTS, evaluate_rows(_rule_compiled(), inputs)))
     out["admissible"] = out["admissible"] > 0.5
     return out
 

@@ -175,6 +175,8 @@ class Offer:
     stage_demand: WheelDemand | None = None
     row: int = 0
     preview_end: int = 0
+    #: the launch ratio turns the transmission's input below idle at this interval's speed
+    launch_ratio_slow: bool = False
 
 
 def nearest(offer: Offer, pool: np.ndarray, target_rad_s: float) -> int | None:
@@ -215,11 +217,8 @@ def in_launch(offer: Offer) -> bool:
     growing with the engine speed), not on the speed and demand alone."""
     if not (offer.full & offer.engaged).any():
         return False
-    pt = offer.states.pt
-    if offer.stage_demand is not None:
-        slow = input_speed_rad_s(pt, offer.stage_demand.wheel_speed_rad_s[offer.row], pt.ratio_range(pt.drive_mode)[1])
-        if slow < pt.engine.idle_speed_rad_s * (1 - 1e-12):
-            return True
+    if offer.launch_ratio_slow:
+        return True
     return not (offer.steady_ok & offer.engaged & ~slipping(offer.states)).any()
 
 
@@ -252,21 +251,37 @@ def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     return float(np.min(w[ok])) if ok.any() else float(np.max(w[candidates]))
 
 
-def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W, neutral: np.ndarray) -> dict:
+def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W, neutral: np.ndarray,
+                columns: np.ndarray | None = None) -> dict:
     """`models.constraints.engine_rule` for every state at the intervals ``rows`` of the
     stage data (an index or an index array: then ``[rows, states]``), the engine's kinetic
-    energy before them ``energy_prev_J`` (broadcast)."""
+    energy before them ``energy_prev_J`` (broadcast). ``columns`` (with one interval): only
+    these states (``pump_power_W`` theirs), the others inadmissible, short by NaN."""
     column = (lambda x: x) if np.ndim(rows) == 0 else (lambda x: x[:, None])
-    return rules.engine_rule_numbers(
-        torque_base_Nm=data["torque_base_Nm"][rows], torque_zero_Nm=data["torque_zero_Nm"][rows],
-        torque_cap_Nm=data["torque_cap_Nm"][rows], torque_floor_Nm=data["torque_floor_Nm"][rows],
-        energy_prev_J=energy_prev_J, energy_J=data["energy_J"][rows],
-        engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][rows], 1e-9), dt_s=column(part.dt_s[rows]),
-        pump_power_W=pump_power_W, pump_torque_per_W=data["pump_torque_per_W"][rows],
-        max_torque_Nm=data["max_torque_Nm"][rows], motoring_torque_Nm=data["motoring_torque_Nm"][rows],
-        braking=column((part.wheel_torque_Nm[rows] < 0).astype(float)), neutral=neutral.astype(float),
-        wheel_power_per_Nm=data["wheel_power_per_Nm"][rows], wheel_power_demand_W=column(part.wheel_power_W[rows]),
+    at = rows if columns is None else (rows, columns)
+    values = dict(
+        torque_base_Nm=data["torque_base_Nm"][at], torque_zero_Nm=data["torque_zero_Nm"][at],
+        torque_cap_Nm=data["torque_cap_Nm"][at], torque_floor_Nm=data["torque_floor_Nm"][at],
+        energy_prev_J=energy_prev_J, energy_J=data["energy_J"][at],
+        engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][at], 1e-9), dt_s=column(part.dt_s[rows]),
+        pump_power_W=pump_power_W, pump_torque_per_W=data["pump_torque_per_W"][at],
+        max_torque_Nm=data["max_torque_Nm"][at], motoring_torque_Nm=data["motoring_torque_Nm"][at],
+        braking=column(part.wheel_torque_Nm[rows] < 0), neutral=neutral if columns is None else neutral[columns],
+        wheel_power_per_Nm=data["wheel_power_per_Nm"][at], wheel_power_demand_W=column(part.wheel_power_W[rows]),
         tolerance_Nm=0.0)
+    shape = values["torque_base_Nm"].shape
+    inputs = np.empty((len(rules.RULE_INPUTS),) + shape)
+    for i, name in enumerate(rules.RULE_INPUTS):
+        inputs[i] = values[name]
+    out = rules.engine_rule_rows(inputs.reshape(len(rules.RULE_INPUTS), -1))
+    if columns is None:
+        return {name: v.reshape(shape) for name, v in out.items()}
+    size = neutral.size
+    full = {name: np.full(size, np.nan) for name in rules.RULE_OUTPUTS}
+    full["category"][:], full["admissible"] = rules.SHORT, np.zeros(size, dtype=bool)
+    for name, v in out.items():
+        full[name][columns] = v
+    return full
 
 
 def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.ndarray, neutral: np.ndarray,
@@ -488,6 +503,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         reach = np.minimum(window_end(part.t_start_s, part.dt_s, settings.preview_s), len(part.dt_s))
         floor, short_first, entry = np.zeros(len(part.dt_s)), np.zeros(len(part.dt_s), dtype=bool), None
         limit = np.zeros(len(part.dt_s), dtype=bool)
+        slow = input_speed_rad_s(pt, part.wheel_speed_rad_s, hi) < pt.engine.idle_speed_rad_s * (1 - 1e-12)
         if floors:
             need, short_first = spin_up_need_rad_s(st, data, part, engaged, neutral, rate_max,
                                                    chain=max(chain - 1, 0))
@@ -506,12 +522,17 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             k = k0 + r
             dt = float(part.dt_s[r])
             if k == 0:  # before the cycle the CVT is where the first interval needs it
-                in_band, pump = np.ones(st.size, dtype=bool), np.zeros(st.size)
+                in_band, step = np.ones(st.size, dtype=bool), np.zeros(st.size)
             else:  # the ratio-rate limit from where the CVT is (neutral: it shifts on towards its launch ratio)
                 step = np.where(neutral, 0.0, target_state - cvt)
                 in_band = np.abs(step) <= rate_max * dt + 1e-9
-                pump = np.where(st.drive_of & in_band, pump_rate_power_W(pt, pt.drive_mode, step / dt), 0.0)
-            side = engine_side(data, part, r, energy_prev, pump, neutral)
+            # the rule only where the rest admits the state (the others are not offered)
+            ask = np.flatnonzero(data["ok"][r] & in_band)
+            pump = np.zeros(ask.size)
+            shifting = st.drive_of[ask]
+            if k > 0 and shifting.any():
+                pump[shifting] = pump_rate_power_W(pt, pt.drive_mode, step[ask[shifting]] / dt)
+            side = engine_side(data, part, r, energy_prev, pump, neutral, ask)
             switching = st.mode_of != previous_mode
             possible = data["ok"][r] & in_band & side["admissible"]
             # the mode cannot serve this interval in full from here: the dwell time never forces a miss
@@ -534,7 +555,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                           data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged,
                           float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),
-                          bool(short_first[r]) and chain > 0, data, part, r, int(reach[r]))
+                          bool(short_first[r]) and chain > 0, data, part, r, int(reach[r]), bool(slow[r]))
             if limit[r]:  # the car at its limit within the preview: the planner's call
                 j = int(at_limit(offer))
             else:  # the preview's call at the car's limit (or the engine spun up free of the wheels), first
