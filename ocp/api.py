@@ -114,9 +114,10 @@ def optimise(cycle, layout: str | Powertrain, solver: str = "nlp", model: str = 
         meta.update(solver="dp", success=True)
     else:
         # the NLP follows what the best schedule delivers; it starts from the DP's schedule
-        # (modes fixed) or, with sum-up rounding, from the causal baseline's
-        x0 = (dp_start(pt, demand, settings, dp, frame) if settings.integer == "dp"
-              else causal_start(pt, cycle, demand, settings, dp))
+        # (modes fixed, or the relaxed NLP's start) or from the causal baseline's
+        x0 = (causal_start(pt, cycle, demand, settings, dp)
+              if settings.integer == "sur" and settings.relaxed_start == "causal"
+              else dp_start(pt, demand, settings, dp, frame, fixed_modes=settings.integer == "dp"))
         result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=dp["modes"] if settings.integer == "dp" else None)
         traj = result.trajectory
         meta.update(solver="nlp", success=True, integer=settings.integer, relaxed_fuel_g=result.relaxed_fuel_g,

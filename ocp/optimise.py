@@ -108,21 +108,28 @@ def _function_time(result) -> float:
     return float(sum(v for k, v in result["stats"].items() if k.startswith("t_wall_nlp_")))
 
 
-def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict, frame: pd.DataFrame | None = None
-             ) -> np.ndarray:
-    """The fixed-mode NLP's start (scaled decision matrix) from a DP schedule (`solve_dp`)
-    and its exact evaluation ``frame`` (evaluated here if not given)."""
+def dp_start(pt, demand: WheelDemand, settings: OCPSettings, dp: dict, frame: pd.DataFrame | None = None,
+             fixed_modes: bool = True) -> np.ndarray:
+    """The NLP's start (scaled decision matrix) from a DP schedule (`solve_dp`) and its exact
+    evaluation ``frame`` (evaluated here if not given): of the fixed-mode NLP, or with
+    ``fixed_modes=False`` of the relaxed one (one-hot mode weights)."""
     frame = evaluate_dp(pt, demand, dp, settings) if frame is None else frame
-    return problem(pt, len(demand.dt_s), settings, fixed_modes=True).start_from(
+    return problem(pt, len(demand.dt_s), settings, fixed_modes=fixed_modes).start_from(
         dp["modes"], dp["ratio"], frame["engine_speed_rad_s"].to_numpy(), frame["brake_torque_Nm"].to_numpy(),
         frame["cvt_torque_in_Nm"].to_numpy())
 
 
-def _rounded_start(pt, demand, settings, prob, x_relaxed, chosen):
-    """The re-solve's start with the rounded modes: the DP's best ratios and engine speeds
-    for those modes (a consistent schedule near the optimum, where the relaxed optimum's
-    values are inconsistent wherever a weight was fractional); the relaxed values where the
-    rounded modes cannot follow the demand."""
+def _rounded_start(pt, demand, settings, prob, x_relaxed, chosen, x_start):
+    """The re-solve's start with the rounded modes (`OCPSettings.resolve_start`): the DP's
+    best ratios and engine speeds for those modes (a consistent schedule near the optimum,
+    where the relaxed optimum's values are inconsistent wherever a weight was fractional),
+    the relaxed values where the rounded modes cannot follow the demand; or, "spliced", the
+    relaxed NLP's start ``x_start`` (a schedule) where the rounded mode is its dominant mode
+    and the relaxed values elsewhere."""
+    if settings.resolve_start == "spliced":
+        kept = np.argmax(prob.mode_weights(x_start), axis=0) == chosen
+        return (np.where(kept, prob.fixed_start(x_start, chosen), prob.fixed_start(x_relaxed, chosen)),
+                "the start's schedule where its modes are kept, the relaxed optimum elsewhere")
     try:
         dp = solve_dp(pt, demand, settings, modes=chosen)
     except NoAdmissibleState:
@@ -168,7 +175,7 @@ def solve_nlp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings = OCPSe
                  fractional_share=float(np.mean((weights > 1e-3) & (weights < 1 - 1e-3))))
     available = prob.available_modes(demand)
     chosen, forced = sum_up_rounding(weights, demand.dt_s, available, settings.min_dwell_s)
-    x_fixed, stats["fixed_start"] = _rounded_start(pt, demand, settings, prob, relaxed["x"], chosen)
+    x_fixed, stats["fixed_start"] = _rounded_start(pt, demand, settings, prob, relaxed["x"], chosen, x_start)
     final = fixed.solve(demand, x_fixed, fixed_modes=chosen, warm=True)
     stats.update(fixed_iterations=final["iterations"], fixed_time_s=final["solve_time_s"],
                  fixed_status=final["status"], dwell_forced=forced,

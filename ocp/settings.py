@@ -30,6 +30,15 @@ class OCPSettings:
     #: rounding with the dwell time, re-solve with the modes fixed; reports the relaxed
     #: optimum and the rounding gap)
     integer: Literal["dp", "sur"] = "dp"
+    #: start of the relaxed NLP of "sur": "dp" (the DP's schedule with one-hot mode weights:
+    #: on 12 layout x cycle pairs the same optimum in about half the iterations, and no
+    #: baseline run) or "causal" (the causal baseline's schedule, independent of the DP's modes)
+    relaxed_start: Literal["dp", "causal"] = "dp"
+    #: start of the re-solve of "sur" with the rounded modes: "dp" (the DP over the rounded
+    #: modes: a consistent schedule; the relaxed optimum where those modes cannot follow the
+    #: demand) or "spliced" (the relaxed NLP's start where the rounded mode is the start's, the
+    #: relaxed optimum elsewhere: no second DP)
+    resolve_start: Literal["dp", "spliced"] = "dp"
     #: IPOPT's tolerance and limits
     tolerance: float = 1e-7
     max_iterations: int = 3000
@@ -65,6 +74,9 @@ class OCPSettings:
         check("min_dwell_s", low=0.0, unit="s")
         if name(self.integer, "OCPSettings.integer") not in ("dp", "sur"):
             raise ModelInputError(unknown_name_message(self.integer, ["dp", "sur"], "OCPSettings.integer treatment"))
+        for field, names in (("relaxed_start", ["dp", "causal"]), ("resolve_start", ["dp", "spliced"])):
+            if name(getattr(self, field), f"OCPSettings.{field}") not in names:
+                raise ModelInputError(unknown_name_message(getattr(self, field), names, f"OCPSettings.{field}"))
         check("tolerance", low=0.0, low_open=True)
         number(self.max_iterations, "OCPSettings.max_iterations", low=1, integer=True)
         number(self.print_level, "OCPSettings.print_level", low=0, high=12, integer=True)
