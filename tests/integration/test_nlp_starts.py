@@ -1,5 +1,6 @@
-"""Sum-up rounding's starts (`OCPSettings.relaxed_start`, `OCPSettings.resolve_start`): each
-choice reaches the same optimum; the default starts from the DP's schedule, not the baseline's."""
+"""Sum-up rounding's starts (`OCPSettings.relaxed_start`, `OCPSettings.resolve_start`): on a
+stop-and-go cycle each choice reaches the same optimum (on longer cycles the DP's start can
+reach a lower one: bench/README.md); the default starts from the DP's schedule."""
 import numpy as np
 import pytest
 
