@@ -59,9 +59,9 @@ timed(NLP, "_trajectory_of", "exact evaluation of the optimum")
 
 def run(cycle, layout, settings):
     PARTS.clear()
-    t0 = time.perf_counter()
+    t0, cpu = time.perf_counter(), time.process_time()
     solution = optimise(cycle, layout, "nlp", settings=settings)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - cpu
     meta = dict(solution.meta, fuel_g=solution.summary["fuel_g"])
     parts = dict(PARTS)
     parts["build"] = meta["build_time_s"]
@@ -72,6 +72,7 @@ def run(cycle, layout, settings):
         parts["NLP solve"] = meta["ipopt_time_s"]
     parts["  of which function evaluations"] = meta["function_evaluation_time_s"]
     parts["total"] = total
+    parts["  total CPU time (both cores)"] = cpu
     return parts, meta
 
 
