@@ -6,8 +6,9 @@
 `ocp.api.optimise(cycle, layout, "nlp")` in a warm process (one run first to build and
 compile), each part timed where `optimise` calls it: the DP and its exact evaluation, the
 NLP's start, the build, IPOPT (its function evaluations apart), the exact evaluation of the
-optimum; with ``integer="sur"`` also the causal start, the relaxed solve, the rounding, the
-DP over the rounded modes and the re-solve. The minimum over ``--repeat`` runs per part.
+optimum; with ``integer="sur"`` also the causal start (``--set relaxed_start=causal``), the
+relaxed solve, the rounding, the re-solve's start (the DP over the rounded modes) and the
+re-solve. The minimum over ``--repeat`` runs per part.
 ``--timing``: IPOPT's own timing statistics of one more run (factorisation apart).
 ``--fatrop``: instead, the NLP with the DP's modes posed stage by stage for FATROP (CasADi's
 structure-exploiting interior-point solver, ``structure_detection="auto"``) against IPOPT on
@@ -15,10 +16,9 @@ the same posing: iterations, time, objective.
 """
 import argparse
 import functools
+import sys
 import time
 from collections import defaultdict
-
-import sys
 
 import casadi as ca
 import numpy as np
