@@ -62,19 +62,38 @@ class NoAdmissibleState(ValueError):
         self.interval = interval
 
 
+#: before the rule's generated C: the rule a static inline function of this library (so
+#: that the compiler inlines it into the sweep's loop; an exported function could be
+#: interposed), and C99 fmax/fmin inline, as glibc computes them (the other argument
+#: where one is NaN, else x > y ? x : y, resp. x < y ? x : y: the same numbers, signed
+#: zeros included, without two calls per move)
+_INLINE_MINMAX = """#define CASADI_SYMBOL_EXPORT static inline
+#include <math.h>
+static inline double dp_fmax(double x, double y) { return isnan(x) ? y : isnan(y) ? x : x > y ? x : y; }
+static inline double dp_fmin(double x, double y) { return isnan(x) ? y : isnan(y) ? x : x < y ? x : y; }
+#define fmax dp_fmax
+#define fmin dp_fmin
+"""
+
+
+def _static_minmax(source: str) -> str:
+    """The generated C with its helpers ``casadi_fmax``/``casadi_fmin`` static inline."""
+    for name in ("casadi_fmax", "casadi_fmin"):
+        source = source.replace(f"\ncasadi_real {name}(", f"\nstatic inline casadi_real {name}(")
+    return source
+
+
 @functools.cache
 def _kernel():
     """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
     arguments are passed by `_Sweep.run` in the order of the C signature. None where it
     cannot be compiled (no C compiler): the sweep is then its NumPy twin (`ocp.dp_numpy`),
     after one warning."""
-    # the generated rule as a static inline function of this library (so that the compiler
-    # inlines it into the sweep's loop; an exported function could be interposed), and the
-    # positions of its arguments by name
+    # the generated rule (`_INLINE_MINMAX`) and the positions of its arguments by name
     names = [f"#define RULE_{name.upper()} {i}" for i, name in enumerate(RULE_INPUTS)]
     names += [f"#define RULE_OUT_{name.upper()} {i}" for i, name in enumerate(RULE_OUTPUTS)]
     names += [f"#define RULE_N_IN {len(RULE_INPUTS)}", f"#define RULE_N_OUT {len(RULE_OUTPUTS)}"]
-    source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n" + "\n".join(names)
+    source = (_INLINE_MINMAX + _static_minmax(engine_rule_c_source()) + "\n" + "\n".join(names)
               + "\n" + Path(__file__).with_name("dp_sweep.c").read_text())
     try:
         sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep

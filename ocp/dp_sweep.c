@@ -83,21 +83,26 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
               const double *pump_power, long B, const double *held, double dwell_s, double switch_g, double w0,
               double dw, long nw, double t0, double dtq, long nt, const double *table, long long *short_v,
               double *fuel_v, double *energy_prev, int *back) {
-  long size = S * D, k, i, j, d, a;
+  long size = S * D, k, i, j, d, a, p, L, g;
   long long *short_n = malloc(sizeof(long long) * size);
   double *fuel_n = malloc(sizeof(double) * size);
-  long long *move_s = malloc(sizeof(long long) * S);
-  double *move_f = malloc(sizeof(double) * S);
+  /* the live sources of an interval, in the order of `order` (grid index, then state):
+     state, grid index, engine energy before, its live cells (counter d, may it switch) */
+  long *src = malloc(sizeof(long) * S), *src_grid = malloc(sizeof(long) * S), *src_mode = malloc(sizeof(long) * S);
+  double *src_energy = malloc(sizeof(double) * S);
   long *nlive = malloc(sizeof(long) * S), *live = malloc(sizeof(long) * size);
-  long *valid = malloc(sizeof(long) * S);
+  unsigned char *may_switch = malloc(size);
+  long *at_grid = malloc(sizeof(long) * (G + 1)); /* the first live source of grid index >= g */
   long failed = -1;
-  if (!short_n || !fuel_n || !move_s || !move_f || !nlive || !live || !valid) {
+  if (!short_n || !fuel_n || !src || !src_grid || !src_mode || !src_energy || !nlive || !live || !may_switch
+      || !at_grid) {
     failed = -2;
     goto done;
   }
   for (k = 0; k < K; ++k) {
     const double step_dt = dt[k];
     const long row = k * S;
+    const double *pump_k = pump_power + k * (B + 1);
     int reached = 0;
     for (a = 0; a < size; ++a) {
       short_n[a] = SHORT_INF;
@@ -105,20 +110,41 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
     }
     if (back)
       for (a = 0; a < size; ++a) back[k * size + a] = -1;
-    for (i = 0; i < S; ++i) { /* the cells reached in the interval before, per state */
-      nlive[i] = 0;
+    /* the cells reached in the interval before, per source in grid order; whether each may
+       switch mode (after the dwell time, saturated, or where its mode cannot go on) */
+    L = 0;
+    for (p = 0; p < S; ++p) {
+      long n_i = 0;
+      i = order[p];
       for (d = 0; d < D; ++d)
-        if (short_v[i * D + d] != SHORT_INF) live[i * D + nlive[i]++] = d;
+        if (short_v[i * D + d] != SHORT_INF) {
+          live[L * D + n_i] = d;
+          may_switch[L * D + n_i] = d == D - 1 || held[k * D + d] >= dwell_s - 1e-9 || !can_go_on[k * M + mode_of[i]];
+          ++n_i;
+        }
+      if (!n_i) continue;
+      nlive[L] = n_i;
+      src[L] = i;
+      src_grid[L] = grid_of[i];
+      src_mode[L] = mode_of[i];
+      src_energy[L] = energy_prev[i];
+      ++L;
+    }
+    for (g = 0, p = 0; g <= G; ++g) {
+      while (p < L && src_grid[p] < g) ++p;
+      at_grid[g] = p;
     }
     for (j = 0; j < S; ++j) {
-      long mj = mode_of[j], gj = grid_of[j], q, nv = 0, v, t, p;
-      double f_steady, arg_v[RULE_N_IN], res_v[RULE_N_OUT];
+      long mj = mode_of[j], gj = grid_of[j], q, lo, hi, t;
+      double f_steady, fuel_j, arg_v[RULE_N_IN], res_v[RULE_N_OUT];
       table_rows fuel_rows;
       const double *arg[RULE_N_IN];
       double *res[RULE_N_OUT];
+      const int drive_j = drive_of[j];
       if (!ok[row + j]) continue;
       fuel_rows = rows_at(w[row + j], w0, dw, nw, nt, table);
       f_steady = table_fuel(fuel_rows, torque_steady[row + j], t0, dtq, nt);
+      fuel_j = fuel_base[row + j];
       for (q = 0; q < RULE_N_IN; ++q) arg[q] = arg_v + q;
       for (q = 0; q < RULE_N_OUT; ++q) res[q] = res_v + q;
       arg_v[RULE_TORQUE_BASE_NM] = torque_base[row + j];
@@ -136,47 +162,43 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
       arg_v[RULE_WHEEL_POWER_PER_NM] = per_nm[row + j];
       arg_v[RULE_WHEEL_POWER_DEMAND_W] = demand_W[k];
       arg_v[RULE_TOLERANCE_NM] = 0.0; /* a solver choosing: no tolerance */
-      /* the cost of each move into j from every source state i within the ratio-rate band
-         (the states of grid indices gj - band .. gj + band: a slice of `order`) */
-      {
-        long lo = gj - band[k] < 0 ? 0 : gj - band[k], hi = gj + band[k] > G - 1 ? G - 1 : gj + band[k];
-        for (p = first[lo]; p < first[hi + 1]; ++p) {
-          long gi, steps;
-          i = order[p];
-          if (!nlive[i]) continue;
-          gi = grid_of[i];
-          steps = gi > gj ? gi - gj : gj - gi;
-          arg_v[RULE_PUMP_POWER_W] = drive_of[j] ? pump_power[k * (B + 1) + (steps < B ? steps : B)] : 0.0;
-          arg_v[RULE_ENERGY_PREV_J] = energy_prev[i];
-          engine_rule(arg, res, 0, 0, 0);
-          if (res_v[RULE_OUT_ADMISSIBLE] < 0.5) continue;
-          valid[nv++] = i;
-          /* mJ, rounded (short >= 0) */
-          move_s[i] = (long long)(res_v[RULE_OUT_POWER_SHORT_W] * step_dt * 1000.0 + 0.5);
-          move_f[i] = 1e3 * step_dt
-                      * (fuel_base[row + j]
-                         + (table_fuel(fuel_rows, res_v[RULE_OUT_ENGINE_TORQUE_NM], t0, dtq, nt) - f_steady));
+      arg_v[RULE_PUMP_POWER_W] = 0.0;
+      /* every move into j from the live sources within the ratio-rate band (grid indices
+         gj - band .. gj + band: a slice of the live sources), in their order; staying in
+         the mode advances the dwell counter, a switch resets it */
+      lo = gj - band[k] < 0 ? 0 : gj - band[k];
+      hi = gj + band[k] > G - 1 ? G - 1 : gj + band[k];
+      for (p = at_grid[lo]; p < at_grid[hi + 1]; ++p) {
+        long long move_s;
+        double move_f;
+        const int same = src_mode[p] == mj;
+        if (drive_j) {
+          long steps = src_grid[p] > gj ? src_grid[p] - gj : gj - src_grid[p];
+          arg_v[RULE_PUMP_POWER_W] = pump_k[steps < B ? steps : B];
         }
-      }
-      /* staying in the mode advances the dwell counter; a switch resets it */
-      for (v = 0; v < nv; ++v) {
-        long mi, cell_from, cell_to;
-        long long s_total;
-        double f_total;
-        i = valid[v];
-        mi = mode_of[i];
-        for (t = 0; t < nlive[i]; ++t) {
-          d = live[i * D + t];
+        arg_v[RULE_ENERGY_PREV_J] = src_energy[p];
+        engine_rule(arg, res, 0, 0, 0);
+        if (res_v[RULE_OUT_ADMISSIBLE] < 0.5) continue;
+        /* mJ, rounded (short >= 0) */
+        move_s = (long long)(res_v[RULE_OUT_POWER_SHORT_W] * step_dt * 1000.0 + 0.5);
+        move_f = 1e3 * step_dt
+                 * (fuel_j + (table_fuel(fuel_rows, res_v[RULE_OUT_ENGINE_TORQUE_NM], t0, dtq, nt) - f_steady));
+        i = src[p];
+        for (t = 0; t < nlive[p]; ++t) {
+          long cell_from, cell_to;
+          long long s_total;
+          double f_total;
+          d = live[p * D + t];
           cell_from = i * D + d;
-          if (mi == mj) {
+          if (same) {
             cell_to = j * D + (d + 1 < D - 1 ? d + 1 : D - 1);
-            f_total = fuel_v[cell_from] + move_f[i];
+            f_total = fuel_v[cell_from] + move_f;
           } else {
-            if (!(d == D - 1 || held[k * D + d] >= dwell_s - 1e-9 || !can_go_on[k * M + mi])) continue;
+            if (!may_switch[p * D + t]) continue;
             cell_to = j * D;
-            f_total = fuel_v[cell_from] + move_f[i] + switch_g;
+            f_total = fuel_v[cell_from] + move_f + switch_g;
           }
-          s_total = short_v[cell_from] + move_s[i];
+          s_total = short_v[cell_from] + move_s;
           if (better(s_total, f_total, short_n[cell_to], fuel_n[cell_to])) {
             short_n[cell_to] = s_total;
             fuel_n[cell_to] = f_total;
@@ -216,10 +238,13 @@ long dp_sweep(long S, long K, long D, long M, const long *mode_of, const long *g
 done:
   free(short_n);
   free(fuel_n);
-  free(move_s);
-  free(move_f);
+  free(src);
+  free(src_grid);
+  free(src_mode);
+  free(src_energy);
   free(nlive);
   free(live);
-  free(valid);
+  free(may_switch);
+  free(at_grid);
   return failed;
 }
