@@ -11,8 +11,10 @@ sweep, the trace back).
 
 ``--against``: every layout on several cycles solved by the code of another checkout (a
 subprocess with that checkout first on the path, e.g. ``git archive BASE | tar -x -C
-/tmp/ref``) and by this one; the optima (cost, energy short, state, mode, ratio and engine
-speed per interval) and the stage data (a hash of every array) must be equal to the bit.
+/tmp/ref``) and by this one; the DP's optima (cost, energy short, state, mode, ratio and
+engine speed per interval), the stage data (a hash of every flag and of every number of the
+states admissible at all) and the states the causal controllers choose on two cycles must
+be equal to the bit.
 """
 import argparse
 import hashlib
@@ -29,6 +31,9 @@ import numpy as np
 
 CYCLES = ("wltc3b", "us06", "udds", "nedc", "hwfet")
 RESULT_KEYS = ("state", "modes", "ratio", "engine_speed_rad_s")
+#: the cycles also driven by the causal controllers (their states compared)
+CONTROLLED = ("wltc3b", "us06")
+POLICIES = ("min_engine_speed", "best_efficiency", "receding_horizon")
 
 
 def _timing(runs: int) -> None:
@@ -65,6 +70,7 @@ def _save(path: str, layouts, cycles) -> None:
     from models.powertrain import powertrain
     from models.vehicle import wheel_demand
     from ocp import candidates, dp
+    from ocp.control import baseline, receding
 
     out = {}
     for layout in layouts:
@@ -73,11 +79,20 @@ def _save(path: str, layouts, cycles) -> None:
             demand = wheel_demand(drive_cycles.get(cycle), pt.vehicle)
             r = dp.solve_dp(pt, demand)
             data = candidates.stage_data(pt, candidates.states(pt), demand)
+            ok = data["ok"]
             out[f"{layout}/{cycle}"] = {
                 "cost_g": r["cost_g"].hex(), "short_J": float(r["short_J"]).hex(),
                 **{k: np.asarray(r[k]).tolist() for k in ("state", "modes")},
                 **{k: [float(x).hex() for x in r[k]] for k in ("ratio", "engine_speed_rad_s")},
-                "stage_data": {k: _digest(v) for k, v in sorted(data.items())}}
+                # the numbers of the states admissible at all (`ok`), and every flag
+                "stage_data": {k: _digest(np.where(ok, v, 0) if v.shape == ok.shape and v.dtype != bool else v)
+                               for k, v in sorted(data.items())}}
+            if cycle in CONTROLLED:  # the causal controllers read the stage data too
+                for name in POLICIES:
+                    run = baseline.run_causal(pt, demand, baseline.policy(name), floors=name != receding.NAME,
+                                              at_limit=None if name == receding.NAME else receding.at_limit(
+                                                  baseline.ControllerSettings()))
+                    out[f"{layout}/{cycle}"][f"policy {name}"] = _digest(run["state"])
             print(f"{layout}/{cycle}: cost {r['cost_g']!r} g, short {r['short_J']!r} J", file=sys.stderr, flush=True)
     Path(path).write_text(json.dumps(out))
 
@@ -94,8 +109,8 @@ def _against(reference: str, layouts, cycles, kept: str | None) -> int:
                                 "--cycles", ",".join(cycles)], env=env, check=True, cwd=root)
             results[name] = json.loads(Path(path).read_text())
     bad = 0
-    print("| case | cost g | optimum | stage data |")
-    print("|---|---:|---|---|")
+    print("| case | cost g | DP optimum | stage data | controllers' states |")
+    print("|---|---:|---|---|---|")
     for case, ref in results["reference"].items():
         new = results["this"][case]
         same = [k for k in ("cost_g", "short_J", *RESULT_KEYS) if ref[k] == new[k]]
@@ -103,8 +118,11 @@ def _against(reference: str, layouts, cycles, kept: str | None) -> int:
             k for k in ("cost_g", "short_J", *RESULT_KEYS) if k not in same)
         differ = [k for k in ref["stage_data"] if ref["stage_data"][k] != new["stage_data"].get(k)]
         stage = "equal" if not differ else "DIFFER: " + ", ".join(differ)
-        bad += optimum != "equal" or stage != "equal"
-        print(f"| {case} | {float.fromhex(ref['cost_g']):.6f} | {optimum} | {stage} |")
+        runs = [k for k in ref if k.startswith("policy ")]
+        control = ("equal" if all(ref[k] == new.get(k) for k in runs) else "DIFFER: " + ", ".join(
+            k for k in runs if ref[k] != new.get(k))) if runs else "-"
+        bad += optimum != "equal" or stage != "equal" or control not in ("equal", "-")
+        print(f"| {case} | {float.fromhex(ref['cost_g']):.6f} | {optimum} | {stage} | {control} |")
     print("all equal" if not bad else f"{bad} cases differ")
     return 1 if bad else 0
 

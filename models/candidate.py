@@ -26,13 +26,15 @@ from models import engine_loads, launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
 from models.powertrain import DRIVE_MODES, Powertrain, engine_limits_Nm, fuel_rate_kg_s, input_speed_rad_s
 
-__all__ = ["STATIC_CONSTRAINTS", "SCREEN_TOLERANCE_Nm", "EXACT_TOLERANCE_Nm", "steady", "engine_side",
-           "pump_rate_power_W", "engine_speed_rad_s"]
+__all__ = ["STATIC_CONSTRAINTS", "SPEED_CONSTRAINTS", "SCREEN_TOLERANCE_Nm", "EXACT_TOLERANCE_Nm", "steady",
+           "in_speed_window", "engine_side", "pump_rate_power_W", "engine_speed_rad_s"]
 
 #: the constraints that do not depend on the history, checked on every candidate (the
 #: others, engine torque window and ratio rate, by `engine_side` and the solvers' moves)
 STATIC_CONSTRAINTS = ("engine_speed_max", "engine_speed_min", "clutch_slip", "clutch_slip_driving", "clutch_loss",
                       "cvt_torque", "lock_ratio", "output_torque_min")
+#: those of `STATIC_CONSTRAINTS` that depend on the speeds alone (`in_speed_window`)
+SPEED_CONSTRAINTS = ("engine_speed_max", "engine_speed_min")
 #: residual tolerance of the candidates' transmission solves (grids), N m: far inside the
 #: exact evaluation's tolerance (`models.constraints.TORQUE_TOLERANCE_Nm`)
 SCREEN_TOLERANCE_Nm = 1e-8
@@ -60,9 +62,9 @@ def _pump_function(layout: str, mode: str, model_variant):
 
 
 @functools.lru_cache(maxsize=64)
-def _static_function(pt: Powertrain, mode: str):
-    """The margins of `STATIC_CONSTRAINTS` (`models.constraints.interval_constraints`, the
-    interval's own set) as a Function of a candidate's kinematics and torques: engine and
+def _static_function(pt: Powertrain, mode: str, names: tuple = STATIC_CONSTRAINTS):
+    """The margins of ``names`` (of `STATIC_CONSTRAINTS`; `models.constraints.interval_constraints`,
+    the interval's own set) as a Function of a candidate's kinematics and torques: engine and
     input speed, wheel torque, clutch torque, CVT torque, output torque, ratio."""
     e = pt.engine
     w_e, w_in, t_w, t_c, t_cvt, t_out, r = (ca.SX.sym(n) for n in ("w_e", "w_in", "t_w", "t_c", "t_cvt", "t_out",
@@ -77,8 +79,8 @@ def _static_function(pt: Powertrain, mode: str):
         rated_cvt_torque_Nm=pt.rated_cvt_torque_Nm, ratio=r, ratio_rate_per_s=zero, ratio_rate_max_per_s=1.0,
         parked_ratio=pt.ratio_range("neutral")[0])
     margins = [ca.fmin(c[n].expression - c[n].lower, c[n].upper - c[n].expression) if n in c else ca.SX(ca.inf)
-               for n in STATIC_CONSTRAINTS]
-    return compiled(ca.Function("static_margins", [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
+               for n in names]
+    return compiled(ca.Function("static_margins" if names == STATIC_CONSTRAINTS else "speed_margins", [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
         ca.vertcat(*margins)[i], ca.inf) for i in range(len(margins))]), background=True)
 
 
@@ -91,6 +93,19 @@ def _loads_function(pt: Powertrain):
     loads = (engine_loads.accessory_torque_Nm(w_e, pt.vehicle.accessory_power_W)
              + engine_loads.warm_up_torque_Nm(w_e, excess, pt.engine))
     return compiled(ca.Function("engine_loads", [w_e, excess], [loads]), background=True)
+
+
+def in_speed_window(pt: Powertrain, mode: str, engine_speed_rad_s, input_speed_rad_s) -> np.ndarray:
+    """Whether candidates (1-D arrays) meet the `SPEED_CONSTRAINTS` of `steady`'s check (its
+    margins and tolerance): a candidate outside cannot be admissible, whatever its torques."""
+    w_e = np.asarray(engine_speed_rad_s, dtype=float)
+    zero = np.zeros(w_e.size)
+    margins = evaluate(_static_function(pt, mode, SPEED_CONSTRAINTS), w_e, input_speed_rad_s, zero, zero, zero, zero,
+                       zero)
+    inside = np.ones(w_e.size, dtype=bool)
+    for margin in margins:
+        inside &= margin >= -rules.TORQUE_TOLERANCE_Nm
+    return inside
 
 
 def engine_load_torque_Nm(pt: Powertrain, engine_speed_rad_s, friction_excess):

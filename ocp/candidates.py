@@ -27,11 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.candidate import SCREEN_TOLERANCE_Nm, engine_speed_rad_s, pump_rate_power_W, steady
+from models.candidate import SCREEN_TOLERANCE_Nm, engine_speed_rad_s, in_speed_window, pump_rate_power_W, steady
 from models.powertrain import DRIVE_MODES, Powertrain, input_speed_rad_s, ratio_grid
 from models.vehicle import WheelDemand
 
-__all__ = ["States", "states", "stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
+__all__ = ["States", "states", "stage_data", "distinct_stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
 
 #: the per-interval, per-state arrays of `stage_data` that the DP's sweep reads
 STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque_floor_Nm", "energy_J", "engine_speed_rad_s",
@@ -194,7 +194,16 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
     states are offered. ``neutral_in_traction``: offer neutral (which delivers nothing) in
     traction too; else only where no engaged state is admissible at all (a smaller search,
     which may find no way through an interval where every engaged state needs more than the
-    history allows: the DP then searches again with it)."""
+    history allows: the DP then searches again with it). The numbers of a state that is
+    not admissible at all (not ``ok``) are not meaningful (0 where it was not evaluated)."""
+    data, row_of = distinct_stage_data(pt, st, demand, held_modes, neutral_in_traction)
+    return {name: np.take(v, row_of, axis=0) for name, v in data.items()}
+
+
+def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
+                        neutral_in_traction: bool = True) -> tuple[dict, np.ndarray]:
+    """`stage_data` once per distinct interval (wheel speed, torque, length, friction
+    excess and held mode alike): (the arrays per distinct interval, the row of each interval)."""
     key = np.stack([demand.wheel_speed_rad_s, demand.wheel_torque_Nm, demand.dt_s, demand.engine_friction_excess],
                    axis=1)
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
@@ -215,33 +224,37 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
         excess = np.broadcast_to(distinct.engine_friction_excess[:, None], w_e.shape)
         w_in = w_e if mode == "neutral" else input_speed_rad_s(pt, w_w, r)
         offered = _search_rules(pt, st, m, distinct, w_e, w_in)
-        for passing in _passes(st, s, offered):
+        for number, passing in enumerate(_passes(st, s, offered)):
             i, j = np.nonzero(passing)
+            if number > 0:  # cells no other cell's guess starts from: none outside the engine's speed window
+                inside = in_speed_window(pt, mode, w_e[i, j], w_in[i, j])
+                i, j = i[inside], j[inside]
             if i.size == 0:
                 continue
             guess, guess0 = (_guess(out[name], st, s, i, j) for name in ("cvt_torque_in_Nm", "cvt_torque_zero_Nm"))
             c = steady(pt, mode, w_w[i, j], t_w[i, j], r[i, j], w_e[i, j], dt[i, j], tolerance_Nm=SCREEN_TOLERANCE_Nm,
                        cvt_guess_Nm=guess, cvt_guess_zero_Nm=guess0, friction_excess=excess[i, j])
-            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm"):
-                out[f][i, s[j]] = c[f]
-            out["ok"][i, s[j]] = c["static_ok"]
-            out["steady_ok"][i, s[j]] = c["steady_ok"] & (c["category_base"] != 3.0)
-            out["held_ok"][i, s[j]] = c["steady_ok"]
-            out["power_short_base_W"][i, s[j]] = c["power_short_base_W"]
+            cell = i * size + s[j]  # flat index into the [n, S] arrays
+            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm", "power_short_base_W"):
+                np.put(out[f], cell, c[f])
+            np.put(out["ok"], cell, c["static_ok"])
+            np.put(out["steady_ok"], cell, c["steady_ok"] & (c["category_base"] != 3.0))
+            np.put(out["held_ok"], cell, c["steady_ok"])
     if not neutral_in_traction:  # neutral in traction only where nothing engaged is admissible
         neutral = st.mode_of == pt.modes.index("neutral")
         engaged_ok = out["ok"][:, ~neutral].any(axis=1)
         traction = distinct.wheel_torque_Nm > 0
         out["ok"][np.ix_(traction & engaged_ok, neutral)] = False
-    result = {name: v[inverse] for name, v in out.items()}
-    if held_modes is not None:
+    if held_modes is not None:  # a row per distinct interval and held mode
         held = np.asarray(held_modes, dtype=int)
-        allowed = st.mode_of[None, :] == held[:, None]
-        result["ok"] = result["ok"] & allowed
-        result["steady_ok"] = result["steady_ok"] & allowed
-    result["can_go_on"] = np.stack([result["steady_ok"][:, st.of_mode(m)].any(axis=1)
-                                    for m in range(len(pt.modes))], axis=1)
-    return result
+        pairs, inverse = np.unique(np.stack([inverse, held], axis=1), axis=0, return_inverse=True)
+        inverse = np.asarray(inverse).ravel()
+        out = {name: np.take(v, pairs[:, 0], axis=0) for name, v in out.items()}
+        allowed = st.mode_of[None, :] == pairs[:, 1:]
+        out["ok"] = out["ok"] & allowed
+        out["steady_ok"] = out["steady_ok"] & allowed
+    out["can_go_on"] = np.stack([out["steady_ok"][:, st.of_mode(m)].any(axis=1) for m in range(len(pt.modes))], axis=1)
+    return out, inverse
 
 
 def pump_power_table(pt: Powertrain, st: States, demand: WheelDemand, rate_max: float):

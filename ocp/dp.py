@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import os
 import shutil
 import time
 from pathlib import Path
@@ -39,7 +40,7 @@ from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.scratch import scratch_dir
 from models.vehicle import WheelDemand
-from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
+from ocp.candidates import STAGE_FIELDS, States, distinct_stage_data, pump_power_table, states
 from ocp.memory import dp_budget_bytes
 from ocp.settings import OCPSettings
 
@@ -48,6 +49,9 @@ MEMORY_BUDGET_BYTES = 400 * 2 ** 20
 #: intervals of one call of the C sweep: between calls Python runs, so a Ctrl-C ends the
 #: sweep within a fraction of a second (a chunk can take a minute); the same optimum
 KERNEL_BLOCK = 256
+#: threads of the C sweep (the targets of an interval shared among them: the same optimum
+#: whatever the count)
+SWEEP_THREADS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 #: fuel table steps: engine speed (rad/s) and torque (N m)
 TABLE_SPEED_STEP_RAD_S = 0.5
 TABLE_TORQUE_STEP_NM = 0.1
@@ -158,7 +162,7 @@ class _Sweep:
         t0 = time.perf_counter()
         part = self.demand.take(slice(k0, k1))
         held = None if self.held_modes is None else self.held_modes[k0:k1]
-        data = stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
+        data, data["row_of"] = distinct_stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
         data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
         if k0 == 0:  # before the cycle the CVT is where the first interval needs it
             data["band"][0] = self.st.grid_size
@@ -188,21 +192,22 @@ class _Sweep:
         long_, real = ctypes.c_long, ctypes.c_double
         w0, dw, nw, t0, dtq, nt, table = self.table
         states_ = [array(st.mode_of, np.int64), array(st.grid_of, np.int64), array(st.drive_of, np.uint8),
-                   array(st.neutral_of, np.uint8), long_(st.grid_size), array(st.order, np.int64),
-                   array(st.first, np.int64)]
-        rows = [*(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8),  # by interval
-                array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W),
-                array(data["can_go_on"], np.uint8), array(data["band"], np.int64), array(data["pump_power"])]
-        held, table = array(data["held"]), array(table)
+                   array(st.neutral_of, np.uint8), long_(st.grid_size), array(st.order, np.int64)]
         n = len(part.dt_s)
+        distinct = [*(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8)]  # by distinct interval
+        rows = [array(data.get("row_of", np.arange(n)), np.int64),  # by interval
+                array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W)]
+        rows_after = [array(data["band"], np.int64), array(data["pump_power"])]
+        can_go_on, held, table = array(data["can_go_on"], np.uint8), array(data["held"]), array(table)
         for k in range(0, n, KERNEL_BLOCK):  # a block a call: a Ctrl-C is raised between them
             failed = _kernel()(
                 long_(st.size), long_(min(KERNEL_BLOCK, n - k)), long_(self.dwell), long_(len(self.pt.modes)),
-                *(at(a, 0) if isinstance(a, np.ndarray) else a for a in states_), *(at(a, k) for a in rows),
+                *(at(a, 0) if isinstance(a, np.ndarray) else a for a in states_), *(at(a, 0) for a in distinct),
+                *(at(a, k) for a in rows), at(can_go_on, 0), *(at(a, k) for a in rows_after),
                 long_(data["pump_power"].shape[1] - 1), at(held, k),
                 real(self.settings.min_dwell_s), real(self.settings.mode_switch_cost_g),
                 real(w0), real(dw), long_(nw), real(t0), real(dtq), long_(nt), at(table, 0),
-                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k))
+                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k), long_(SWEEP_THREADS))
             if failed == -2:
                 raise MemoryError("dynamic programming: out of memory in the sweep")
             if failed >= 0:
@@ -320,7 +325,7 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
                 back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
                 sweep.run(data, s0, f0, e0, back)
             state[k0:k1], cell = _trace_back(back, cell, dwell)
-            speed[k0:k1] = data["engine_speed_rad_s"][np.arange(k1 - k0), state[k0:k1]]
+            speed[k0:k1] = data["engine_speed_rad_s"][data["row_of"], state[k0:k1]]
     mode_idx = st.mode_of[state]
     return dict(modes=mode_idx, state=state, ratio=st.ratio_of[state], engine_speed_rad_s=speed,
                 cost_g=cost_g, short_J=short_mJ / 1e3, time_s=time.perf_counter() - t_begin,

@@ -61,7 +61,8 @@ def _first_best(group, s, f):
 def sweep(st, data: dict, dwell: int, min_dwell_s: float, switch_g: float, table_spec, short_v: np.ndarray,
           fuel_v: np.ndarray, energy_prev: np.ndarray, back: np.ndarray | None = None) -> int:
     """One chunk of the forward sweep, as ``dp_sweep`` in C, on the chunk's stage data
-    (`ocp.dp._Sweep.data`: candidates, ratio-rate band, pump power, dwell times, demand):
+    (`ocp.dp._Sweep.data`: candidates per distinct interval, ``row_of`` each interval's (all
+    its own where absent), ratio-rate band, pump power, dwell times, demand):
     values ``short_v``/``fuel_v``
     ([S, D]) and ``energy_prev`` updated in place, back pointers into ``back`` ([K, S, D],
     flat index s * D + d of the predecessor, -1 unreached). Returns -1, or the chunk's first
@@ -75,12 +76,14 @@ def sweep(st, data: dict, dwell: int, min_dwell_s: float, switch_g: float, table
     braking = part.wheel_torque_Nm < 0
     B = pump_power.shape[1] - 1
     rule = _rule()
+    row_of = data.get("row_of", np.arange(len(part.dt_s)))
     col = {name: i for i, name in enumerate(RULE_OUTPUTS)}
     for k in range(len(part.dt_s)):
         dt = float(part.dt_s[k])
+        r = row_of[k]  # the interval's row of the stage data
         live = short_v != SHORT_INF                              # [S, D]
         src = order[live[order].any(axis=1)]                     # the live sources, in grid order
-        tgt = np.flatnonzero(data["ok"][k])
+        tgt = np.flatnonzero(data["ok"][r])
         short_n = np.full((S, D), SHORT_INF, dtype=np.int64)
         fuel_n = np.full((S, D), np.inf)
         if back is not None:
@@ -91,47 +94,48 @@ def sweep(st, data: dict, dwell: int, min_dwell_s: float, switch_g: float, table
             jj, ii = np.nonzero(near)
             j, i = tgt[jj], src[ii]
             inputs = {
-                "torque_base_Nm": data["torque_base_Nm"][k, j], "torque_zero_Nm": data["torque_zero_Nm"][k, j],
-                "torque_cap_Nm": data["torque_cap_Nm"][k, j], "torque_floor_Nm": data["torque_floor_Nm"][k, j],
+                "torque_base_Nm": data["torque_base_Nm"][r, j], "torque_zero_Nm": data["torque_zero_Nm"][r, j],
+                "torque_cap_Nm": data["torque_cap_Nm"][r, j], "torque_floor_Nm": data["torque_floor_Nm"][r, j],
                 "energy_prev_J": energy_prev[i],
-                "energy_J": data["energy_J"][k, j], "engine_speed_rad_s": data["engine_speed_rad_s"][k, j],
+                "energy_J": data["energy_J"][r, j], "engine_speed_rad_s": data["engine_speed_rad_s"][r, j],
                 "dt_s": dt,
                 "pump_power_W": np.where(drive[j], pump_power[k, np.minimum(steps[jj, ii], B)], 0.0),
-                "pump_torque_per_W": data["pump_torque_per_W"][k, j], "max_torque_Nm": data["max_torque_Nm"][k, j],
-                "motoring_torque_Nm": data["motoring_torque_Nm"][k, j], "braking": float(braking[k]),
-                "neutral": neutral[j].astype(float), "wheel_power_per_Nm": data["wheel_power_per_Nm"][k, j],
+                "pump_torque_per_W": data["pump_torque_per_W"][r, j], "max_torque_Nm": data["max_torque_Nm"][r, j],
+                "motoring_torque_Nm": data["motoring_torque_Nm"][r, j], "braking": float(braking[k]),
+                "neutral": neutral[j].astype(float), "wheel_power_per_Nm": data["wheel_power_per_Nm"][r, j],
                 "wheel_power_demand_W": float(part.wheel_power_W[k]), "tolerance_Nm": 0.0,
             }
             res = rule(*(inputs[name] for name in RULE_INPUTS))
             admissible = ~(res[col["admissible"]] < 0.5)  # as C reads it (NaN admissible)
             short_W = np.where(admissible, res[col["power_short_W"]], 0.0)
             short_mJ = (short_W * dt * 1000.0 + 0.5).astype(np.int64)  # mJ, rounded (C: the same cast)
-            rows = _table_rows(data["engine_speed_rad_s"][k, tgt], w0, dw, nw)  # per target
-            steady = _table_fuel(rows, data["engine_torque_base_Nm"][k, tgt], t0, dtq, nt, table)[jj]
+            rows = _table_rows(data["engine_speed_rad_s"][r, tgt], w0, dw, nw)  # per target
+            steady = _table_fuel(rows, data["engine_torque_base_Nm"][r, tgt], t0, dtq, nt, table)[jj]
             moved = _table_fuel((rows[0][jj], rows[1][jj]), res[col["engine_torque_Nm"]], t0, dtq, nt, table)
-            fuel = 1e3 * dt * (data["fuel_base_kg_s"][k, j] + (moved - steady))
+            fuel = 1e3 * dt * (data["fuel_base_kg_s"][r, j] + (moved - steady))
             _choose(st, k, j, i, admissible, short_mJ, fuel, short_v, fuel_v, short_n, fuel_n, back, D, held,
-                    min_dwell_s, switch_g, data["can_go_on"])
+                    min_dwell_s, switch_g, data["can_go_on"][r])
         if not (short_n != SHORT_INF).any():
             return k
         _drop_dominated(short_n, fuel_n)
         short_v[...] = short_n
         fuel_v[...] = fuel_n
-        energy_prev[...] = data["energy_J"][k]
+        energy_prev[...] = data["energy_J"][r]
     return -1
 
 
 def _choose(st, k, j, i, admissible, move_s, move_f, short_v, fuel_v, short_n, fuel_n, back, D, held,
             min_dwell_s, switch_g, can_go_on):
     """Every cell (j, d) of the interval: its best predecessor (i, d') among the moves
-    (pairs ``j``, ``i``, grouped by target, sources in grid order within each)."""
+    (pairs ``j``, ``i``, grouped by target, sources in grid order within each);
+    ``can_go_on`` the interval's, per mode."""
     same = st.mode_of[j] == st.mode_of[i]
     sv, fv = short_v[i], fuel_v[i]                                             # [n, D]
     live = sv != SHORT_INF
     # a switch from a cell held d intervals: after the dwell time, saturated, or where the
     # mode it leaves cannot go on
     may_switch = ((np.arange(D) == D - 1)[None, :] | (held[k] >= min_dwell_s - 1e-9)[None, :]
-                  | ~can_go_on[k, st.mode_of[i]][:, None]) & live
+                  | ~can_go_on[st.mode_of[i]][:, None]) & live
     staying = admissible & same
     switching = admissible & ~same
 
