@@ -169,16 +169,17 @@ def _guess(solved: np.ndarray, st: States, s: np.ndarray, i: np.ndarray, j: np.n
     """CVT torques to start cells (i, s[j]) from: linear in the grid index between the
     nearest solved ratio states of the row (launch floors: the launch ratio's)."""
     grid = st.grid_of[s]
-    values = solved[:, s]
     top = int(grid.max())
-    known = np.isfinite(values[:, : top + 1])
-    if not known.any():
+    ratio_states = s[: top + 1]  # the mode's ratio states, in grid order (a slice: no copy)
+    contiguous = ratio_states[-1] - ratio_states[0] == top
+    cols = np.flatnonzero(np.isfinite(solved[:, ratio_states[0]: ratio_states[0] + top + 1] if contiguous
+                                      else solved[:, ratio_states]).any(axis=0))
+    if cols.size == 0:
         return None
     g = grid[j].astype(float)
-    cols = np.flatnonzero(known.any(axis=0))
     left = cols[np.clip(np.searchsorted(cols, grid[j], side="right") - 1, 0, cols.size - 1)]
     right = cols[np.clip(np.searchsorted(cols, grid[j], side="left"), 0, cols.size - 1)]
-    vl, vr = values[i, left], values[i, right]
+    vl, vr = solved[i, s[left]], solved[i, s[right]]
     u = np.where(right != left, (g - left) / np.where(right != left, right - left, 1.0), 0.0)
     guess = np.where(np.isfinite(vl) & np.isfinite(vr), vl + u * (vr - vl), np.where(np.isfinite(vl), vl, vr))
     return guess
@@ -197,7 +198,7 @@ def stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
     history allows: the DP then searches again with it). The numbers of a state that is
     not admissible at all (not ``ok``) are not meaningful (0 where it was not evaluated)."""
     data, row_of = distinct_stage_data(pt, st, demand, held_modes, neutral_in_traction)
-    return {name: np.take(v, row_of, axis=0) for name, v in data.items()}
+    return {name: v[row_of] for name, v in data.items()}
 
 
 def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_modes=None,
@@ -234,12 +235,12 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
             guess, guess0 = (_guess(out[name], st, s, i, j) for name in ("cvt_torque_in_Nm", "cvt_torque_zero_Nm"))
             c = steady(pt, mode, w_w[i, j], t_w[i, j], r[i, j], w_e[i, j], dt[i, j], tolerance_Nm=SCREEN_TOLERANCE_Nm,
                        cvt_guess_Nm=guess, cvt_guess_zero_Nm=guess0, friction_excess=excess[i, j])
-            cell = i * size + s[j]  # flat index into the [n, S] arrays
+            cell = i * size + s[j]  # flat index into the [n, S] arrays (their flat views)
             for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm", "power_short_base_W"):
-                np.put(out[f], cell, c[f])
-            np.put(out["ok"], cell, c["static_ok"])
-            np.put(out["steady_ok"], cell, c["steady_ok"] & (c["category_base"] != 3.0))
-            np.put(out["held_ok"], cell, c["steady_ok"])
+                out[f].reshape(-1)[cell] = c[f]
+            out["ok"].reshape(-1)[cell] = c["static_ok"]
+            out["steady_ok"].reshape(-1)[cell] = c["steady_ok"] & (c["category_base"] != 3.0)
+            out["held_ok"].reshape(-1)[cell] = c["steady_ok"]
     if not neutral_in_traction:  # neutral in traction only where nothing engaged is admissible
         neutral = st.mode_of == pt.modes.index("neutral")
         engaged_ok = out["ok"][:, ~neutral].any(axis=1)
@@ -249,7 +250,7 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
         held = np.asarray(held_modes, dtype=int)
         pairs, inverse = np.unique(np.stack([inverse, held], axis=1), axis=0, return_inverse=True)
         inverse = np.asarray(inverse).ravel()
-        out = {name: np.take(v, pairs[:, 0], axis=0) for name, v in out.items()}
+        out = {name: v[pairs[:, 0]] for name, v in out.items()}
         allowed = st.mode_of[None, :] == pairs[:, 1:]
         out["ok"] = out["ok"] & allowed
         out["steady_ok"] = out["steady_ok"] & allowed

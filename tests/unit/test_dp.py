@@ -102,3 +102,66 @@ def test_where_the_car_cannot_follow_the_dp_misses_the_least_energy():
     assert dp["short_J"] == pytest.approx(short, rel=0.05)
     causal = drive(pt, demand, allow_trace_miss=True)
     assert short <= float((causal.power_short_W * causal.dt_s).sum()) * (1 + 1e-9)
+
+
+@pytest.mark.compiler
+@pytest.mark.parametrize("threads", [2, 3])
+def test_the_sweep_s_threads_change_nothing(threads, monkeypatch):
+    """The C sweep shares each interval's targets among threads: the optimum, its cost and
+    every state are those of one thread, to the bit (switches and the dwell time included)."""
+    from ocp import dp as dp_module
+
+    pt = powertrain("cvpst")
+    demand = wheel_demand(stop_and_go(dt=0.5), pt.vehicle)
+    settings = OCPSettings(min_dwell_s=1.0, mode_switch_cost_g=0.05)
+    monkeypatch.setattr(dp_module, "SWEEP_THREADS", 1)
+    one = solve_dp(pt, demand, settings)
+    monkeypatch.setattr(dp_module, "SWEEP_THREADS", threads)
+    many = solve_dp(pt, demand, settings)
+    assert switches(evaluate_dp(pt, demand, one, settings)) > 0
+    assert np.array_equal(many["state"], one["state"])
+    assert many["cost_g"] == one["cost_g"] and many["short_J"] == one["short_J"]
+
+
+def test_stage_data_of_held_modes_is_the_free_stage_data_masked():
+    """Rows per distinct interval and held mode: the same flags as the stage data of the free
+    search with every other mode's states masked, interval by interval."""
+    pt = powertrain("direct_drive_cvpst")
+    st = states(pt)
+    demand = wheel_demand(stop_and_go(), pt.vehicle)
+    free = stage_data(pt, st, demand)
+    held = np.where(np.arange(len(demand.dt_s)) % 7 < 3, 0, pt.modes.index("neutral"))
+    data = stage_data(pt, st, demand, held_modes=held)
+    allowed = st.mode_of[None, :] == held[:, None]
+    assert np.array_equal(data["ok"], free["ok"] & allowed)
+    assert np.array_equal(data["steady_ok"], free["steady_ok"] & allowed)
+    assert np.array_equal(data["held_ok"], free["held_ok"])
+    for m in range(len(pt.modes)):
+        assert np.array_equal(data["can_go_on"][:, m], (free["steady_ok"] & allowed)[:, st.mode_of == m].any(axis=1))
+    for name in ("fuel_base_kg_s", "engine_speed_rad_s", "torque_base_Nm"):
+        assert np.array_equal(data[name][data["ok"]], free[name][data["ok"]])
+
+
+def test_cells_outside_the_speed_window_are_never_admissible():
+    """The stage data does not solve the cells outside the engine's speed window (those no
+    other cell's guess starts from): solved anyway, none of them passes the static checks."""
+    from models.candidate import in_speed_window, steady
+    from models.powertrain import input_speed_rad_s
+    from ocp.candidates import _mode_cells, _passes, _search_rules
+
+    pt = powertrain("shaft_cvt")
+    st = states(pt)
+    v = np.r_[np.linspace(0, 130, 14), np.full(4, 130.0), np.linspace(130, 0, 14)]  # up to overspeed at high ratios
+    demand = wheel_demand(DriveCycle.from_kmh("fast", np.arange(v.size, dtype=float), v), pt.vehicle)
+    m = pt.modes.index(pt.drive_mode)
+    s, w_w, r, w_e = _mode_cells(pt, st, m, demand)
+    w_in = input_speed_rad_s(pt, w_w, r)
+    fine = _passes(st, s, _search_rules(pt, st, m, demand, w_e, w_in))[-1]
+    i, j = np.nonzero(fine)
+    outside = ~in_speed_window(pt, pt.drive_mode, w_e[i, j], w_in[i, j])
+    i, j = i[outside], j[outside]
+    assert i.size > 100
+    t_w = demand.wheel_torque_Nm[i]
+    c = steady(pt, pt.drive_mode, w_w[i, j], t_w, r[i, j], w_e[i, j], demand.dt_s[i])
+    assert not c["static_ok"].any()
+    assert not stage_data(pt, st, demand)["ok"][i, s[j]].any()
