@@ -120,7 +120,8 @@ def states(pt: Powertrain, ratio_step: float = 0.01, launch_floor_step_rad_s: fl
 
 
 def _mode_cells(pt: Powertrain, st: States, m: int, demand: WheelDemand):
-    """(mode's states, per-cell inputs) for all intervals x the mode's states."""
+    """(mode's states, per-cell inputs: wheel speed, ratio, engine speed, input speed) for all
+    intervals x the mode's states."""
     mode = pt.modes[m]
     s = st.of_mode(m)
     n = len(demand.dt_s)
@@ -129,9 +130,10 @@ def _mode_cells(pt: Powertrain, st: States, m: int, demand: WheelDemand):
     r = np.broadcast_to(st.ratio_of[s][None, :], shape)
     floor = np.broadcast_to(st.floor_of[s][None, :], shape)
     if mode == "neutral":
-        return s, w_w, r, floor.copy()
+        w_e = floor.copy()
+        return s, w_w, r, w_e, w_e
     w_in = input_speed_rad_s(pt, w_w, r)
-    return s, w_w, r, engine_speed_rad_s(pt, mode, w_in, floor)
+    return s, w_w, r, engine_speed_rad_s(pt, mode, w_in, floor), w_in
 
 
 def _search_rules(pt: Powertrain, st: States, m: int, demand: WheelDemand, w_e, w_in) -> np.ndarray:
@@ -219,11 +221,10 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
     out["held_ok"] = np.zeros((n, size), dtype=bool)
     out["power_short_base_W"] = np.zeros((n, size))
     for m, mode in enumerate(pt.modes):
-        s, w_w, r, w_e = _mode_cells(pt, st, m, distinct)
+        s, w_w, r, w_e, w_in = _mode_cells(pt, st, m, distinct)
         t_w = np.broadcast_to(distinct.wheel_torque_Nm[:, None], w_e.shape)
         dt = np.broadcast_to(distinct.dt_s[:, None], w_e.shape)
         excess = np.broadcast_to(distinct.engine_friction_excess[:, None], w_e.shape)
-        w_in = w_e if mode == "neutral" else input_speed_rad_s(pt, w_w, r)
         offered = _search_rules(pt, st, m, distinct, w_e, w_in)
         for number, passing in enumerate(_passes(st, s, offered)):
             i, j = np.nonzero(passing)

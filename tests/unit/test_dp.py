@@ -146,7 +146,6 @@ def test_cells_outside_the_speed_window_are_never_admissible():
     """The stage data does not solve the cells outside the engine's speed window (those no
     other cell's guess starts from): solved anyway, none of them passes the static checks."""
     from models.candidate import in_speed_window, steady
-    from models.powertrain import input_speed_rad_s
     from ocp.candidates import _mode_cells, _passes, _search_rules
 
     pt = powertrain("shaft_cvt")
@@ -154,8 +153,7 @@ def test_cells_outside_the_speed_window_are_never_admissible():
     v = np.r_[np.linspace(0, 130, 14), np.full(4, 130.0), np.linspace(130, 0, 14)]  # up to overspeed at high ratios
     demand = wheel_demand(DriveCycle.from_kmh("fast", np.arange(v.size, dtype=float), v), pt.vehicle)
     m = pt.modes.index(pt.drive_mode)
-    s, w_w, r, w_e = _mode_cells(pt, st, m, demand)
-    w_in = input_speed_rad_s(pt, w_w, r)
+    s, w_w, r, w_e, w_in = _mode_cells(pt, st, m, demand)
     fine = _passes(st, s, _search_rules(pt, st, m, demand, w_e, w_in))[-1]
     i, j = np.nonzero(fine)
     outside = ~in_speed_window(pt, pt.drive_mode, w_e[i, j], w_in[i, j])
