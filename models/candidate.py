@@ -80,7 +80,8 @@ def _static_function(pt: Powertrain, mode: str, names: tuple = STATIC_CONSTRAINT
         parked_ratio=pt.ratio_range("neutral")[0])
     margins = [ca.fmin(c[n].expression - c[n].lower, c[n].upper - c[n].expression) if n in c else ca.SX(ca.inf)
                for n in names]
-    return compiled(ca.Function("static_margins" if names == STATIC_CONSTRAINTS else "speed_margins", [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
+    name = "static_margins" if names == STATIC_CONSTRAINTS else "speed_margins"
+    return compiled(ca.Function(name, [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
         ca.vertcat(*margins)[i], ca.inf) for i in range(len(margins))]), background=True)
 
 

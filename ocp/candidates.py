@@ -31,7 +31,8 @@ from models.candidate import SCREEN_TOLERANCE_Nm, engine_speed_rad_s, in_speed_w
 from models.powertrain import DRIVE_MODES, Powertrain, input_speed_rad_s, ratio_grid
 from models.vehicle import WheelDemand
 
-__all__ = ["States", "states", "stage_data", "distinct_stage_data", "pump_power_table", "serves_in_full", "STAGE_FIELDS"]
+__all__ = ["States", "states", "stage_data", "distinct_stage_data", "pump_power_table", "serves_in_full",
+           "STAGE_FIELDS"]
 
 #: the per-interval, per-state arrays of `stage_data` that the DP's sweep reads
 STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque_floor_Nm", "energy_J", "engine_speed_rad_s",

@@ -162,7 +162,8 @@ class _Sweep:
         t0 = time.perf_counter()
         part = self.demand.take(slice(k0, k1))
         held = None if self.held_modes is None else self.held_modes[k0:k1]
-        data, data["row_of"] = distinct_stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
+        data, row_of = distinct_stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
+        data["row_of"] = row_of  # the sweeps read each interval's row: no copy per interval
         data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
         if k0 == 0:  # before the cycle the CVT is where the first interval needs it
             data["band"][0] = self.st.grid_size
