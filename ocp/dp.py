@@ -52,6 +52,9 @@ KERNEL_BLOCK = 256
 #: threads of the C sweep (the targets of an interval shared among them: the same optimum
 #: whatever the count)
 SWEEP_THREADS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+#: fewer intervals in a call of the sweep (a receding horizon's window): one thread (starting
+#: one costs more than it saves)
+THREADED_INTERVALS = 64
 #: fuel table steps: engine speed (rad/s) and torque (N m)
 TABLE_SPEED_STEP_RAD_S = 0.5
 TABLE_TORQUE_STEP_NM = 0.1
@@ -208,7 +211,8 @@ class _Sweep:
                 long_(data["pump_power"].shape[1] - 1), at(held, k),
                 real(self.settings.min_dwell_s), real(self.settings.mode_switch_cost_g),
                 real(w0), real(dw), long_(nw), real(t0), real(dtq), long_(nt), at(table, 0),
-                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k), long_(SWEEP_THREADS))
+                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k),
+                long_(SWEEP_THREADS if min(KERNEL_BLOCK, n - k) >= THREADED_INTERVALS else 1))
             if failed == -2:
                 raise MemoryError("dynamic programming: out of memory in the sweep")
             if failed >= 0:

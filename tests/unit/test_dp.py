@@ -114,6 +114,7 @@ def test_the_sweep_s_threads_change_nothing(threads, monkeypatch):
     pt = powertrain("cvpst")
     demand = wheel_demand(stop_and_go(dt=0.5), pt.vehicle)
     settings = OCPSettings(min_dwell_s=1.0, mode_switch_cost_g=0.05)
+    assert len(demand.dt_s) >= dp_module.THREADED_INTERVALS  # a call long enough to share
     monkeypatch.setattr(dp_module, "SWEEP_THREADS", 1)
     one = solve_dp(pt, demand, settings)
     monkeypatch.setattr(dp_module, "SWEEP_THREADS", threads)
