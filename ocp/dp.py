@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import os
 import shutil
 import time
 from pathlib import Path
@@ -39,7 +40,7 @@ from models.constraints import RULE_INPUTS, RULE_OUTPUTS, engine_rule_c_source
 from models.powertrain import Powertrain, fuel_rate_kg_s
 from models.scratch import scratch_dir
 from models.vehicle import WheelDemand
-from ocp.candidates import STAGE_FIELDS, States, pump_power_table, stage_data, states
+from ocp.candidates import STAGE_FIELDS, States, distinct_stage_data, pump_power_table, states
 from ocp.memory import dp_budget_bytes
 from ocp.settings import OCPSettings
 
@@ -48,6 +49,12 @@ MEMORY_BUDGET_BYTES = 400 * 2 ** 20
 #: intervals of one call of the C sweep: between calls Python runs, so a Ctrl-C ends the
 #: sweep within a fraction of a second (a chunk can take a minute); the same optimum
 KERNEL_BLOCK = 256
+#: threads of the C sweep (the targets of an interval shared among them: the same optimum
+#: whatever the count)
+SWEEP_THREADS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+#: fewer intervals in a call of the sweep (a receding horizon's window): one thread (starting
+#: one costs more than it saves)
+THREADED_INTERVALS = 64
 #: fuel table steps: engine speed (rad/s) and torque (N m)
 TABLE_SPEED_STEP_RAD_S = 0.5
 TABLE_TORQUE_STEP_NM = 0.1
@@ -62,19 +69,38 @@ class NoAdmissibleState(ValueError):
         self.interval = interval
 
 
+#: before the rule's generated C: the rule a static inline function of this library (so
+#: that the compiler inlines it into the sweep's loop; an exported function could be
+#: interposed), and C99 fmax/fmin inline, as glibc computes them (the other argument
+#: where one is NaN, else x > y ? x : y, resp. x < y ? x : y: the same numbers, signed
+#: zeros included, without two calls per move)
+_INLINE_MINMAX = """#define CASADI_SYMBOL_EXPORT static inline
+#include <math.h>
+static inline double dp_fmax(double x, double y) { return isnan(x) ? y : isnan(y) ? x : x > y ? x : y; }
+static inline double dp_fmin(double x, double y) { return isnan(x) ? y : isnan(y) ? x : x < y ? x : y; }
+#define fmax dp_fmax
+#define fmin dp_fmin
+"""
+
+
+def _static_minmax(source: str) -> str:
+    """The generated C with its helpers ``casadi_fmax``/``casadi_fmin`` static inline."""
+    for name in ("casadi_fmax", "casadi_fmin"):
+        source = source.replace(f"\ncasadi_real {name}(", f"\nstatic inline casadi_real {name}(")
+    return source
+
+
 @functools.cache
 def _kernel():
     """The sweep (``dp_sweep.c`` after the rule's generated C), compiled once; its
     arguments are passed by `_Sweep.run` in the order of the C signature. None where it
     cannot be compiled (no C compiler): the sweep is then its NumPy twin (`ocp.dp_numpy`),
     after one warning."""
-    # the generated rule as a static inline function of this library (so that the compiler
-    # inlines it into the sweep's loop; an exported function could be interposed), and the
-    # positions of its arguments by name
+    # the generated rule (`_INLINE_MINMAX`) and the positions of its arguments by name
     names = [f"#define RULE_{name.upper()} {i}" for i, name in enumerate(RULE_INPUTS)]
     names += [f"#define RULE_OUT_{name.upper()} {i}" for i, name in enumerate(RULE_OUTPUTS)]
     names += [f"#define RULE_N_IN {len(RULE_INPUTS)}", f"#define RULE_N_OUT {len(RULE_OUTPUTS)}"]
-    source = ("#define CASADI_SYMBOL_EXPORT static inline\n" + engine_rule_c_source() + "\n" + "\n".join(names)
+    source = (_INLINE_MINMAX + _static_minmax(engine_rule_c_source()) + "\n" + "\n".join(names)
               + "\n" + Path(__file__).with_name("dp_sweep.c").read_text())
     try:
         sweep = ctypes.CDLL(str(library("dp_sweep", source.encode()))).dp_sweep
@@ -139,7 +165,8 @@ class _Sweep:
         t0 = time.perf_counter()
         part = self.demand.take(slice(k0, k1))
         held = None if self.held_modes is None else self.held_modes[k0:k1]
-        data = stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
+        data, row_of = distinct_stage_data(self.pt, self.st, part, held, self.neutral_in_traction)
+        data["row_of"] = row_of  # the sweeps read each interval's row: no copy per interval
         data["band"], data["pump_power"] = pump_power_table(self.pt, self.st, part, self.rate_max)
         if k0 == 0:  # before the cycle the CVT is where the first interval needs it
             data["band"][0] = self.st.grid_size
@@ -169,21 +196,23 @@ class _Sweep:
         long_, real = ctypes.c_long, ctypes.c_double
         w0, dw, nw, t0, dtq, nt, table = self.table
         states_ = [array(st.mode_of, np.int64), array(st.grid_of, np.int64), array(st.drive_of, np.uint8),
-                   array(st.neutral_of, np.uint8), long_(st.grid_size), array(st.order, np.int64),
-                   array(st.first, np.int64)]
-        rows = [*(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8),  # by interval
-                array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W),
-                array(data["can_go_on"], np.uint8), array(data["band"], np.int64), array(data["pump_power"])]
-        held, table = array(data["held"]), array(table)
+                   array(st.neutral_of, np.uint8), long_(st.grid_size), array(st.order, np.int64)]
         n = len(part.dt_s)
+        distinct = [*(array(data[f]) for f in STAGE_FIELDS), array(data["ok"], np.uint8)]  # by distinct interval
+        rows = [array(data.get("row_of", np.arange(n)), np.int64),  # by interval
+                array(part.dt_s), array(part.wheel_torque_Nm < 0, np.uint8), array(part.wheel_power_W)]
+        rows_after = [array(data["band"], np.int64), array(data["pump_power"])]
+        can_go_on, held, table = array(data["can_go_on"], np.uint8), array(data["held"]), array(table)
         for k in range(0, n, KERNEL_BLOCK):  # a block a call: a Ctrl-C is raised between them
             failed = _kernel()(
                 long_(st.size), long_(min(KERNEL_BLOCK, n - k)), long_(self.dwell), long_(len(self.pt.modes)),
-                *(at(a, 0) if isinstance(a, np.ndarray) else a for a in states_), *(at(a, k) for a in rows),
+                *(at(a, 0) if isinstance(a, np.ndarray) else a for a in states_), *(at(a, 0) for a in distinct),
+                *(at(a, k) for a in rows), at(can_go_on, 0), *(at(a, k) for a in rows_after),
                 long_(data["pump_power"].shape[1] - 1), at(held, k),
                 real(self.settings.min_dwell_s), real(self.settings.mode_switch_cost_g),
                 real(w0), real(dw), long_(nw), real(t0), real(dtq), long_(nt), at(table, 0),
-                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k))
+                at(short_v, 0), at(fuel_v, 0), at(energy_prev, 0), at(back, k),
+                long_(SWEEP_THREADS if min(KERNEL_BLOCK, n - k) >= THREADED_INTERVALS else 1))
             if failed == -2:
                 raise MemoryError("dynamic programming: out of memory in the sweep")
             if failed >= 0:
@@ -301,7 +330,7 @@ def _solve_dp(pt: Powertrain, demand: WheelDemand, settings: OCPSettings, ratio_
                 back = np.empty((k1 - k0, st.size, dwell), dtype=np.int32)
                 sweep.run(data, s0, f0, e0, back)
             state[k0:k1], cell = _trace_back(back, cell, dwell)
-            speed[k0:k1] = data["engine_speed_rad_s"][np.arange(k1 - k0), state[k0:k1]]
+            speed[k0:k1] = data["engine_speed_rad_s"][data["row_of"], state[k0:k1]]
     mode_idx = st.mode_of[state]
     return dict(modes=mode_idx, state=state, ratio=st.ratio_of[state], engine_speed_rad_s=speed,
                 cost_g=cost_g, short_J=short_mJ / 1e3, time_s=time.perf_counter() - t_begin,
