@@ -73,22 +73,23 @@ HP_W = 745.6999
 CLI = "import sys; from cvpst.cli import main; sys.exit(main())"
 
 
-def fit_drag(a_N: float, b_N_s_m: float, c_N_s2_m2: float, mass_kg: float, frontal_area_m2: float):
-    """(drag_coef, wheel_rr_coef): least squares of m g c_rr + rho/2 c_d A_f v^2 to A + B v + C v^2
-    over `FIT_SPEEDS_M_S` (module docstring)."""
-    v = FIT_SPEEDS_M_S
-    (force_rr, quadratic), *_ = np.linalg.lstsq(np.column_stack([np.ones_like(v), v ** 2]),
-                                                a_N + b_N_s_m * v + c_N_s2_m2 * v ** 2, rcond=None)
-    return quadratic / (0.5 * AIR_DENSITY_KG_M3 * frontal_area_m2), force_rr / (mass_kg * GRAVITY_M_S2)
+def fit_drag(record: dict, frontal_area_m2: float):
+    """(drag_coef, wheel_rr_coef, rms_N): least squares of m g c_rr + rho/2 c_d A_f v^2 to the
+    record's A + B v + C v^2 over `FIT_SPEEDS_M_S` (module docstring), and the fit's RMS error."""
+    v, mass = FIT_SPEEDS_M_S, float(record["etw_lb"]) * LB_KG
+    target = (float(record["a_lbf"]) * LBF_N + float(record["b_lbf_per_mph"]) * LBF_N / MPH_M_S * v
+              + float(record["c_lbf_per_mph2"]) * LBF_N / MPH_M_S ** 2 * v ** 2)
+    basis = np.column_stack([np.ones_like(v), v ** 2])
+    coef, *_ = np.linalg.lstsq(basis, target, rcond=None)
+    rms = float(np.sqrt(np.mean((basis @ coef - target) ** 2)))
+    return (coef[1] / (0.5 * AIR_DENSITY_KG_M3 * frontal_area_m2), coef[0] / (mass * GRAVITY_M_S2), rms)
 
 
 def fastsim_vehicle(fsim, template: dict, record: dict):
     """FASTSim's template set to the record (module docstring): a `fastsim.Vehicle`."""
     d = copy.deepcopy(template)
     mass = float(record["etw_lb"]) * LB_KG
-    drag, rr = fit_drag(float(record["a_lbf"]) * LBF_N, float(record["b_lbf_per_mph"]) * LBF_N / MPH_M_S,
-                        float(record["c_lbf_per_mph2"]) * LBF_N / MPH_M_S ** 2, mass,
-                        d["chassis"]["frontal_area_square_meters"])
+    drag, rr, _ = fit_drag(record, d["chassis"]["frontal_area_square_meters"])
     fc = d["pt_type"]["Conv"]["fc"]
     power = float(record["rated_hp"]) * HP_W
     fc["pwr_out_max_init_watts"] *= power / fc["pwr_out_max_watts"]
@@ -99,8 +100,9 @@ def fastsim_vehicle(fsim, template: dict, record: dict):
     return fsim.Vehicle.from_dict(d)
 
 
-def fastsim_co2_g_per_mi(sim, cycle) -> float:
-    """CO2 per mile of a FASTSim run from its history, the FTP's bags weighted as cvpst does."""
+def fastsim_co2_g_per_mi(sim, cycle) -> tuple[float, bool]:
+    """CO2 per mile of a FASTSim run from its history, the FTP's bags weighted as cvpst does;
+    whether it followed the whole trace."""
     import pandas as pd
 
     out = sim.to_dict()
@@ -113,7 +115,8 @@ def fastsim_co2_g_per_mi(sim, cycle) -> float:
     frame = pd.DataFrame(frame)
     phases = phase_figures(frame, cycle.metadata.get("phases") or [["all", t[0], t[-1] + 1.0]])
     fuel_kg, km = energy[-1] / FASTSIM_FUEL_J_KG, dist[-1] / 1e3
-    return us_figures(fuel_kg, km, phases, cycle.metadata.get("weights"))["co2_g_per_mi"]
+    return (us_figures(fuel_kg, km, phases, cycle.metadata.get("weights"))["co2_g_per_mi"],
+            bool(out["veh"]["state"]["cyc_met_overall"]))
 
 
 def fastsim_cycle(fsim, cycle):
@@ -167,14 +170,17 @@ def drive_all(items, repeats: int, fsim, simulate):
                 t_ours, sol = timed(lambda: simulate(cycle, "shaft_cvt", vehicle=spec, allow_trace_miss=True))
                 build.append(t_build), run.append(t_run), ours.append(t_ours)
             tests = item.ftp if name == "ftp75" else item.hwfe
+            drag, rr, rms = fit_drag(r, template["chassis"]["frontal_area_square_meters"])
+            fs_co2, fs_met = fastsim_co2_g_per_mi(sim, cycle)
             row = {"vehicle_id": item.vehicle_id, "config": item.config, "make": r["make"], "model": r["model"],
                    "cycle": name, "fastsim_build_s": statistics.median(build), "fastsim_run_s": statistics.median(run),
                    "fastsim_s": statistics.median(b + u for b, u in zip(build, run)),
                    "cvpst_spec_s": statistics.median(t for t, _ in spec_s), "cvpst_first_s": first_s,
                    "cvpst_s": statistics.median(ours), "cvpst_min_s": min(ours), "cvpst_max_s": max(ours),
                    "measured_co2_g_per_mi": measured(tests), "cvpst_co2_g_per_mi": sol.summary["co2_g_per_mi"],
-                   "fastsim_co2_g_per_mi": fastsim_co2_g_per_mi(sim, cycle),
-                   "cvpst_trace_miss_count": sol.summary["trace_miss"]["count"]}
+                   "fastsim_co2_g_per_mi": fs_co2, "cvpst_trace_miss_count": sol.summary["trace_miss"]["count"],
+                   "fastsim_trace_met": fs_met, "fastsim_drag_coef": drag, "fastsim_wheel_rr_coef": rr,
+                   "road_load_fit_rms_N": rms}
             row["ratio"] = row["cvpst_s"] / row["fastsim_s"]
             rows.append(row)
         print(f"  {k}/{len(items)} {r['make']} {r['model']}: " + ", ".join(
@@ -268,7 +274,8 @@ def main(argv=None) -> int:
               f"| {spread(col('cvpst_s'))} | {spread(col('cvpst_first_s'))} | {spread(col('ratio'), 1, 0)} |")
     print("\nCO2 over the measured, orientation only (both warm; the certification's FTP starts cold): "
           "median (10th-90th percentile)")
-    print("| cycle | cvpst predicted / measured | FASTSim template / measured | cars cvpst missed the trace |")
+    print("| cycle | cvpst predicted / measured | FASTSim template / measured | cars that missed the trace: cvpst "
+          "/ FASTSim |")
     print("|---|---:|---:|---:|")
     for name in CYCLES:
         m = [r for r in rows if r["cycle"] == name]
@@ -278,8 +285,12 @@ def main(argv=None) -> int:
             m_txt = f"{np.median(q):.3f} ({np.percentile(q, 10):.3f}-{np.percentile(q, 90):.3f})"
             if key == "cvpst":
                 ours = m_txt
-        print(f"| {name} | {ours} | {m_txt} | {sum(r['cvpst_trace_miss_count'] > 0 for r in m)} |")
-    print(f"\n(the drives took {drive_s:.0f} s)")
+        print(f"| {name} | {ours} | {m_txt} | {sum(r['cvpst_trace_miss_count'] > 0 for r in m)} / "
+              f"{sum(not r['fastsim_trace_met'] for r in m)} |")
+    fits = [r for r in rows if r["cycle"] == CYCLES[0]]
+    print(f"\nFASTSim's road load from A, B, C: drag_coef {spread([r['fastsim_drag_coef'] for r in fits])}, "
+          f"wheel_rr_coef {spread([r['fastsim_wheel_rr_coef'] for r in fits], digits=4)}, the fit's RMS error "
+          f"{spread([r['road_load_fit_rms_N'] for r in fits], digits=1)} N over 0-70 mph (the drives took {drive_s:.0f} s)")
     print(f"\nWhole processes, {a.startup_runs} runs each after one not counted: median (min-max) seconds")
     print("| command | wall s | CPU s (user + sys) |")
     print("|---|---:|---:|")
