@@ -26,7 +26,7 @@ A + B v + C v^2 over 0-70 mph (the speeds of FASTSim 2's helper's coast-down), w
 template's frontal area and FASTSim's air density 1.2 kg/m^3. The trace miss allowed
 (``trace_miss_opts = "Allow"``).
 
-Timed per car and cycle, in this warm process (one drive of each cycle by each first, not
+Timed (wall, and the process's CPU time) per car and cycle, in this warm process (one drive of each cycle by each first, not
 counted): FASTSim's build (the template's copy set to the record, the fit, `Vehicle`,
 `SimDrive`) and run; cvpst's description from the record and its `simulate`; each
 ``--repeats`` times, in turn, the median kept. cvpst's first drive of each car is kept apart
@@ -132,9 +132,10 @@ def sim_params(fsim):
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(wall s, CPU s of this process, fn())."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def measured(tests) -> float:
@@ -155,20 +156,22 @@ def drive_all(items, repeats: int, fsim, simulate):
     for k, item in enumerate(items, start=1):
         r = item.rows[0]
         try:
-            spec_s = [timed(lambda: spec_from_record(list(item.rows), LIST.name, str(LIST))) for _ in range(repeats)]
+            spec_s = [timed(lambda: spec_from_record(list(item.rows), LIST.name, str(LIST)))[::2] for _ in range(repeats)]
         except Exception as exc:  # noqa: BLE001 - a car cvpst cannot describe is left out, said below
             print(f"  left out {r['vehicle_id']}/{r['config']}: {exc}".splitlines()[0], file=sys.stderr)
             continue
         spec = spec_s[0][1]
         for name in CYCLES:
             cycle, fs_cycle = cycles[name], fs_cycles[name]
-            first_s, _ = timed(lambda: simulate(cycle, "shaft_cvt", vehicle=spec, allow_trace_miss=True))
-            build, run, ours = [], [], []
+            first_s, _, _ = timed(lambda: simulate(cycle, "shaft_cvt", vehicle=spec, allow_trace_miss=True))
+            build, run, ours, theirs_cpu, ours_cpu = [], [], [], [], []
             for _ in range(repeats):
-                t_build, sim = timed(lambda: fsim.SimDrive(fastsim_vehicle(fsim, template, r), fs_cycle, params))
-                t_run, _ = timed(sim.run)
-                t_ours, sol = timed(lambda: simulate(cycle, "shaft_cvt", vehicle=spec, allow_trace_miss=True))
+                t_build, c_build, sim = timed(lambda: fsim.SimDrive(fastsim_vehicle(fsim, template, r), fs_cycle,
+                                                                    params))
+                t_run, c_run, _ = timed(sim.run)
+                t_ours, c_ours, sol = timed(lambda: simulate(cycle, "shaft_cvt", vehicle=spec, allow_trace_miss=True))
                 build.append(t_build), run.append(t_run), ours.append(t_ours)
+                theirs_cpu.append(c_build + c_run), ours_cpu.append(c_ours)
             tests = item.ftp if name == "ftp75" else item.hwfe
             drag, rr, rms = fit_drag(r, template["chassis"]["frontal_area_square_meters"])
             fs_co2, fs_met = fastsim_co2_g_per_mi(sim, cycle)
@@ -177,11 +180,13 @@ def drive_all(items, repeats: int, fsim, simulate):
                    "fastsim_s": statistics.median(b + u for b, u in zip(build, run)),
                    "cvpst_spec_s": statistics.median(t for t, _ in spec_s), "cvpst_first_s": first_s,
                    "cvpst_s": statistics.median(ours), "cvpst_min_s": min(ours), "cvpst_max_s": max(ours),
+                   "fastsim_cpu_s": statistics.median(theirs_cpu), "cvpst_cpu_s": statistics.median(ours_cpu),
                    "measured_co2_g_per_mi": measured(tests), "cvpst_co2_g_per_mi": sol.summary["co2_g_per_mi"],
                    "fastsim_co2_g_per_mi": fs_co2, "cvpst_trace_miss_count": sol.summary["trace_miss"]["count"],
                    "fastsim_trace_met": fs_met, "fastsim_drag_coef": drag, "fastsim_wheel_rr_coef": rr,
                    "road_load_fit_rms_N": rms}
             row["ratio"] = row["cvpst_s"] / row["fastsim_s"]
+            row["ratio_cpu"] = row["cvpst_cpu_s"] / row["fastsim_cpu_s"]
             rows.append(row)
         print(f"  {k}/{len(items)} {r['make']} {r['model']}: " + ", ".join(
             f"{x['cycle']} cvpst {x['cvpst_s']:.3f} s FASTSim {x['fastsim_s'] * 1e3:.1f} ms" for x in rows[-2:]),
@@ -262,16 +267,18 @@ def main(argv=None) -> int:
             w = csv.DictWriter(handle, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
-    print(f"\nOne drive, warm process: median (min-max) over the cars of each car's median of {a.repeats}")
+    print(f"\nOne drive, warm process, wall time (the last column CPU time of the process): median (min-max) over "
+          f"the cars of each car's median of {a.repeats}")
     print("| cycle | cars | FASTSim build ms | FASTSim run ms | FASTSim build+run ms | cvpst description ms "
-          "| cvpst simulate s | cvpst first drive of a car s | cvpst / FASTSim |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| cvpst simulate s | cvpst first drive of a car s | cvpst / FASTSim | the same in CPU time |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name in CYCLES:
         m = [r for r in rows if r["cycle"] == name]
         col = lambda key: [r[key] for r in m]  # noqa: E731
         print(f"| {name} | {len(m)} | {spread(col('fastsim_build_s'), 1e3, 2)} | {spread(col('fastsim_run_s'), 1e3, 1)} "
               f"| {spread(col('fastsim_s'), 1e3, 1)} | {spread(col('cvpst_spec_s'), 1e3, 1)} "
-              f"| {spread(col('cvpst_s'))} | {spread(col('cvpst_first_s'))} | {spread(col('ratio'), 1, 0)} |")
+              f"| {spread(col('cvpst_s'))} | {spread(col('cvpst_first_s'))} | {spread(col('ratio'), 1, 0)} "
+              f"| {spread(col('ratio_cpu'), 1, 0)} |")
     print("\nCO2 over the measured, orientation only (both warm; the certification's FTP starts cold): "
           "median (10th-90th percentile)")
     print("| cycle | cvpst predicted / measured | FASTSim template / measured | cars that missed the trace: cvpst "
