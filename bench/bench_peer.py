@@ -26,8 +26,8 @@ A + B v + C v^2 over 0-70 mph (the speeds of FASTSim 2's helper's coast-down), w
 template's frontal area and FASTSim's air density 1.2 kg/m^3. The trace miss allowed
 (``trace_miss_opts = "Allow"``).
 
-Timed (wall, and the process's CPU time) per car and cycle, in this warm process (one drive of each cycle by each first, not
-counted): FASTSim's build (the template's copy set to the record, the fit, `Vehicle`,
+Timed (wall, and the process's CPU time) per car and cycle, in this warm process (one drive
+of each cycle by each first, not counted): FASTSim's build (the template's copy set to the record, the fit, `Vehicle`,
 `SimDrive`) and run; cvpst's description from the record and its `simulate`; each
 ``--repeats`` times, in turn, the median kept. cvpst's first drive of each car is kept apart
 (`simulate` then builds what it caches per car). Then, as whole processes (``--startup-runs``
@@ -156,7 +156,8 @@ def drive_all(items, repeats: int, fsim, simulate):
     for k, item in enumerate(items, start=1):
         r = item.rows[0]
         try:
-            spec_s = [timed(lambda: spec_from_record(list(item.rows), LIST.name, str(LIST)))[::2] for _ in range(repeats)]
+            spec_s = [timed(lambda: spec_from_record(list(item.rows), LIST.name, str(LIST)))[::2]
+                      for _ in range(repeats)]
         except Exception as exc:  # noqa: BLE001 - a car cvpst cannot describe is left out, said below
             print(f"  left out {r['vehicle_id']}/{r['config']}: {exc}".splitlines()[0], file=sys.stderr)
             continue
@@ -275,7 +276,8 @@ def main(argv=None) -> int:
     for name in CYCLES:
         m = [r for r in rows if r["cycle"] == name]
         col = lambda key: [r[key] for r in m]  # noqa: E731
-        print(f"| {name} | {len(m)} | {spread(col('fastsim_build_s'), 1e3, 2)} | {spread(col('fastsim_run_s'), 1e3, 1)} "
+        print(f"| {name} | {len(m)} | {spread(col('fastsim_build_s'), 1e3, 2)} "
+              f"| {spread(col('fastsim_run_s'), 1e3, 1)} "
               f"| {spread(col('fastsim_s'), 1e3, 1)} | {spread(col('cvpst_spec_s'), 1e3, 1)} "
               f"| {spread(col('cvpst_s'))} | {spread(col('cvpst_first_s'))} | {spread(col('ratio'), 1, 0)} "
               f"| {spread(col('ratio_cpu'), 1, 0)} |")
@@ -297,7 +299,8 @@ def main(argv=None) -> int:
     fits = [r for r in rows if r["cycle"] == CYCLES[0]]
     print(f"\nFASTSim's road load from A, B, C: drag_coef {spread([r['fastsim_drag_coef'] for r in fits])}, "
           f"wheel_rr_coef {spread([r['fastsim_wheel_rr_coef'] for r in fits], digits=4)}, the fit's RMS error "
-          f"{spread([r['road_load_fit_rms_N'] for r in fits], digits=1)} N over 0-70 mph (the drives took {drive_s:.0f} s)")
+          f"{spread([r['road_load_fit_rms_N'] for r in fits], digits=1)} N over 0-70 mph "
+          f"(the drives took {drive_s:.0f} s)")
     print(f"\nWhole processes, {a.startup_runs} runs each after one not counted: median (min-max) seconds")
     print("| command | wall s | CPU s (user + sys) |")
     print("|---|---:|---:|")
