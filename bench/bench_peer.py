@@ -56,12 +56,12 @@ import numpy as np
 
 import drive_cycles
 from cvpst.certification import configurations
-from models.vehicle_file.epa import spec_from_record
+from models.vehicle_file.epa import HP_KW, spec_from_record
 from models.vehicle_file.schema import LB_KG, LBF_N, MPH_M_S
 from ocp.solution import phase_figures, us_figures
 
 ROOT = Path(__file__).resolve().parents[1]
-LIST = Path("/work/shared/data/epa-test-car-list-2022-ftp-hwfe.csv")
+LIST = ROOT.parent / "shared" / "data" / "epa-test-car-list-2022-ftp-hwfe.csv"
 CYCLES = ("ftp75", "hwfet")
 TEMPLATE = "2012_Ford_Fusion.yaml"
 #: FASTSim's air density (SimParams.f2_const_air_density) and gravity, the fit's speeds
@@ -69,7 +69,6 @@ AIR_DENSITY_KG_M3, GRAVITY_M_S2 = 1.2, 9.81
 FIT_SPEEDS_M_S = np.linspace(0.0, 70.0, 71) * MPH_M_S
 #: FASTSim's template fuel (fs.specific_energy_joules_per_kilogram); the CO2 per kg is cvpst's
 FASTSIM_FUEL_J_KG = 43.2e6
-HP_W = 745.6999
 CLI = "import sys; from cvpst.cli import main; sys.exit(main())"
 
 
@@ -91,7 +90,7 @@ def fastsim_vehicle(fsim, template: dict, record: dict):
     mass = float(record["etw_lb"]) * LB_KG
     drag, rr, _ = fit_drag(record, d["chassis"]["frontal_area_square_meters"])
     fc = d["pt_type"]["Conv"]["fc"]
-    power = float(record["rated_hp"]) * HP_W
+    power = float(record["rated_hp"]) * HP_KW * 1e3
     fc["pwr_out_max_init_watts"] *= power / fc["pwr_out_max_watts"]
     fc["pwr_out_max_watts"] = power
     d["mass_kilograms"] = mass
@@ -143,12 +142,12 @@ def measured(tests) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
-def drive_all(items, repeats: int, fsim, simulate):
+def drive_all(items, path: Path, repeats: int, fsim, simulate):
     template = fsim.Vehicle.from_resource(TEMPLATE).to_dict()
     params = sim_params(fsim)
     cycles = {name: drive_cycles.get(name) for name in CYCLES}
     fs_cycles = {name: fastsim_cycle(fsim, c) for name, c in cycles.items()}
-    warm = spec_from_record(list(items[0].rows), LIST.name, str(LIST))
+    warm = spec_from_record(list(items[0].rows), path.name, str(path))
     for name in CYCLES:  # warm-up: one drive of each cycle by each, not counted
         simulate(cycles[name], "shaft_cvt", vehicle=warm, allow_trace_miss=True)
         fsim.SimDrive(fastsim_vehicle(fsim, template, items[0].rows[0]), fs_cycles[name], params).run()
@@ -156,7 +155,7 @@ def drive_all(items, repeats: int, fsim, simulate):
     for k, item in enumerate(items, start=1):
         r = item.rows[0]
         try:
-            spec_s = [timed(lambda: spec_from_record(list(item.rows), LIST.name, str(LIST)))[::2]
+            spec_s = [timed(lambda: spec_from_record(list(item.rows), path.name, str(path)))[::2]
                       for _ in range(repeats)]
         except Exception as exc:  # noqa: BLE001 - a car cvpst cannot describe is left out, said below
             print(f"  left out {r['vehicle_id']}/{r['config']}: {exc}".splitlines()[0], file=sys.stderr)
@@ -212,12 +211,12 @@ def whole_process(argv, runs: int, env) -> tuple[list[float], list[float]]:
     return walls, cpus
 
 
-def start_up(item, runs: int, fsim) -> list[tuple[str, list[float], list[float]]]:
+def start_up(item, path: Path, runs: int, fsim) -> list[tuple[str, list[float], list[float]]]:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
         car, fs_car, fs_cyc = Path(tmp, "car.toml"), Path(tmp, "car_fastsim.yaml"), Path(tmp, "hwfet_fastsim.csv")
-        subprocess.run([py, "-c", CLI, "vehicles", "--from-epa-test-car-list", str(LIST), "--vehicle-id",
+        subprocess.run([py, "-c", CLI, "vehicles", "--from-epa-test-car-list", str(path), "--vehicle-id",
                         item.vehicle_id, "--config", item.config, "--out", str(car)], env=env, cwd=ROOT, check=True,
                        capture_output=True)
         fastsim_vehicle(fsim, fsim.Vehicle.from_resource(TEMPLATE).to_dict(), item.rows[0]).to_file(str(fs_car))
@@ -245,6 +244,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="timed drives of each car and cycle by each (default 3)")
     ap.add_argument("--startup-runs", type=int, default=5, help="runs of each whole process (default 5)")
     ap.add_argument("--csv", metavar="OUT", help="write one row per car and cycle here")
+    ap.add_argument("--list", metavar="FILE", type=Path, default=LIST,
+                    help="the EPA's test car list (default: shared/data/ beside the repository)")
     a = ap.parse_args(argv)
     if a.cars < 1 or a.repeats < 1 or a.startup_runs < 1:
         ap.error("--cars, --repeats and --startup-runs take a whole number of at least 1")
@@ -254,14 +255,14 @@ def main(argv=None) -> int:
         ap.error("FASTSim 3 is not installed: pip install -e \".[peer]\"")
     from ocp.control.baseline import simulate
 
-    every = configurations(LIST)
+    every = configurations(a.list)
     items = [every[int(k)] for k in np.unique(np.linspace(0, len(every) - 1, min(a.cars, len(every))).round())]
     load = os.getloadavg()
     print(f"FASTSim {fsim.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}; "
           f"{len(items)} of {len(every)} CVT cars, cycles {', '.join(CYCLES)}, {a.repeats} repeats; "
           f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     t0 = time.perf_counter()
-    rows = drive_all(items, a.repeats, fsim, simulate)
+    rows = drive_all(items, a.list, a.repeats, fsim, simulate)
     drive_s = time.perf_counter() - t0
     if a.csv:
         with open(a.csv, "w", newline="", encoding="utf-8") as handle:
@@ -304,7 +305,7 @@ def main(argv=None) -> int:
     print(f"\nWhole processes, {a.startup_runs} runs each after one not counted: median (min-max) seconds")
     print("| command | wall s | CPU s (user + sys) |")
     print("|---|---:|---:|")
-    for label, walls, cpus in start_up(items[0], a.startup_runs, fsim):
+    for label, walls, cpus in start_up(items[0], a.list, a.startup_runs, fsim):
         print(f"| {label} | {spread(walls, digits=2)} | {spread(cpus, digits=2)} |")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
