@@ -63,7 +63,7 @@ def test_never_negative_never_below_idle_and_rising_with_torque(name):
         assert f[0] < 0.02 * float(E.fuel_rate_kg_s(ws, 0.0, e))
 
 
-@pytest.mark.parametrize("name", ["mazda_skyactiv_g_20", "honda_l15b7", "chevrolet_ecotec_lcv_25", "toyota_a25a_fks"])
+@pytest.mark.parametrize("name", ["mazda_skyactiv_g_20", "honda_l15b7", "chevrolet_ecotec_lcv_25"])
 def test_the_expression_is_c1_across_the_grid_lines(name):
     m = F.shipped_map(name)
     e = engine_of(m)
@@ -89,17 +89,12 @@ SOURCE_POINTS = {
                                 (3000.212271535714, 176.6, 3.687652140120209),
                                 (4500.214181142856, 123.095, 4.373637413849866),
                                 (5750.011719, 58.86372222222222, 3.657942455659344)],
-    # the US EPA A25A-FKS test data as the physics_sim copy tabulates them: (rpm, load) -> motoring + load x
-    # (full throttle - motoring), with its curves at those speeds (2017 rpm: 216.32 and -24.3 N m, ...)
-    "toyota_a25a_fks": [(2017.0, -24.3 + 0.5 * (216.32 + 24.3), 1.3292),
-                        (2996.0, -28.4 + 0.7 * (217.81 + 28.4), 2.8096),
-                        (4032.0, -33.9 + 0.3 * (228.35 + 33.9), 1.8161)],
 }
 
 
 @pytest.mark.parametrize("name", sorted(SOURCE_POINTS))
 def test_the_measured_na_maps_are_their_sources_at_the_measured_points(name):
-    """Within the 1.4 % their headers' derivations state (the A25A's enriched full-throttle tops aside)."""
+    """Within the 1.4 % their headers' derivations state."""
     m = F.shipped_map(name)
     e = engine_of(m)
     for rpm, torque, fuel_g_s in SOURCE_POINTS[name]:
@@ -107,16 +102,15 @@ def test_the_measured_na_maps_are_their_sources_at_the_measured_points(name):
 
 
 def test_the_measured_na_maps_carry_their_source_and_licence_and_the_class_maps_are_built_from_them():
-    for name, engine in (("chevrolet_ecotec_lcv_25", "2013 Chevrolet 2.5L Ecotec LCV"),
-                         ("toyota_a25a_fks", "2018 Toyota 2.5L A25A-FKS")):
+    for name, engine in (("chevrolet_ecotec_lcv_25", "2013 Chevrolet 2.5L Ecotec LCV"),):
         meta = F.shipped_map(name).meta
         assert engine in meta["source"] and "US EPA" in meta["source"] and "at commit" in meta["source"]
         assert "public domain" in meta["licence"] and "17 U.S.C. 105" in meta["licence"]
     assert F.shipped_map("chevrolet_ecotec_lcv_25").technology == F.shipped_map("generic_pfi_na").technology
     assert F.shipped_map("generic_pfi_na").meta["source"].startswith("chevrolet_ecotec_lcv_25.csv")
-    assert F.shipped_map("toyota_a25a_fks").technology == F.shipped_map("generic_atkinson").technology
-    source = F.shipped_map("generic_atkinson").meta["source"]
-    assert "mazda_skyactiv_g_20.csv" in source and "toyota_a25a_fks.csv" in source
+    # the Atkinson class map is the SKYACTIV-G 2.0 alone: the A25A-FKS is not shipped (no licensed copy)
+    assert F.shipped_map("generic_atkinson").meta["source"].startswith("mazda_skyactiv_g_20.csv")
+    assert "toyota_a25a_fks" not in F.shipped_maps()
 
 
 def test_resizing_keeps_the_mean_effective_pressures_and_the_heating_value_the_energy():
