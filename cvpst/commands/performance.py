@@ -40,8 +40,9 @@ def run(args) -> int:
     from ocp.performance import duration_text
 
     def progress(row):
-        print(f"{row['layout']}: 0-100 {_time(row, '0_100')}, 80-120 {_time(row, '80_120')}, launch "
-              f"{row['max_launch_accel_m_s2']:.2f} m/s^2, top {row['top_speed_kmh']:.1f} km/h", file=sys.stderr)
+        print(f"cvpst performance: note: {row['layout']}: 0-100 {_time(row, '0_100')}, 80-120 "
+              f"{_time(row, '80_120')}, launch {row['max_launch_accel_m_s2']:.2f} m/s^2, top "
+              f"{row['top_speed_kmh']:.1f} km/h", file=sys.stderr, flush=True)
 
     def started(seconds):
         print(f"cvpst performance: note: about {duration_text(seconds)} of solving", file=sys.stderr, flush=True)
