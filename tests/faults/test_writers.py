@@ -154,12 +154,25 @@ def by_the_atomic_writer():
         frame = frame.f_back
     return False
 
+#: the argument holding the folder (a file descriptor) a relative path of each event is relative to
+DIR_FDS = {"os.mkdir": {0: 2}, "os.rename": {0: 2, 1: 3}, "os.remove": {0: 1}, "os.rmdir": {0: 1}}
+
+def where(event, args, i):
+    # the path of argument i: relative to its dir_fd where one is given (shutil.rmtree
+    # removes a name inside an open folder), else to the working directory
+    path = os.fsdecode(args[i])
+    k = DIR_FDS.get(event, {}).get(i)
+    fd = args[k] if k is not None and k < len(args) else None
+    if isinstance(fd, int) and fd >= 0 and not os.path.isabs(path):
+        path = os.path.join(os.readlink(f"/proc/self/fd/{fd}"), path)
+    return os.path.realpath(path)
+
 def hook(event, args):
     if event not in EVENTS or not args or not writing(event, args):
         return
-    paths = [args[i] for i in EVENTS[event] if i < len(args) and isinstance(args[i], (str, bytes, os.PathLike))]
-    for p in paths:
-        p = os.path.realpath(os.fsdecode(p))
+    indices = [i for i in EVENTS[event] if i < len(args) and isinstance(args[i], (str, bytes, os.PathLike))]
+    for i in indices:
+        p = where(event, args, i)
         if p.startswith(area + os.sep) and not staged(p) and not by_the_atomic_writer():
             bad.append([current, event, os.path.relpath(p, area)])
 
