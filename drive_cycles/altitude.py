@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from drive_cycles.cycle import numeric_array
 from drive_cycles.errors import CycleError
 from drive_cycles.smoothing import local_linear
 
@@ -41,12 +42,7 @@ GRADE_WINDOW_M = 200.0
 SAME_PLACE_M = 1e-3
 
 def _array(values, what: str, prefix: str) -> np.ndarray:
-    try:
-        array = np.array(values, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise CycleError(f"{prefix}{what} is not numeric ({exc})") from None
-    if array.ndim != 1:
-        raise CycleError(f"{prefix}{what} must be one-dimensional, got shape {array.shape}")
+    array = numeric_array(values, what, prefix)
     bad = np.flatnonzero(~np.isfinite(array))
     if bad.size:
         raise CycleError(f"{prefix}{what}[{bad[0]}] = {array[bad[0]]} is not finite")

@@ -15,13 +15,19 @@ IDLE_SPEED_M_S = 0.1
 KMH_PER_M_S = 3.6
 
 
-def _frozen_array(values, what: str, name: str) -> np.ndarray:
+def numeric_array(values, what: str, prefix: str) -> np.ndarray:
+    """``values`` as a new 1-D float array, or a `CycleError` naming ``what`` after ``prefix``."""
     try:
         array = np.array(values, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise CycleError(f"cycle {name!r}: {what} is not numeric ({exc})") from None
+        raise CycleError(f"{prefix}{what} is not numeric ({exc})") from None
     if array.ndim != 1:
-        raise CycleError(f"cycle {name!r}: {what} must be one-dimensional, got shape {array.shape}")
+        raise CycleError(f"{prefix}{what} must be one-dimensional, got shape {array.shape}")
+    return array
+
+
+def _frozen_array(values, what: str, name: str) -> np.ndarray:
+    array = numeric_array(values, what, f"cycle {name!r}: ")
     array.setflags(write=False)
     return array
 
