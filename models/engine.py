@@ -33,6 +33,18 @@ motoring torque itself (with the default ``eps = 0.05 bar``: 0.035 bar, i.e.
 ~0.7 mg/s at 800 rpm, 0.7 % of the idle fuel), fading as ``eps exp(-|p_mf|/eps)``
 away from it (< 1e-13 of the value above ``p_mf = 30 eps = 1.5 bar``).
 
+The cut-off's recovery speed (``fuel_cutoff_recovery_speed_rad_s``; 0, the default, for the
+thesis's engine: cut down to any speed): below it a production engine is fuelled again on
+overrun, whatever the torque asked of it (e.g. "fuel injection starts again when the engine
+speed decreases to less than 1,200 RPM", GM's service information of the 2007 Pontiac Vibe's
+Toyota-built 1.8 l). :func:`fuel_rate_kg_s` then burns at least the fuel of zero brake torque
+at that speed, ``m_f + s(omega) softplus(m_f(omega, 0) - m_f, eps)`` with ``s`` a tanh step
+from 1 below the recovery speed to 0 above it (width `RECOVERY_BLEND_RAD_S`; below 3e-3 three
+widths above it, exactly 0 twenty above): C-infinity, ``>= m_f`` everywhere, equal to it (within ``eps ln 2``) at and
+above zero torque. The braking the chain asks of the engine is still its motoring torque (the
+friction brakes' share is not recomputed there: the fuel is right, the brakes' energy
+understated by that engine braking at low speed).
+
 Speeds are in rad/s, torques in N m, fuel in kg/s (g/kWh only in
 :func:`bsfc_g_kWh`, rpm only in :func:`fuel_map_figure`). All functions accept CasADi
 symbols or floats/NumPy arrays (:func:`models.smooth.symbolic_or_numeric`). The model
@@ -76,6 +88,12 @@ _FOUR_PI = 4.0 * math.pi
 _J_PER_KWH = 3.6e6
 _G_PER_KG = 1.0e3
 _PA_PER_BAR = 1.0e5
+#: width of the tanh step at the fuel cut-off's recovery speed, rad/s (about 50 rpm; a model
+#: choice, ten of the DP's 0.5 rad/s fuel-table steps)
+RECOVERY_BLEND_RAD_S = 5.0
+#: smoothing of the fuel floor below the recovery speed, kg/s (at zero torque ``eps ln 2``, about
+#: 0.1 % of a small engine's idle fuel)
+RECOVERY_SMOOTHING_KG_S = 1.0e-7
 
 
 @dataclass(frozen=True)
@@ -139,6 +157,9 @@ class EngineParameters:
     inertia_kg_m2: float = 0.15
     fuel_cutoff_smoothing_Pa: float = 5.0e3
     torque_cap_smoothing_Nm: float = 2.0
+    #: below this engine speed the overrun fuel cut-off ends: the engine burns at least its fuel
+    #: of zero brake torque (module docstring); 0: cut down to any speed (the thesis's engine)
+    fuel_cutoff_recovery_speed_rad_s: float = 0.0
     #: an engine known by its measured fuel map instead of the Willans model (`models.fuel_map`):
     #: fuel, full-load and motoring torque from the map; the Willans and full-load fields unused
     fuel_map: FuelMap | None = None
@@ -159,7 +180,8 @@ class EngineParameters:
         "max_speed_rad_s", "inertia_kg_m2", "fuel_cutoff_smoothing_Pa",
         "torque_cap_smoothing_Nm", "fuel_map_scale", "full_load_scale",
     )
-    _NON_NEGATIVE = ("willans_e1_per_Pa", "friction_pme00_Pa", "friction_pme02_Pa_s2_m2")
+    _NON_NEGATIVE = ("willans_e1_per_Pa", "friction_pme00_Pa", "friction_pme02_Pa_s2_m2",
+                     "fuel_cutoff_recovery_speed_rad_s")
 
     def __post_init__(self):
         if self.fuel_map is not None and not isinstance(self.fuel_map, FuelMap):
@@ -185,6 +207,11 @@ class EngineParameters:
             raise ModelInputError(
                 "EngineParameters: idle_speed_rad_s "
                 f"({self.idle_speed_rad_s!r}) must be below max_speed_rad_s "
+                f"({self.max_speed_rad_s!r})")
+        if not self.fuel_cutoff_recovery_speed_rad_s < self.max_speed_rad_s:
+            raise ModelInputError(
+                "EngineParameters: fuel_cutoff_recovery_speed_rad_s "
+                f"({self.fuel_cutoff_recovery_speed_rad_s!r}) must be below max_speed_rad_s "
                 f"({self.max_speed_rad_s!r})")
         if self.fuel_map is not None:
             self._check_map()
@@ -300,9 +327,21 @@ def fuel_rate_kg_s(speed_rad_s, torque_Nm, p: EngineParameters):
     """Fuel mass flow ``m_f = p_mf V_d omega / (4 pi H_l)`` (kg/s) at brake torque ``T``.
 
     ``>= 0`` for ``speed >= 0``; C1 or better in both arguments everywhere (C-infinity
-    inside the envelope), including through the overrun fuel cut-off (module docstring).
-    With a fuel map, the map's expression (`models.fuel_map.map_fuel_rate_kg_s`).
+    inside the envelope), including through the overrun fuel cut-off and its recovery
+    speed (module docstring). With a fuel map, the map's expression
+    (`models.fuel_map.map_fuel_rate_kg_s`).
     """
+    fuel = _cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p)
+    w_rec = p.fuel_cutoff_recovery_speed_rad_s
+    if w_rec <= 0.0:
+        return fuel
+    fuelled = 0.5 * (1.0 - ca.tanh((speed_rad_s - w_rec) / RECOVERY_BLEND_RAD_S))
+    at_zero = _cut_off_fuel_rate_kg_s(speed_rad_s, 0.0 * speed_rad_s, p)
+    return fuel + fuelled * softplus(at_zero - fuel, RECOVERY_SMOOTHING_KG_S)
+
+
+def _cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p: EngineParameters):
+    """The fuel with the overrun cut-off down to any speed (the map's, or the Willans model's)."""
     if p.fuel_map is not None:
         return map_fuel_rate_kg_s(speed_rad_s, torque_Nm, p.fuel_map, p.fuel_map_scale,
                                   p.fuel_lower_heating_value_J_kg)

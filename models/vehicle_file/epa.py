@@ -81,6 +81,10 @@ DRIVEN_WHEELS = 2
 ACCESSORY_POWER_W = ACCESSORY_POWER_DEFAULT_W
 IDLE_SPEED_RPM = 700.0
 MAX_SPEED_RPM = 4000.0
+#: the overrun fuel cut-off ends below this engine speed (GM's service information of the 2007
+#: Pontiac Vibe, the Toyota-built 1.8 l: "fuel injection starts again when the engine speed
+#: decreases to less than 1,200 RPM"; one engine's figure, standing for every make's)
+FUEL_CUTOFF_RECOVERY_RPM = 1200.0
 FINAL_DRIVE_EFFICIENCY = 0.975
 TURBO_ABOVE_KW_PER_L = 70.0
 HP_KW = 0.745699872
@@ -219,6 +223,7 @@ def spec_from_record(rows: list[dict], source: str, where: str) -> VehicleSpec:
     base = EngineParameters(fuel_map=m, fuel_map_scale=scale, displacement_m3=displacement_l * 1e-3,
                             full_load_scale=rated_kW * 1e3 / (m.max_power_W * scale),
                             idle_speed_rad_s=rpm_to_rad_s(IDLE_SPEED_RPM), max_speed_rad_s=rpm_to_rad_s(MAX_SPEED_RPM),
+                            fuel_cutoff_recovery_speed_rad_s=rpm_to_rad_s(FUEL_CUTOFF_RECOVERY_RPM),
                             inertia_kg_m2=0.05 + 0.1 * displacement_l, fuel_lower_heating_value_J_kg=42.9e6,
                             torque_cap_Nm=1000.0)
     peak = float(max(full_load_torque_Nm(rpm_to_rad_s(s), base) for s in range(700, 4001, 25)))
@@ -268,6 +273,9 @@ def _sources(r: dict, family, engine_source: str, specific: float, peak: float) 
                                f"{specific:.0f} kW/l): the map's full-load curve scaled to it",
             "idle_speed_rpm": f"estimate: {IDLE_SPEED_RPM:g} rpm (a current engine's warm idle in drive)",
             "max_speed_rpm": f"the CVT model's rated input speed {MAX_SPEED_RPM:g} rpm (the engine revs higher)",
+            "fuel_cutoff_recovery_speed_rpm": f"estimate: {FUEL_CUTOFF_RECOVERY_RPM:g} rpm, one engine's (GM's service "
+                                              "information of the 2007 Pontiac Vibe, the Toyota-built 1.8 l: fuel "
+                                              "injection starts again below 1,200 RPM)",
             "inertia_kg_m2": "CO2MPAS's correlation 0.05 + 0.1 V_d[l] kg m^2 (calculate_engine_moment_inertia)",
             "fuel_lower_heating_value_J_kg": "Tier 2 certification gasoline, about 42.9 MJ/kg (the maps' test fuel)",
             "torque_cap_Nm": f"the full-load curve's peak up to 4000 rpm, {peak:.1f} N m: the CVT's rating below",

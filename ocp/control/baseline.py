@@ -40,7 +40,7 @@ from models.vehicle_file import vehicle_meta
 from ocp import interrupt
 from ocp.control import receding
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, nearest,
-                                reserve_target_rad_s, run_causal)
+                                overrun_target_rad_s, reserve_target_rad_s, run_causal)
 from ocp.solution import Solution, as_cycle, cycle_meta
 
 __all__ = ["POLICIES", "simulate", "drive", "policy"]
@@ -57,7 +57,8 @@ def policy(name: str, settings: ControllerSettings = ControllerSettings()):
         return receding.policy(settings)
 
     def target(offer: Offer) -> float:
-        floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings))
+        floor = max(reserve_target_rad_s(offer, settings), downshift_floor_rad_s(offer, settings),
+                    overrun_target_rad_s(offer))
         if name == "min_engine_speed":
             return floor
         keep = offer.steady_ok & offer.engaged & (offer.engine_speed_rad_s >= floor - 1e-6)

@@ -43,7 +43,7 @@ import numpy as np
 
 from models import constraints as rules
 from models.checks import flag, number
-from models.engine import kinetic_energy_J
+from models.engine import RECOVERY_BLEND_RAD_S, kinetic_energy_J
 from models.driveline import output_speed_rad_s
 from models.powertrain import Powertrain, input_speed_rad_s
 from models.vehicle import WheelDemand
@@ -461,6 +461,19 @@ def downshift_floor_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     time_left = max(offer.v_m_s - v_park, 0.0) / -offer.a_m_s2
     ratio = hi - DOWNSHIFT_RATE_SHARE * rate_max_per_s * time_left
     return max(ratio, 0.0) * w_out
+
+
+def overrun_target_rad_s(offer: Offer) -> float:
+    """On overrun (the wheels braking), where the engine's fuel cut-off ends at a recovery speed
+    (`models.engine`): three blend widths above it, where the fuel is cut, for a controller that
+    holds the engine there while the ratio range allows (as production CVT controllers keep the
+    cut-off while coasting); 0 where nothing serving is that fast, off overrun, or without one."""
+    engine = offer.states.pt.engine
+    if engine.fuel_cutoff_recovery_speed_rad_s <= 0.0 or offer.wheel_power_W >= 0.0:
+        return 0.0
+    target = engine.fuel_cutoff_recovery_speed_rad_s + 3.0 * RECOVERY_BLEND_RAD_S
+    fast = offer.full & offer.engaged & (offer.engine_speed_rad_s >= target - 1e-6)
+    return target if fast.any() else 0.0
 
 
 def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: ControllerSettings = ControllerSettings(),

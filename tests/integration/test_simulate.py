@@ -143,6 +143,30 @@ def test_policies_and_their_names(policy):
         simulate(plateau_cycle(), "cvpst", "best_efficiancy")
 
 
+@pytest.mark.parametrize("policy", ["min_engine_speed", "best_efficiency"])
+def test_on_overrun_the_controllers_keep_the_engine_where_the_fuel_is_cut(policy):
+    """A car whose fuel cut-off ends at a recovery speed (one from its record: 1200 rpm): on
+    overrun above 20 km/h the engine stays above it (the fuel cut), and the overrun's fuel is
+    what the engine burns below it, at the low speeds the ratio range cannot hold."""
+    from pathlib import Path
+
+    from models.vehicle_file.epa import vehicle_from_test_car_list
+
+    car = vehicle_from_test_car_list(Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv",
+                                     "CN7U10MC175F", "0")
+    w_rec = car.engine.fuel_cutoff_recovery_speed_rad_s
+    assert w_rec > car.engine.idle_speed_rad_s
+    f = simulate(drive_cycles.get("ftp75").window(0, 300), "shaft_cvt", policy, vehicle=car).frame
+    over = (f.wheel_power_W < 0.0).to_numpy()
+    fast = over & (f.v_m_s.to_numpy() > 20.0 / 3.6)
+    assert fast.sum() > 20
+    assert np.all(f.engine_speed_rad_s.to_numpy()[fast] > w_rec)
+    cut = fast & (f.engine_torque_Nm <= f.motoring_torque_Nm + 1e-6).to_numpy()
+    assert cut.any() and np.all(f.fuel_rate_kg_s.to_numpy()[cut] < 1e-5)
+    slow = over & (f.engine_speed_rad_s.to_numpy() < w_rec - 15.0)
+    assert slow.any() and np.all(f.fuel_rate_kg_s.to_numpy()[slow] > 1e-5)
+
+
 def test_fox2003_model_brakes_with_friction_only():
     s = simulate(plateau_cycle(), "cvpst", model="fox2003").summary
     assert s["energy_J"]["friction_brakes"] == pytest.approx(s["energy_J"]["wheel_braking"], rel=1e-9)

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from models.engine import (
+    RECOVERY_BLEND_RAD_S,
+    RECOVERY_SMOOTHING_KG_S,
     EngineParameters,
     bsfc_g_kWh,
     bsfc_minimum,
@@ -207,6 +209,53 @@ def test_fuel_gradient_continuous_across_cutoff_and_cap():
     assert np.all(np.isfinite(d)) and np.max(np.abs(np.diff(d))) < 0.01
 
 
+# --- the fuel cut-off's recovery speed ---------------------------------------------------------
+
+def _recovering(p=P, rpm=1200.0):
+    return EngineParameters.from_dict({"fuel_cutoff_recovery_speed_rad_s": rpm_to_rad_s(rpm)}, p)
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+def test_below_the_recovery_speed_the_overrun_burns_the_zero_torque_fuel(mapped):
+    from models.fuel_map import shipped_map
+
+    base = EngineParameters(fuel_map=shipped_map("generic_pfi_na"), displacement_m3=shipped_map(
+        "generic_pfi_na").displacement_m3, idle_speed_rad_s=rpm_to_rad_s(700.0)) if mapped else P
+    rec = _recovering(base)
+    w_rec = rec.fuel_cutoff_recovery_speed_rad_s
+    low = np.linspace(base.idle_speed_rad_s, w_rec - 3 * RECOVERY_BLEND_RAD_S, 9)
+    t_mot = motoring_torque_Nm(low, base)
+    zero = fuel_rate_kg_s(low, 0.0 * low, base)
+    for t in (t_mot - 10.0, t_mot, 0.5 * t_mot):  # overrun: cut without recovery, fuelled with it
+        assert np.all(fuel_rate_kg_s(low, t, base) < 0.8 * zero)
+        np.testing.assert_allclose(fuel_rate_kg_s(low, t, rec), zero, rtol=3e-3, atol=2 * RECOVERY_SMOOTHING_KG_S)
+    # delivering torque, and far above the recovery speed, the fuel is the cut-off model's
+    t = 0.3 * max_torque_Nm(low, base)
+    np.testing.assert_allclose(fuel_rate_kg_s(low, t, rec), fuel_rate_kg_s(low, t, base), rtol=1e-9)
+    high = np.linspace(w_rec + 20 * RECOVERY_BLEND_RAD_S, base.max_speed_rad_s, 9)
+    for t in (motoring_torque_Nm(high, base) - 5.0, 0.0 * high, 0.5 * max_torque_Nm(high, base)):
+        assert np.array_equal(fuel_rate_kg_s(high, t, rec), fuel_rate_kg_s(high, t, base))
+
+
+def test_the_recovery_is_smooth_and_never_below_the_cut_off_fuel():
+    rec = _recovering()
+    w, t = ca.SX.sym("w"), ca.SX.sym("t")
+    f = fuel_rate_kg_s(w, t, rec)
+    g = ca.Function("g", [w, t], [f, ca.gradient(f, ca.vertcat(w, t))])
+    ww, tt = envelope_grid(rec, n_speed=201, n_torque=61, overrun_Nm=30.0)
+    value, grad = (np.asarray(x) for x in g.map(ww.size)(ww.reshape(1, -1), tt.reshape(1, -1)))
+    assert np.all(np.isfinite(grad))
+    assert np.all(value.ravel() >= fuel_rate_kg_s(ww.ravel(), tt.ravel(), P) - 1e-15)
+    # across the recovery speed: halving the speed step halves the largest jump of d/dw (C1)
+    jumps = []
+    for n in (801, 1601):
+        ws = np.linspace(rec.fuel_cutoff_recovery_speed_rad_s - 30.0, rec.fuel_cutoff_recovery_speed_rad_s + 30.0, n)
+        ts = motoring_torque_Nm(ws, P) * 0.5
+        d = np.asarray(g.map(n)(ws.reshape(1, -1), ts.reshape(1, -1))[1])[0]
+        jumps.append(np.max(np.abs(np.diff(d))))
+    assert jumps[1] < 0.6 * jumps[0]
+
+
 # --- symbolic == numeric ----------------------------------------------------------------------
 
 @pytest.mark.parametrize("sym", [ca.SX.sym, ca.MX.sym])
@@ -252,6 +301,8 @@ def test_from_dict_overrides():
     {"inertia_kg_m2": "heavy"},
     {"willans_e1_per_Pa": -1e-8},
     {"full_load_idle_torque_Nm": 200.0},
+    {"fuel_cutoff_recovery_speed_rad_s": -1.0},
+    {"fuel_cutoff_recovery_speed_rad_s": 500.0},  # above max speed
 ])
 def test_invalid_values_raise(bad):
     with pytest.raises(ModelInputError):
