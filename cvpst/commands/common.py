@@ -16,17 +16,22 @@ def number_list(text: str) -> np.ndarray:
     try:
         if ":" in text:
             parts = [float(x) for x in text.split(":")]
-            if len(parts) != 3 or parts[2] <= 0:
+            if len(parts) != 3 or not np.all(np.isfinite(parts)) or parts[2] <= 0:
                 raise ValueError
             start, stop, step = parts
             count = int(np.floor((stop - start) / step + 1e-9)) + 1
             if count < 1:
                 raise ValueError
             return start + step * np.arange(count)
-        return np.array([float(x) for x in text.split(",") if x.strip() != ""])
+        values = np.array([float(x) for x in text.split(",") if x.strip() != ""])
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a list: give comma-separated numbers or start:stop:step (step > 0)") from None
+    if values.size == 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is an empty list: give at least one number")
+    if not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{text!r} holds a value that is not a finite number")
+    return values
 
 
 @contextlib.contextmanager

@@ -22,6 +22,20 @@ def test_lists_and_ranges():
     assert np.allclose(number_list("-60,0,60"), [-60, 0, 60])
 
 
+@pytest.mark.parametrize("option, text", [
+    ("--speed-rpm", ","), ("--speed-rpm", ""), ("--torque-nm", " , "),
+    ("--speed-rpm", "1000,nan"), ("--torque-nm", "inf"), ("--speed-rpm", "0:inf:100"),
+])
+def test_an_empty_or_non_finite_list_is_exit_2(option, text):
+    argv = ["map", "--layout", "cvpst", "--mode", "split", "--speed-rpm", "1000", "--torque-nm", "40"]
+    argv[argv.index(option) + 1] = text
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as exit_:
+        main(argv + ["--csv", "-"])
+    assert exit_.value.code == 2 and out.getvalue() == ""
+    assert option in err.getvalue() and "Traceback" not in err.getvalue()
+
+
 def test_map_columns_and_energy_balance_in_both_directions():
     code, out, _ = run(["map", "--layout", "modified_cvpst", "--mode", "split", "--ratio", "1.5",
                         "--speed-rpm", "1000,2000", "--torque-nm=-40,0,40", "--csv", "-"])
