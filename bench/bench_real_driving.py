@@ -29,8 +29,8 @@ from models.powertrain import powertrain
 from models.vehicle import wheel_demand
 from ocp.control import baseline
 from ocp.control.causal import ControllerSettings
-from ocp.control.schedule_map import controller as map_controller
-from ocp.control.schedule_map import train_policy
+from ocp.schedule_map import controller as map_controller
+from ocp.schedule_map import train_policy
 from ocp.dp import evaluate_dp, solve_dp
 
 KINDS = {"1s": lambda c: c, "0.5s": lambda c: variants.resampled(c, 0.5), "0.2s": lambda c: variants.resampled(c, 0.2),

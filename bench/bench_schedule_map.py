@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import drive_cycles
-from ocp.control.schedule_map import (
+from ocp.schedule_map import (
     plot_policy,
     policy_gap,
     save_policy,

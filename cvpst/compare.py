@@ -38,6 +38,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from cvpst import equal_performance
 from cvpst.fleet import GROUPINGS
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
 from cvpst.store import clean_temporaries, plan_reuse
@@ -252,7 +253,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
 
     ``final_drive``: ``"rule"`` (the vehicle's own final drive, default), a ratio for every
     layout, or ``"equal:METRIC"``: each layout's final drive sized for equal performance
-    (`cvpst.equal_performance.compare_at_equal`: the rule's pairs here, the sized ones in a
+    (`compare_at_equal`: the rule's pairs here, the sized ones in a
     sub-folder, and the report beside each other; ``min_top_speed_kmh`` and
     ``final_drive_reference`` go there). ``final_drives``: layout -> a fixed final drive
     for that layout (the sized study's own). ``skipped_cycles``: the trip files that could
@@ -267,8 +268,6 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
 
     kind, fd_value = parse_final_drive(final_drive)
     if kind == "equal":
-        from cvpst.equal_performance import compare_at_equal
-
         return compare_at_equal(cycles, layouts, out_dir, fd_value, reference=final_drive_reference,
                                 skipped_cycles=skipped_cycles, fleet_reference=fleet_reference,
                                 min_top_speed_kmh=min_top_speed_kmh, jobs=jobs, solver=solver, models=models,
@@ -395,6 +394,24 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     if report:
         write_report(out, thesis_maps=thesis_maps)
     return results_table(out)
+
+
+def compare_at_equal(cycles, layouts, out_dir, metric: str, reference: str = "shaft_cvt",
+                     min_top_speed_kmh: float | None = None, **options) -> pd.DataFrame:
+    """Size the final drives (`cvpst.equal_performance.size_study`), compare at them in
+    ``out_dir/equal_<metric>``, then at the rule in ``out_dir`` (whose report then shows
+    both). Returns the rule's table."""
+    cycle_list = _resolve_cycles(cycles, options.pop("cycle_files", ()))
+    layout_list = _resolve_layouts(layouts)
+    vehicle = study_vehicle(options.pop("vehicle", "reference"))
+    models = options.get("models", "default")
+    model = models if isinstance(models, str) else list(models)[0]
+    out, record, sizing = equal_performance.size_study(cycle_list, layout_list, out_dir, metric, reference,
+                                                       min_top_speed_kmh, vehicle, model)
+    compare(cycle_list, layout_list, out / record["folder"], vehicle=vehicle, final_drives=record["final_drives"],
+            **options)
+    equal_performance.write_sizing(out, record, sizing)
+    return compare(cycle_list, layout_list, out, vehicle=vehicle, **options)
 
 
 def _lost_pair(task: _Task, exc: BaseException) -> dict:

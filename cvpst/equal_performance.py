@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from cvpst.study_io import read_json, resolve_cycles, resolve_layouts, study_vehicle, write_json_atomic
+from cvpst.study_dir import TIE_PERCENT, CompareError, results_table
+from cvpst.study_io import read_json, write_json_atomic
 from models.checks import number
 from models.errors import ModelInputError
 from models.units import M_S_PER_KMH
@@ -33,15 +34,13 @@ def sub_folder(metric: str) -> str:
     return f"equal_{metric}"
 
 
-def compare_at_equal(cycles, layouts, out_dir, metric: str, reference: str = "shaft_cvt",
-                     min_top_speed_kmh: float | None = None, **options) -> pd.DataFrame:
-    """Size the final drives (the top-speed floor: ``min_top_speed_kmh``, default the
-    largest speed of the cycles), compare at them in ``out_dir/equal_<metric>``, then at
-    the rule in ``out_dir`` (whose report then shows both). Returns the rule's table."""
-    from cvpst.compare import CompareError, compare
-
-    cycle_list = resolve_cycles(cycles, options.pop("cycle_files", ()), "compare", CompareError)
-    layout_list = resolve_layouts(layouts, "compare", CompareError)
+def size_study(cycle_list, layout_list, out_dir, metric: str, reference: str, min_top_speed_kmh, vehicle,
+               model: str) -> tuple[Path, dict, pd.DataFrame]:
+    """The sizing of a comparison at equal performance: checks the reference and the top-speed
+    floor (``min_top_speed_kmh``, default the largest speed of the cycles), sizes every
+    layout's final drive (`ocp.final_drive.size_final_drives`) and marks ``out_dir`` as a
+    study folder. Returns the folder, the sizing's record (`write_sizing`) and its table;
+    the comparisons themselves are `cvpst.compare.compare_at_equal`'s."""
     if reference not in layout_list:
         raise CompareError(f"compare: the final drive's reference layout {reference!r} (--final-drive-reference) "
                            f"is not among the layouts compared ({', '.join(layout_list)})")
@@ -51,21 +50,20 @@ def compare_at_equal(cycles, layouts, out_dir, metric: str, reference: str = "sh
         floor_what += " (default: the largest speed of the cycles)"
     else:
         floor = number(min_top_speed_kmh, floor_what, low=0.0, low_open=True, high=FLOOR_RANGE_KMH[1], unit="km/h")
-    vehicle = study_vehicle(options.pop("vehicle", "reference"))
-    models = options.get("models", "default")
-    model = models if isinstance(models, str) else list(models)[0]
     claim(out_dir, "compare: out_dir")  # before the sizing: a folder of the user's is refused
     sizing = size_final_drives(layout_list, metric, vehicle, model, reference, floor, floor_what=floor_what)
     out = own_folder(out_dir, "compare: out_dir")  # marked before the sized study is made inside it
     record = {"metric": metric, "reference": reference, "floor_kmh": floor, "model": model,
               "folder": sub_folder(metric), "vehicle": vehicle.name, "vehicle_sha256": vehicle.digest,
               "final_drives": dict(zip(sizing.layout, map(float, sizing.final_drive_ratio)))}
-    compare(cycle_list, layout_list, out / sub_folder(metric), vehicle=vehicle, final_drives=record["final_drives"],
-            **options)
+    return out, record, sizing
+
+
+def write_sizing(out: Path, record: dict, sizing: pd.DataFrame) -> None:
+    """final_drive.csv and final_drive.json of a study folder, each written whole."""
     with atomic_file(out / SIZING_CSV, "compare") as tmp:
         sizing.to_csv(tmp, index=False, float_format="%.10g")
     write_json_atomic(out / SIZING_JSON, record)
-    return compare(cycle_list, layout_list, out, vehicle=vehicle, **options)
 
 
 def _mean_fuel(table: pd.DataFrame) -> pd.Series:
@@ -77,8 +75,6 @@ def _mean_fuel(table: pd.DataFrame) -> pd.Series:
 
 def section_lines(out: Path, rule: pd.DataFrame) -> list[str]:
     """The report's section "At equal performance" (empty where the folder has no sizing)."""
-    from cvpst.study_dir import results_table
-
     path = out / SIZING_JSON
     if not path.exists():
         return []
@@ -119,8 +115,6 @@ def section_lines(out: Path, rule: pd.DataFrame) -> list[str]:
 def _verdict(fuel: pd.Series, name: str) -> str:
     """Whether the thesis's verdict holds in a ranking (differences below the report's
     `TIE_PERCENT` are ties)."""
-    from cvpst.report import TIE_PERCENT
-
     rivals = [r for r in THESIS_RIVALS if r in fuel.index]
     if THESIS_LAYOUT not in fuel.index or not rivals:
         return ""

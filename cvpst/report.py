@@ -16,17 +16,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cvpst.study_dir import REFERENCE_LAYOUT, CompareError, results_table, study_info
+from cvpst.equal_performance import section_lines
+from cvpst.study_dir import REFERENCE_LAYOUT, TIE_PERCENT, CompareError, results_table, study_info
 from cvpst.study_io import safe_name
 from cvpst.validation import steady_table
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 from ocp.files import atomic_folder
 
-#: fuel differences smaller than this (in %) are read as a tie in the verdicts: the DP's
-#: 0.01 ratio grid and the fixed mode-switch cost move a cycle's fuel by a few tenths of
-#: a percent (a judgement, stated in the report)
-TIE_PERCENT = 0.5
 #: the readings of the thesis's verdict: model variant -> what it stands for
 READINGS = {"fox2003": "the thesis's reading (fox2003: its idle-CVT loss, pump on the locking layouts only, "
                        "traction only)",
@@ -583,8 +580,6 @@ def _write_report(out: Path, staged: Path, study: dict, table: pd.DataFrame, tra
     linked = {k: ([out / p.relative_to(staged) for p in v] if isinstance(v, list) else out / v.relative_to(staged))
               for k, v in figures.items()}
     text = _markdown(out, study, table, steady, linked, trace)
-    from cvpst.equal_performance import section_lines
-
     extra = section_lines(out, table)  # compare --final-drive equal:METRIC
     extra += _fleet_lines(study, fleet, reference, linked.get(("fleet", None)), out, table)
     if extra:

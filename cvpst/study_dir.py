@@ -16,11 +16,15 @@ from models.errors import ModelInputError
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 
-__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "results_table", "rows_frame",
+__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "TIE_PERCENT", "results_table", "rows_frame",
            "study_info", "write_row"]
 
 #: the layout every other is measured against in the report (the common CVPST)
 REFERENCE_LAYOUT = "cvpst"
+#: fuel differences smaller than this (in %) are read as a tie in the verdicts: the DP's
+#: 0.01 ratio grid and the fixed mode-switch cost move a cycle's fuel by a few tenths of
+#: a percent (a judgement, stated in the report)
+TIE_PERCENT = 0.5
 #: version of the study directory's format (study.json, pair.json)
 STUDY_FORMAT = 1
 

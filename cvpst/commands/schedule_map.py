@@ -6,7 +6,7 @@ from pathlib import Path
 
 from cvpst.commands.common import OutFolder
 from ocp import SOLVERS
-from ocp.control.schedule_map import MapSettings, plot_policy, save_policy, train_policy
+from ocp.schedule_map import MapSettings, plot_policy, save_policy, train_policy
 
 HELP = ("build a causal schedule map (mode with hysteresis, engine-speed/ratio target over vehicle speed and wheel "
         "power demand) from the optimal solutions of training cycles")

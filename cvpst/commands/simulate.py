@@ -72,7 +72,7 @@ def run(args) -> int:
 
 def _run_policy(args) -> int:
     from models.vehicle_file import vehicle_spec
-    from ocp.control.schedule_map import PolicyError, load_policy
+    from ocp.schedule_map import PolicyError, load_policy
 
     if args.ratio_policy is not None:
         raise PolicyError("--policy and --ratio-policy exclude each other: the schedule map sets mode and ratio")
@@ -96,7 +96,7 @@ def _run_policy(args) -> int:
 
 
 def _drive_policy(args, policy, cycle, settings, out, vehicle) -> int:
-    from ocp.control.schedule_map import policy_gap, simulate_policy
+    from ocp.schedule_map import policy_gap, simulate_policy
 
     solution = simulate_policy(cycle, args.layout, policy, args.model, vehicle, args.allow_trace_miss, settings,
                                args.start_temperature_C)

@@ -16,7 +16,7 @@ from cvpst.sweep import SweepError, sweep
 from drive_cycles import DriveCycle
 from ocp import design as D
 from ocp import sensitivity as S
-from ocp.control.schedule_map import train_policy
+from ocp.schedule_map import train_policy
 
 COLD_C = 20.0
 

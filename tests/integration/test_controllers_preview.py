@@ -101,7 +101,7 @@ def test_at_the_cars_limit_the_controllers_give_up_what_the_dp_gives_up(layout, 
     horizon's plan decides which intervals to give up: the baseline and the map miss none
     that the DP follows, and no more energy (the rules alone, modified CVPST 40-60 s: 13 J
     more, at 49.5 s, an interval the DP follows)."""
-    from ocp.control.schedule_map import controller, train_policy
+    from ocp.schedule_map import controller, train_policy
 
     pt, demand, dp = limit_window(layout, window, dt_s)
     policy = train_policy(["wltc_class3b"], layout, check=False)[0]
@@ -181,7 +181,7 @@ def test_the_map_climbs_where_its_lock_would_stay_below_the_floor():
     rises above the lock's speed for the step to 10 kW at 53 s and no serving state reaches
     it. The fastest serving state (split), not the lock its score asks for: held in the
     lock, the map missed six intervals the DP follows (1.9 kJ)."""
-    from ocp.control.schedule_map import controller, train_policy
+    from ocp.schedule_map import controller, train_policy
 
     pt, demand, dp = followed_window("modified_cvpst", "sc03", (30, 70), 0.1)
     policy = train_policy(["wltc_class3b", "udds", "hwfet"], "modified_cvpst", check=False)[0]

@@ -21,8 +21,8 @@ from models.vehicle_file.epa import vehicle_from_test_car_list
 from models.warm_up import cycle_demand
 from ocp import OCPSettings, optimise
 from ocp.control import baseline
-from ocp.control.schedule_map import controller as map_controller
-from ocp.control.schedule_map import fit_policy
+from ocp.schedule_map import controller as map_controller
+from ocp.schedule_map import fit_policy
 from ocp.delivery import max_delivery
 from ocp.dp import evaluate_dp, solve_dp
 from ocp.solution import Solution

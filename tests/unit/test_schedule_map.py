@@ -15,7 +15,7 @@ from drive_cycles import DriveCycle
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, rpm_to_rad_s
 from ocp import Solution
-from ocp.control.schedule_map import (CSV_NAME, JSON_NAME, MapSettings, PolicyError, SchedulePolicy, fit_policy, load_policy,
+from ocp.schedule_map import (CSV_NAME, JSON_NAME, MapSettings, PolicyError, SchedulePolicy, fit_policy, load_policy,
                               policy_gap, save_policy, simulate_policy, train_policy)
 
 
@@ -244,7 +244,7 @@ def test_at_a_crawl_the_map_takes_the_lowest_speed_that_serves(variant):
     from drive_cycles import variants
     from models.vehicle import wheel_demand
     from ocp.control.causal import ControllerSettings
-    from ocp.control.schedule_map import controller
+    from ocp.schedule_map import controller
     from ocp.dp import evaluate_dp, solve_dp
 
     policy, _, _ = train_policy(["wltc_class3b", "udds", "hwfet"], "cvpst", check=False)

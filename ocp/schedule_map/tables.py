@@ -6,8 +6,6 @@ import math
 
 import numpy as np
 
-from ocp.control.schedule_map.policy import PolicyError
-
 __all__ = ["cell", "corners", "bilinear", "splat", "weighted_medians", "harmonic_fill", "smooth"]
 
 
@@ -73,7 +71,7 @@ def harmonic_fill(table: np.ndarray, tolerance: float = 1e-9, max_sweeps: int = 
     if known.all():
         return table.copy()
     if not known.any():
-        raise PolicyError("cannot build the map: no optimal point lies within the table")
+        raise ValueError("harmonic_fill: no entry of the table is known")
     n, m = table.shape
     x = np.where(known, table, np.nanmean(table))
     ones = np.pad(np.ones((n, m)), 1)

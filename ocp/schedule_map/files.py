@@ -14,7 +14,7 @@ from models.parameters_base import from_dict
 from models.powertrain import powertrain
 from models.vehicle_file import spec_from_summary, vehicle_meta
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
-from ocp.control.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
+from ocp.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
 from ocp.files import atomic_folder
 from ocp.solution import json_text
 

@@ -20,7 +20,7 @@ from ocp.api import optimise
 from ocp.control.causal import (ControllerSettings, Offer, downshift_floor_rad_s, fallback, in_launch, nearest,
                                 reserve_target_rad_s, run_causal)
 from ocp.control import receding
-from ocp.control.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
+from ocp.schedule_map.policy import SOLVER_LABEL, PolicyError, SchedulePolicy
 from ocp.settings import OCPSettings
 from ocp.solution import Solution, cycle_meta
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models import layouts
+from ocp.schedule_map import tables
 from models.checks import number
 from models.errors import ModelInputError
 from models.powertrain import Powertrain
@@ -116,15 +117,15 @@ class SchedulePolicy:
         v = _axis(self.speed_breakpoints_m_s, "speed_breakpoints_m_s")
         p = _axis(self.power_breakpoints_W, "power_breakpoints_W")
         shape = (v.size, p.size)
-        tables = {"engine_speed_target_rad_s": self.engine_speed_target_rad_s}
+        named = {"engine_speed_target_rad_s": self.engine_speed_target_rad_s}
         if lay.has_lock:
             if self.lock_score is None:
                 raise PolicyError(f"layout {self.layout} has a lock: the policy needs a lock score table")
-            tables["lock_score"] = self.lock_score
+            named["lock_score"] = self.lock_score
         elif self.lock_score is not None:
             raise PolicyError(f"layout {self.layout} has no lock: the policy must not carry a lock score table")
-        tables["training_time_s"] = np.zeros(shape) if self.training_time_s is None else self.training_time_s
-        for name, table in tables.items():
+        named["training_time_s"] = np.zeros(shape) if self.training_time_s is None else self.training_time_s
+        for name, table in named.items():
             a = np.array(table, dtype=float)
             if a.shape != shape:
                 raise PolicyError(f"policy table {name}: shape {a.shape}, expected {shape} (speed x power breakpoints)")
@@ -147,8 +148,6 @@ class SchedulePolicy:
 
     def engine_speed_rad_s(self, v_m_s, power_W) -> np.ndarray:
         """The engine-speed target at (v, P) (bilinear, clamped at the edges)."""
-        from ocp.control.schedule_map import tables
-
         return tables.bilinear(self.speed_breakpoints_m_s, self.power_breakpoints_W, self.engine_speed_target_rad_s,
                          v_m_s, power_W)
 
@@ -156,8 +155,6 @@ class SchedulePolicy:
         """The lock score at (v, P) (0 everywhere for a layout without lock)."""
         if self.lock_score is None:
             return np.zeros(np.broadcast(np.asarray(v_m_s), np.asarray(power_W)).shape)
-        from ocp.control.schedule_map import tables
-
         return tables.bilinear(self.speed_breakpoints_m_s, self.power_breakpoints_W, self.lock_score, v_m_s, power_W)
 
     def ratio_target(self, pt: Powertrain) -> np.ndarray:

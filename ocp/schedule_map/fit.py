@@ -18,10 +18,10 @@ from models.vehicle_file import spec_from_summary
 from models.warm_up import check_start_temperature
 from ocp import interrupt
 from ocp.api import check_solver, optimise
-from ocp.control.schedule_map import tables
-from ocp.control.schedule_map.controller import gap_fields, policy_on
-from ocp.control.schedule_map.files import RPM_DECIMALS, SCORE_DECIMALS, TIME_DECIMALS
-from ocp.control.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
+from ocp.schedule_map import tables
+from ocp.schedule_map.controller import gap_fields, policy_on
+from ocp.schedule_map.files import RPM_DECIMALS, SCORE_DECIMALS, TIME_DECIMALS
+from ocp.schedule_map.policy import MapSettings, PolicyError, SchedulePolicy, layout_of
 from models.units import RAD_S_PER_RPM
 from ocp.settings import OCPSettings
 from ocp.solution import Solution
@@ -70,6 +70,8 @@ def fit_policy(solutions: Sequence[Solution], layout: str, settings: MapSettings
         t = np.where(measured, t, np.nan).reshape(vb.size, pb.size)
         if known is not None:
             t = np.where(np.isnan(t), known, t)
+        if np.isnan(t).all():
+            raise PolicyError("cannot build the map: no optimal point lies within the table")
         return tables.smooth(tables.harmonic_fill(t), settings.smoothing_passes)
 
     speed = table(f["engine_speed_rad_s"].to_numpy(), median=True)

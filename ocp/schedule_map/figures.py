@@ -10,7 +10,7 @@ import numpy as np
 from models import layouts
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH, RAD_S_PER_RPM
-from ocp.control.schedule_map.policy import SchedulePolicy
+from ocp.schedule_map.policy import SchedulePolicy
 from ocp.files import atomic_folder
 from ocp.solution import Solution
 
