@@ -112,7 +112,9 @@ class TransmissionModel:
         bp = self.point(w, t_out, r, t, rate)
         res, t_in = bp.cvt_residual_Nm, bp.torque_in_Nm
         args = [w, t_out, r, rate, t]
-        fn = lambda name, outs: compiled(ca.Function(name, args, [ca.SX(o) for o in outs]), background=True)
+        def fn(name, outs):
+            return compiled(ca.Function(name, args, [ca.SX(o) for o in outs]), background=True)
+
         return {
             #: False where no CVT carries torque in this mode: the residual is the CVT torque itself
             "turns": not ca.is_equal(res, t),
@@ -181,7 +183,9 @@ class TransmissionModel:
         torque = (lambda x: rated * np.exp(x)) if self.positive_cvt_torque else (lambda x: x)
         lo = np.full(w.size, np.log(1e-6 / rated) if self.positive_cvt_torque else -10.0 * rated)
         hi = np.full(w.size, np.log(10.0) if self.positive_cvt_torque else 10.0 * rated)
-        negative = lambda x: evaluate(self._numeric["newton"], w, t_out, r, rate, torque(x))[1] < 0
+        def negative(x):
+            return evaluate(self._numeric["newton"], w, t_out, r, rate, torque(x))[1] < 0
+
         return torque(_bisect_arrays(lo, hi, negative, 200))
 
     def forward_torques(self, w, t_in, r, rate, t_out_guess=None, t_cvt_guess=None):
@@ -259,7 +263,9 @@ class TransmissionModel:
     def _bisect_forward(self, w, t_in, r, rate):
         """(T_out, T_cvt) for an input torque by bisection on T_in(T_out), which rises monotonically."""
         big = 10.0 * self.params.cvt.rated_torque_Nm * r
-        short = lambda t_out: ~(self.backward_torques(w, t_out, r, rate)[0] >= t_in)
+        def short(t_out):
+            return ~(self.backward_torques(w, t_out, r, rate)[0] >= t_in)
+
         hi = _bisect_arrays(-big, big, short, 120)
         return hi, self.backward_torques(w, hi, r, rate)[1]
 

@@ -371,7 +371,7 @@ def write_csv(frame: pd.DataFrame, path) -> None:
     import pyarrow.csv as pa_csv
 
     table = frame.copy(deep=False)
-    for name in table.columns[table.dtypes == bool]:
+    for name in table.columns[table.dtypes == bool]:  # noqa: E721 (a Series of dtypes, compared elementwise)
         table[name] = np.where(table[name].to_numpy(), "True", "False")
     names = [str(c) for c in table.columns]
     try:

@@ -38,7 +38,7 @@ def test_the_wheels_never_get_more_power_than_the_engine_makes(efforts, layout):
 
 
 def test_the_cvpst_launch_is_limited_below_the_shaft_cvt_and_shown_as_a_number(efforts):
-    shaft, cvpst = (P.launch_accel_m_s2(powertrain(l), efforts[l]) for l in ("shaft_cvt", "cvpst"))
+    shaft, cvpst = (P.launch_accel_m_s2(powertrain(lay), efforts[lay]) for lay in ("shaft_cvt", "cvpst"))
     # the CVPST's overall low ratio is about half the shaft CVT's (3 x 2.733 vs 2.5 x 6.833)
     assert 1.0 < cvpst < 0.7 * shaft
     assert shaft < 9.81  # no launch beyond what the tyres' weight could give at mu = 1

@@ -220,7 +220,9 @@ def test_cli_acceleration_reserve_keeps_the_torque_free_and_is_recorded(tmp_path
         assert code == 0
         assert json.loads((out / "summary.json").read_text())["controller"]["acceleration_reserve_m_s2"] == float(reserve)
         tables[reserve] = pd.read_csv(out / "timeseries.csv")
-    cruise = lambda t: t[(t.t_s >= 3 + 35 + 5) & (t.t_s < 3 + 35 + 60)]
+    def cruise(t):
+        return t[(t.t_s >= 3 + 35 + 5) & (t.t_s < 3 + 35 + 60)]
+
     kept, bare = cruise(tables["0.5"]), cruise(tables["0"])
     spare_W = (kept.engine_max_torque_Nm - kept.engine_torque_Nm) * kept.engine_speed_rpm * np.pi / 30
     step_W = REFERENCE_VEHICLE.equivalent_mass_kg * 0.5 * kept.v_kmh / 3.6

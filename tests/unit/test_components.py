@@ -59,13 +59,17 @@ def test_thesis_fit_output_vanishes_at_small_positive_torque(speed_rpm, torque):
     """seed-notes: Eq. 3-31 reaches zero output at 2.4 N m (250 rpm) and 9.2 N m (4000 rpm)."""
     p = FOX2003.cvt
     w = rpm_to_rad_s(speed_rpm)
-    eta = lambda t: num(cvt.efficiency_singh_nair(t, w, 0.5, p))[0]
+    def eta(t):
+        return num(cvt.efficiency_singh_nair(t, w, 0.5, p))[0]
+
     assert eta(torque - 0.1) < 0 < eta(torque + 0.1)
 
 
 def test_thesis_polynomials_jump_and_default_joins_are_continuous():
     for poly, join, plateau, jump in ((cvt.ETA_25_POLY, 0.3, 0.95, 0.95 - 0.940), (cvt.ETA_04_POLY, 0.5, 0.92, 0.92 - 0.91175)):
-        f = lambda t, p: num(cvt._joined(poly, join, plateau, t, p))[0]
+        def f(t, p, poly=poly, join=join, plateau=plateau):
+            return num(cvt._joined(poly, join, plateau, t, p))[0]
+
         assert abs(f(join + 1e-9, FOX2003.cvt) - f(join - 1e-9, FOX2003.cvt)) == pytest.approx(jump, abs=1e-9)
         assert abs(f(join + 1e-9, DEFAULT.cvt) - f(join - 1e-9, DEFAULT.cvt)) < 1e-6
 
