@@ -74,7 +74,8 @@ def nlp_schedule(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, x:
     """(mode names, ratios, engine speeds) of a fixed-mode NLP solution (scaled decision
     matrix ``x``), projected onto the bounds that IPOPT meets only to its tolerance (the input
     not above the engine's top speed, the engine speed within idle..max and not below the
-    input speed engaged; lock at 1)."""
+    input speed engaged, nor above it where the clutch does not drive the wheels, the rule
+    `clutch_slip_driving` of `models.constraints`; lock at 1)."""
     e = pt.engine
     names = np.array(pt.modes, dtype=object)[np.asarray(mode_index)]
     lo, hi = pt.ratio_range(pt.drive_mode)
@@ -84,8 +85,11 @@ def nlp_schedule(pt: Powertrain, demand: WheelDemand, mode_index: np.ndarray, x:
     ratio = np.clip(x[0], lo, np.maximum(np.minimum(hi, top), lo))
     ratio = np.where(names == "lock", 1.0, ratio)
     w_in = input_speed_rad_s(pt, demand.wheel_speed_rad_s, ratio)
-    floor = np.where(names == "neutral", e.idle_speed_rad_s, np.maximum(w_in, e.idle_speed_rad_s))
-    return names, ratio, np.clip(x[1] * SPEED_NOMINAL_RAD_S, floor, np.maximum(floor, e.max_speed_rad_s))
+    engaged = names != "neutral"
+    floor = np.where(engaged, np.maximum(w_in, e.idle_speed_rad_s), e.idle_speed_rad_s)
+    slipping_allowed = ~engaged | (demand.wheel_torque_Nm > 0.0)
+    ceiling = np.where(slipping_allowed, np.maximum(floor, e.max_speed_rad_s), floor)
+    return names, ratio, np.clip(x[1] * SPEED_NOMINAL_RAD_S, floor, ceiling)
 
 
 def _trajectory_of(pt, demand, prob, mode_index, x):
