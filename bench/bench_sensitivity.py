@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from ocp import design as D
-from ocp import sensitivity as S
+from ocp import design as design_space
+from ocp import sensitivity
 
 
 def main():
@@ -22,11 +22,11 @@ def main():
     parser.add_argument("--fd", nargs="*", default=["pump_power_W", "pgt_ratio", "final_drive", "vehicle_mass_kg"])
     args = parser.parse_args()
     t0 = time.perf_counter()
-    opt = S.solve(args.cycle, D.reference(args.layout))
+    opt = sensitivity.solve(args.cycle, design_space.reference(args.layout))
     t_solve = time.perf_counter() - t0
-    names = [n for n, p in D.PARAMETERS.items() if p.continuous]
+    names = [n for n, p in design_space.PARAMETERS.items() if p.continuous]
     t0 = time.perf_counter()
-    grad = S.gradient(opt, names)
+    grad = sensitivity.gradient(opt, names)
     t_grad = time.perf_counter() - t0
     fuel = opt.kkt["objective_g"]
     print(f"{args.layout} on {args.cycle}: optimum {fuel:.2f} g (solve {t_solve:.1f} s), "
@@ -34,11 +34,11 @@ def main():
     print(f"{'parameter':28s} {'value':>9s} {'dfuel/dp':>12s} {'elast.':>8s} {'FD central':>12s} {'FD fwd':>12s} "
           f"{'FD bwd':>12s} {'dev %':>7s}")
     for name, g in zip(names, grad):
-        value = D.parameter(name).get(opt.design)
+        value = design_space.parameter(name).get(opt.design)
         row = f"{name:28s} {value:9.4g} {g:12.5g} {g * value / fuel:8.4f}"
         if name in args.fd:
             t0 = time.perf_counter()
-            c, f, b = S.finite_difference(opt, name)
+            c, f, b = sensitivity.finite_difference(opt, name)
             dev = 100 * (g - c) / c if c else np.nan
             row += f" {c:12.5g} {f:12.5g} {b:12.5g} {dev:7.2f}   ({time.perf_counter() - t0:.0f} s)"
         print(row)

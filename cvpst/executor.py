@@ -24,7 +24,7 @@ __all__ = ["SchedulerError", "StudyInputError", "check_scheduler", "reach", "loc
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
 #: glibc's mmap threshold, bytes: its dynamic maximum on 64-bit systems (32 MiB), fixed in
-#: the workers (see `cvpst.sweep._tune_malloc`)
+#: the workers (see `cvpst.sweep.cases._tune_malloc`)
 MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024
 
 

@@ -27,28 +27,28 @@ from models.parameters_base import unknown_name_message
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH
 from models.vehicle_file import SCHEMA, VehicleSpec, vehicle_spec
-from ocp import performance as P
+from ocp import performance
 
 __all__ = ["METRICS", "size_final_drives", "with_final_drive", "parse_final_drive", "COLUMNS"]
 
 
 def _launch(pt):
-    return P.launch_accel_m_s2(pt)
+    return performance.launch_accel_m_s2(pt)
 
 
 def _grade(pt):
-    return P.max_grade(pt, 50.0 * M_S_PER_KMH)
+    return performance.max_grade(pt, 50.0 * M_S_PER_KMH)
 
 
 def _top(pt):
-    return P.top_speed_m_s(pt, P.tractive_effort(pt, P.DIAGRAM_SPEEDS_M_S)) / M_S_PER_KMH
+    return performance.top_speed_m_s(pt, performance.tractive_effort(pt, performance.DIAGRAM_SPEEDS_M_S)) / M_S_PER_KMH
 
 
 def _time(run):
     def figure(pt):
-        a_kmh, b_kmh = P.RUNS_KMH[run]
-        start = None if a_kmh == 0.0 else P.cruise_state(pt, a_kmh * M_S_PER_KMH)
-        sol = P.min_time(pt, a_kmh * M_S_PER_KMH, b_kmh * M_S_PER_KMH, start=start)
+        a_kmh, b_kmh = performance.RUNS_KMH[run]
+        start = None if a_kmh == 0.0 else performance.cruise_state(pt, a_kmh * M_S_PER_KMH)
+        sol = performance.min_time(pt, a_kmh * M_S_PER_KMH, b_kmh * M_S_PER_KMH, start=start)
         if not sol.success:
             raise ModelInputError(f"final drive: the minimum time {run} of {pt.layout} at final drive "
                                   f"{pt.driveline.final_drive_ratio:.4g} did not converge ({sol.status})")

@@ -39,7 +39,7 @@ from models.checks import flag, number
 from models.vehicle import road_load_force_N, wheel_demand
 from models.vehicle_file import vehicle_meta
 from models.warm_up import check_start_temperature, cycle_demand
-from ocp import design as D, interrupt
+from ocp import design as design_space, interrupt
 from ocp.api import dp_schedule
 from ocp.optimise import dp_start, solve_nlp
 from ocp.problem import BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, problem
@@ -55,7 +55,7 @@ COLUMNS = ["parameter", "unit", "kind", "value", "dfuel_dparam_g_per_unit", "ela
 class Optimum:
     """An NLP optimum with what its sensitivities need."""
 
-    design: D.Design
+    design: design_space.Design
     cycle: object
     demand: object           # the demand the NLP followed
     miss: np.ndarray         # intervals the car could not follow (torque held)
@@ -64,7 +64,7 @@ class Optimum:
     solution: Solution
 
 
-def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | None = None,
+def solve(cycle, d: design_space.Design, allow_trace_miss: bool = False, like: Optimum | None = None,
           start_temperature_C: float | None = None) -> Optimum:
     """The NLP optimum of a design (as `ocp.api.optimise`, solver "nlp", DP modes), the engine
     started cold at ``start_temperature_C`` (None: warm; `models.warm_up.cycle_demand`).
@@ -89,14 +89,14 @@ def solve(cycle, d: D.Design, allow_trace_miss: bool = False, like: Optimum | No
     result = solve_nlp(pt, demand, settings, x0=x0, fixed_modes=modes)
     meta = {"layout": pt.layout, "cycle": cycle.name, "model": pt.model_name, **vehicle_meta(pt),
             "solver": "nlp", "success": True, "final_drive_ratio": pt.driveline.final_drive_ratio,
-            "design": D.values(d), "start_temperature_C": start_temperature_C, "solve_time_s": time.perf_counter() - t0, **result.stats}
+            "design": design_space.values(d), "start_temperature_C": start_temperature_C, "solve_time_s": time.perf_counter() - t0, **result.stats}
     return Optimum(d, cycle, demand, np.asarray(miss, dtype=bool), modes, result.kkt,
                    Solution(result.trajectory, meta, pt.engine))
 
 
-def _symbolic_design(d: D.Design, names: list[str]):
+def _symbolic_design(d: design_space.Design, names: list[str]):
     theta = ca.SX.sym("theta", len(names))
-    return theta, D.apply(d, {name: theta[i] for i, name in enumerate(names)}, check=False)
+    return theta, design_space.apply(d, {name: theta[i] for i, name in enumerate(names)}, check=False)
 
 
 def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
@@ -123,7 +123,7 @@ def gradient(opt: Optimum, names: list[str]) -> np.ndarray:
     p_all = prob.parameters(demand, kkt["x0"], opt.modes)
     prev = np.column_stack([p_all[-size:], X[:, :-1]])  # the start, then the previous interval
     P = p_all[:-size].reshape(prob.idx.n_parameters, n, order="F")
-    theta0 = np.array([D.parameter(name).get(d) for name in names], dtype=float)
+    theta0 = np.array([design_space.parameter(name).get(d) for name in names], dtype=float)
     d_theta, d_torque = (np.asarray(v) for v in partials.map(n)(prev, X, P, kkt["lam_g"].reshape(n_g, n, order="F"),
                                                                 theta0))
     k = len(names)
@@ -183,7 +183,7 @@ class SensitivityResult:
 
 @interrupt.interruptible
 def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="default", vehicle="reference",
-                  settings: OCPSettings = OCPSettings(), design: D.Design | None = None,
+                  settings: OCPSettings = OCPSettings(), design: design_space.Design | None = None,
                   allow_trace_miss: bool = False, check_fd: bool = False,
                   fd_relative_step: float = 1e-4, start_temperature_C: float | None = None) -> SensitivityResult:
     """d(fuel)/d(parameter) at the NLP optimum of ``design`` (default: the reference design
@@ -199,17 +199,17 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
     number(fd_relative_step, "fd_relative_step", low=0.0, high=1.0, low_open=True, high_open=True)
     start_temperature_C = check_start_temperature(start_temperature_C)
     t0 = time.perf_counter()
-    d = design or D.reference(layout, model, vehicle, settings)
-    names = list(D.PARAMETERS) if names is None else [D.parameter(nm).name for nm in names]
+    d = design or design_space.reference(layout, model, vehicle, settings)
+    names = list(design_space.PARAMETERS) if names is None else [design_space.parameter(nm).name for nm in names]
     opt = solve(cycle, d, allow_trace_miss, start_temperature_C=start_temperature_C)
-    continuous = [nm for nm in names if D.parameter(nm).continuous]
+    continuous = [nm for nm in names if design_space.parameter(nm).continuous]
     grad = dict(zip(continuous, gradient(opt, continuous))) if continuous else {}
     fuel = float(opt.kkt["objective_g"])
     summary = opt.solution.summary
     switches = summary["mode_switches"]
     rows = []
     for nm in names:
-        p = D.parameter(nm)
+        p = design_space.parameter(nm)
         value = float(p.get(d))
         if p.continuous:
             dv = float(grad[nm])
@@ -224,7 +224,7 @@ def sensitivities(cycle, layout: str = "modified_cvpst", names=None, model="defa
                              elasticity=np.nan, note=note))
     table = pd.DataFrame(rows, columns=COLUMNS)
     if check_fd:
-        fd = np.array([finite_difference(opt, nm, fd_relative_step) if D.parameter(nm).continuous else (np.nan,) * 3
+        fd = np.array([finite_difference(opt, nm, fd_relative_step) if design_space.parameter(nm).continuous else (np.nan,) * 3
                        for nm in names])
         table["fd_dfuel_dparam_g_per_unit"], table["fd_forward"], table["fd_backward"] = fd.T
         kink = np.abs(fd[:, 1] - fd[:, 2]) > KINK_TOLERANCE * np.maximum(np.abs(fd[:, 1]), np.abs(fd[:, 2])) + 1e-9
@@ -241,10 +241,10 @@ def finite_difference(opt: Optimum, name: str, relative_step: float = 1e-4) -> t
     """(central, forward, backward) differences of re-solved optima (same modes, same
     start) in one parameter. Forward and backward differ where the optimum has a kink
     (an active-set change exactly at this design, see docs/sensitivity.md)."""
-    value = float(D.parameter(name).get(opt.design))
+    value = float(design_space.parameter(name).get(opt.design))
     h = relative_step * max(abs(value), 1e-3)
     v0 = opt.kkt["objective_g"]
-    up, down = (solve(opt.cycle, D.apply(opt.design, {name: value + s}), like=opt).kkt["objective_g"] for s in (h, -h))
+    up, down = (solve(opt.cycle, design_space.apply(opt.design, {name: value + s}), like=opt).kkt["objective_g"] for s in (h, -h))
     return (up - down) / (2 * h), (up - v0) / h, (v0 - down) / h
 
 

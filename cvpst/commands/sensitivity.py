@@ -35,10 +35,10 @@ OPTIONS = {"fd_relative_step": "--fd-step"}
 
 
 def run(args) -> int:
-    from ocp import design as D
+    from ocp import design as design_space
     from ocp.sensitivity import SENSITIVITY_NAMES, sensitivities
 
-    d = D.design(args.layout, dict(args.set), model=args.model, vehicle=vehicle_from_args(args))
+    d = design_space.design(args.layout, dict(args.set), model=args.model, vehicle=vehicle_from_args(args))
     with OutFolder(args.out, SENSITIVITY_NAMES) as out:  # tested before the solves
         return _differentiate(args, d, out, sensitivities)
 

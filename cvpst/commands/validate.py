@@ -61,7 +61,7 @@ def _validate(args, csv_path) -> int:
 
 
 def _certification(args) -> int:
-    from cvpst import certification as C
+    from cvpst import certification as cert
     from models.errors import ModelInputError
     from ocp.files import atomic_folder
     from ocp.solution import json_text, write_csv
@@ -76,15 +76,15 @@ def _certification(args) -> int:
     names = ("certification.csv", "summary.json", "parity.png")
     with (atomic_folder(args.out, names) if args.out else _nothing()) as stage:
         progress = None if args.no_progress else _progress_bar()
-        table = C.validate_certification(args.certification, workers, args.limit, progress)
-        summary = C.summary_of(table)
+        table = cert.validate_certification(args.certification, workers, args.limit, progress)
+        summary = cert.summary_of(table)
         if stage is not None:
             write_csv(table, stage.path / "certification.csv")
             (stage.path / "summary.json").write_text(json_text({**summary, "list": str(args.certification),
-                                                                 "layout": C.LAYOUT, "controller": C.POLICY,
-                                                                 "ftp_start_temperature_C": C.START_TEMPERATURE_C}),
+                                                                 "layout": cert.LAYOUT, "controller": cert.POLICY,
+                                                                 "ftp_start_temperature_C": cert.START_TEMPERATURE_C}),
                                                      encoding="utf-8")
-            C.parity_figure(table, stage.path / "parity.png")
+            cert.parity_figure(table, stage.path / "parity.png")
             written = [stage.final(stage.path / name) for name in names]
     print(f"{summary['configurations']} conventional CVT configurations ({summary['failed']} could not be "
           f"described or driven); CO2 predicted / measured - 1, %:")

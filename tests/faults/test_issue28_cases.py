@@ -72,18 +72,18 @@ def test_a_car_that_cannot_reach_100_kmh_an_engine_rated_to_1500_rpm_is_no_minim
 
 
 def test_a_van_below_120_kmh_has_no_80_120_time(tmp_path):
-    from ocp import performance as P
+    from ocp import performance as perf
     from models.powertrain import powertrain
     from models.vehicle_file import vehicle_spec
 
     van = vehicle_spec(vehicle_file(tmp_path / "van.toml", "van", mass_kg=3000, drag_area_m2=2.5))
     pt = powertrain("shaft_cvt", vehicle=van)
-    effort = P.tractive_effort(pt, P.DIAGRAM_SPEEDS_M_S)
-    top = P.top_speed_m_s(pt, effort) / P.M_S_PER_KMH
+    effort = perf.tractive_effort(pt, perf.DIAGRAM_SPEEDS_M_S)
+    top = perf.top_speed_m_s(pt, effort) / perf.M_S_PER_KMH
     assert 95.0 < top < 120.0
-    fields, solution, forward = P._run(pt, "80_120", 10, effort, top)  # was: 475.2 s, Solve_Succeeded
+    fields, solution, forward = perf._run(pt, "80_120", 10, effort, top)  # was: 475.2 s, Solve_Succeeded
     assert solution is None and forward is None and math.isnan(fields["t_80_120_s"])
-    assert fields["t_80_120_status"] == P.unreachable_status(top)
+    assert fields["t_80_120_status"] == perf.unreachable_status(top)
 
 
 @pytest.mark.slow

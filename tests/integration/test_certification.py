@@ -10,13 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cvpst import certification as C
+from cvpst import certification
 
 SAMPLE = Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv"
 
 
 def test_the_conventional_cvt_cars_with_both_tests_are_chosen_and_the_hybrid_is_not():
-    chosen = C.configurations(SAMPLE)
+    chosen = certification.configurations(SAMPLE)
     assert [(c.vehicle_id, c.config) for c in chosen] == [("151MZN4679", "0"), ("CN7U10MC175F", "0")]
     assert all(len(c.ftp) == 1 and len(c.hwfe) == 1 for c in chosen)
 
@@ -28,7 +28,7 @@ def test_the_command_writes_the_comparison_and_reports_the_errors(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "FTP-75 composite" in p.stdout and "highway (HWFE)" in p.stdout
     table = pd.read_csv(out / "certification.csv")
-    assert list(table.columns) == C.COLUMNS and len(table) == 2
+    assert list(table.columns) == certification.COLUMNS and len(table) == 2
     assert table["error"].isna().all()
     measured = {"CN7U10MC175F": (203.1251, 140.3508), "151MZN4679": (223.996, 165.218)}  # the list's CO2 (g/mi)
     for row in table.itertuples():

@@ -14,8 +14,8 @@ from cvpst.cli import main
 from cvpst.compare import CompareError, compare, results_table
 from cvpst.sweep import SweepError, sweep
 from drive_cycles import DriveCycle
-from ocp import design as D
-from ocp import sensitivity as S
+from ocp import design as design_space
+from ocp import sensitivity
 from ocp.schedule_map import train_policy
 
 COLD_C = 20.0
@@ -75,9 +75,9 @@ def test_sweep_runs_its_cases_cold_and_keeps_it_in_the_study(tmp_path, trip_file
 
 
 def test_sensitivities_of_a_cold_start_hold_its_friction_and_agree_with_finite_differences():
-    d = D.reference("shaft_cvt")
-    warm = S.sensitivities(trip(), design=d, names=["pump_power_W"])
-    cold = S.sensitivities(trip(), design=d, names=["pump_power_W"], check_fd=True, start_temperature_C=COLD_C)
+    d = design_space.reference("shaft_cvt")
+    warm = sensitivity.sensitivities(trip(), design=d, names=["pump_power_W"])
+    cold = sensitivity.sensitivities(trip(), design=d, names=["pump_power_W"], check_fd=True, start_temperature_C=COLD_C)
     assert cold.meta["start_temperature_C"] == COLD_C and cold.meta["fuel_g"] > 1.05 * warm.meta["fuel_g"]
     row = cold.table.iloc[0]
     e, e_fd = (row[k] * row.value / cold.meta["objective_g"] for k in ("dfuel_dparam_g_per_unit",

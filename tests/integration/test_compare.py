@@ -222,7 +222,7 @@ def test_report_content(study):
         assert heading in text
     # the ranking puts the layout with less fuel first
     best = table["fuel_g"].idxmin()
-    from cvpst.report import _title
+    from cvpst.report.cells import title as _title
     assert f"| short | 1. {_title(best)} " in text
     # the difference against the common CVPST, in %, as the saved numbers give it
     d = 100 * (table.loc["modified_cvpst", "fuel_g"] / table.loc["cvpst", "fuel_g"] - 1)

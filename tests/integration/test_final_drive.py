@@ -8,7 +8,7 @@ from cvpst.cli import main
 from models.errors import ModelInputError
 from models.powertrain import powertrain
 from models.vehicle_file import vehicle_spec
-from ocp import performance as P
+from ocp import performance
 from ocp.final_drive import COLUMNS, parse_final_drive, size_final_drives, with_final_drive
 
 
@@ -32,7 +32,7 @@ def test_a_sized_final_drive_gives_the_reference_launch_where_no_floor_binds():
     assert not cvpst.floor_hit
     # checked on a powertrain built afresh at that final drive, not on the search's own number
     pt = powertrain("cvpst", vehicle=with_final_drive(vehicle_spec("reference"), cvpst.final_drive_ratio))
-    assert P.launch_accel_m_s2(pt) == pytest.approx(shaft.metric_value, rel=0.01)
+    assert performance.launch_accel_m_s2(pt) == pytest.approx(shaft.metric_value, rel=0.01)
     assert cvpst.top_speed_kmh < 120.0  # and the price: the engine's maximum speed comes early
 
 

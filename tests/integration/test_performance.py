@@ -13,14 +13,14 @@ from models.engine import max_torque_Nm
 from models.errors import ModelInputError
 from models.powertrain import powertrain
 from models.units import M_S_PER_KMH
-from ocp import performance as P
+from ocp import performance as perf
 
 SPEEDS_M_S = np.linspace(0.0, 180.0, 37) * M_S_PER_KMH
 
 
 @pytest.fixture(scope="module")
 def efforts():
-    return {layout: P.tractive_effort(powertrain(layout), SPEEDS_M_S) for layout in ("shaft_cvt", "cvpst")}
+    return {layout: perf.tractive_effort(powertrain(layout), SPEEDS_M_S) for layout in ("shaft_cvt", "cvpst")}
 
 
 def _engine_power_max_W(pt) -> float:
@@ -38,7 +38,7 @@ def test_the_wheels_never_get_more_power_than_the_engine_makes(efforts, layout):
 
 
 def test_the_cvpst_launch_is_limited_below_the_shaft_cvt_and_shown_as_a_number(efforts):
-    shaft, cvpst = (P.launch_accel_m_s2(powertrain(lay), efforts[lay]) for lay in ("shaft_cvt", "cvpst"))
+    shaft, cvpst = (perf.launch_accel_m_s2(powertrain(lay), efforts[lay]) for lay in ("shaft_cvt", "cvpst"))
     # the CVPST's overall low ratio is about half the shaft CVT's (3 x 2.733 vs 2.5 x 6.833)
     assert 1.0 < cvpst < 0.7 * shaft
     assert shaft < 9.81  # no launch beyond what the tyres' weight could give at mu = 1
@@ -48,40 +48,40 @@ def test_the_cvpst_launch_is_limited_below_the_shaft_cvt_and_shown_as_a_number(e
 def test_top_speed_is_where_the_road_load_meets_the_largest_wheel_power(efforts, layout):
     pt = powertrain(layout)
     effort = efforts[layout]
-    top = P.top_speed_m_s(pt, effort)
+    top = perf.top_speed_m_s(pt, effort)
     power = effort.power_max_W()
     a, b = 1.0, 100.0  # where road load x speed = the largest wheel power (road load rises with speed)
     while b - a > 1e-4:
         m = 0.5 * (a + b)
-        a, b = (m, b) if float(P.road_load_N(m, 0.0, pt)) * m < power else (a, m)
+        a, b = (m, b) if float(perf.road_load_N(m, 0.0, pt)) * m < power else (a, m)
     assert top == pytest.approx(a, rel=0.05)
-    assert float(P.road_load_N(top, 0.0, pt)) * top <= power * (1 + 1e-9)
+    assert float(perf.road_load_N(top, 0.0, pt)) * top <= power * (1 + 1e-9)
 
 
 def test_the_steepest_grade_is_the_one_the_largest_force_just_holds():
     pt = powertrain("shaft_cvt")
     v = 50.0 * M_S_PER_KMH
-    grade = P.max_grade(pt, v)
-    force = max(P.max_wheel_force(pt, m, [v])["wheel_force_N"][0] for m in P._engaged_modes(pt))
+    grade = perf.max_grade(pt, v)
+    force = max(perf.max_wheel_force(pt, m, [v])["wheel_force_N"][0] for m in perf.steady._engaged_modes(pt))
     assert 5.0 < grade < 60.0
-    assert float(P.road_load_N(v, grade, pt)) <= force
-    assert float(P.road_load_N(v, grade + 0.1, pt)) > force
+    assert float(perf.road_load_N(v, grade, pt)) <= force
+    assert float(perf.road_load_N(v, grade + 0.1, pt)) > force
 
 
 def test_min_time_refuses_a_run_that_does_not_speed_up():
     pt = powertrain("shaft_cvt")
     with pytest.raises(ModelInputError, match="v_start < v_end"):
-        P.min_time(pt, 20.0, 10.0)
+        perf.min_time(pt, 20.0, 10.0)
     with pytest.raises(ModelInputError, match="intervals"):
-        P.min_time(pt, 0.0, 10.0, intervals=2)
+        perf.min_time(pt, 0.0, 10.0, intervals=2)
 
 
 def test_shaft_cvt_0_100_at_minimum_time_agrees_with_the_forward_simulation_of_its_controls(efforts):
     pt = powertrain("shaft_cvt")
-    sol = P.min_time(pt, 0.0, 100.0 * M_S_PER_KMH, effort=efforts["shaft_cvt"])
+    sol = perf.min_time(pt, 0.0, 100.0 * M_S_PER_KMH, effort=efforts["shaft_cvt"])
     assert sol.success, sol.status
     assert 9.0 <= sol.time_s <= 18.0
-    forward = P.forward_time_s(pt, sol)
+    forward = perf.forward_time_s(pt, sol)
     assert forward == pytest.approx(sol.time_s, rel=0.01)
     # the controls are the chain's: the engine within its speed window and full load
     e = pt.engine
@@ -90,7 +90,7 @@ def test_shaft_cvt_0_100_at_minimum_time_agrees_with_the_forward_simulation_of_i
     full = np.asarray(max_torque_Nm(sol.engine_speed_rad_s, e), dtype=float).ravel()
     assert np.all(sol.engine_torque_Nm <= full + 1e-6)
     # and no faster than the steady envelope allows with the engine's inertia neglected
-    t_path, _ = P._speed_guess(pt, 0.0, 100.0 * M_S_PER_KMH, efforts["shaft_cvt"])
+    t_path, _ = perf.minimum_time._speed_guess(pt, 0.0, 100.0 * M_S_PER_KMH, efforts["shaft_cvt"])
     assert sol.time_s >= 0.98 * t_path[-1]
 
 
@@ -130,7 +130,7 @@ def test_cli_performance_all_layouts_meets_the_issue(tmp_path):
         a, b = 1.0, 100.0
         while b - a > 1e-4:
             m = 0.5 * (a + b)
-            a, b = (m, b) if float(P.road_load_N(m, 0.0, pt)) * m < row.max_wheel_power_kW * 1e3 else (a, m)
+            a, b = (m, b) if float(perf.road_load_N(m, 0.0, pt)) * m < row.max_wheel_power_kW * 1e3 else (a, m)
         smallest = min(pt.ratio_range(m)[0] for m in pt.modes if m != "neutral")
         geared = pt.engine.max_speed_rad_s * pt.vehicle.wheel_radius_m / (smallest * pt.driveline.final_drive_ratio)
         assert row.top_speed_kmh == pytest.approx(min(a, geared) / M_S_PER_KMH, rel=0.05)

@@ -8,8 +8,8 @@ import pytest
 
 from cvpst.cli import main
 from drive_cycles import DriveCycle
-from ocp import design as D
-from ocp import sensitivity as S
+from ocp import design as design_space
+from ocp import sensitivity
 
 
 def urban_trip():
@@ -21,7 +21,7 @@ def urban_trip():
 
 @pytest.fixture(scope="module")
 def optimum():
-    return S.solve(urban_trip(), D.reference("modified_cvpst"))
+    return sensitivity.solve(urban_trip(), design_space.reference("modified_cvpst"))
 
 
 def agree(derivative, fd, value, fuel):
@@ -35,9 +35,9 @@ FAST = ["pump_power_W", "pgt_ratio", "final_drive", "vehicle_mass_kg"]  # transm
 
 @pytest.mark.parametrize("name", FAST)
 def test_derivative_matches_central_differences_of_reoptimised_designs(optimum, name):
-    derivative = S.gradient(optimum, [name])[0]
-    central, forward, backward = S.finite_difference(optimum, name)
-    value, fuel = D.parameter(name).get(optimum.design), optimum.kkt["objective_g"]
+    derivative = sensitivity.gradient(optimum, [name])[0]
+    central, forward, backward = sensitivity.finite_difference(optimum, name)
+    value, fuel = design_space.parameter(name).get(optimum.design), optimum.kkt["objective_g"]
     assert agree(forward, backward, value, fuel), "a kink here: the test cycle must avoid it"
     assert agree(derivative, central, value, fuel)
     assert derivative != 0.0
@@ -45,17 +45,17 @@ def test_derivative_matches_central_differences_of_reoptimised_designs(optimum, 
 
 @pytest.mark.slow
 def test_every_continuous_parameter_matches_finite_differences(optimum):
-    names = [n for n, p in D.PARAMETERS.items() if p.continuous]
-    gradient = S.gradient(optimum, names)
+    names = [n for n, p in design_space.PARAMETERS.items() if p.continuous]
+    gradient = sensitivity.gradient(optimum, names)
     fuel = optimum.kkt["objective_g"]
     for name, derivative in zip(names, gradient):
-        central, _, _ = S.finite_difference(optimum, name)
-        assert agree(derivative, central, D.parameter(name).get(optimum.design), fuel), name
+        central, _, _ = sensitivity.finite_difference(optimum, name)
+        assert agree(derivative, central, design_space.parameter(name).get(optimum.design), fuel), name
 
 
 def test_signs_follow_the_physics(optimum):
     names = ["pump_power_W", "fixed_gear_efficiency", "vehicle_mass_kg", "drag_area_m2", "rolling_coefficient"]
-    g = dict(zip(names, S.gradient(optimum, names)))
+    g = dict(zip(names, sensitivity.gradient(optimum, names)))
     assert g["pump_power_W"] > 0 and g["vehicle_mass_kg"] > 0 and g["drag_area_m2"] > 0
     assert g["rolling_coefficient"] > 0 and g["fixed_gear_efficiency"] < 0
 
@@ -71,7 +71,7 @@ def test_cli_writes_the_table_and_flags_integer_parameters(tmp_path):
     assert code == 0, text.getvalue()
     table = pd.read_csv(out / "sensitivity.csv")
     assert list(table.parameter) == ["pump_power_W", "mode_switch_cost_g"]
-    assert set(S.COLUMNS) <= set(table.columns)
+    assert set(sensitivity.COLUMNS) <= set(table.columns)
     assert np.isfinite(table.dfuel_dparam_g_per_unit[0]) and np.isnan(table.dfuel_dparam_g_per_unit[1])
     assert "modes" in table.note[1]
     assert (out / "sensitivity.png").exists() and (out / "optimum" / "timeseries.csv").exists()

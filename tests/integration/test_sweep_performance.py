@@ -5,20 +5,20 @@ import pytest
 
 from cvpst.cli import main
 from cvpst.sweep import SweepError, parse_requirement, sweep
-from ocp import design as D
+from ocp import design as design_space
 
 
 def test_engine_size_scales_the_full_load_and_keeps_the_cvts_cap():
-    ref = D.design("modified_cvpst")
-    big = D.design("modified_cvpst", {"engine_displacement_m3": 2.0 * ref.engine.displacement_m3})
+    ref = design_space.design("modified_cvpst")
+    big = design_space.design("modified_cvpst", {"engine_displacement_m3": 2.0 * ref.engine.displacement_m3})
     assert big.engine.full_load_peak_torque_Nm == pytest.approx(2.0 * ref.engine.full_load_peak_torque_Nm)
     assert big.engine.full_load_idle_torque_Nm == pytest.approx(2.0 * ref.engine.full_load_idle_torque_Nm)
     assert big.engine.torque_cap_Nm == ref.engine.torque_cap_Nm  # the CVT's 120 N m
     assert big.engine.inertia_kg_m2 > ref.engine.inertia_kg_m2
-    assert D.values(big)["engine_displacement_m3"] == pytest.approx(2.0 * ref.engine.displacement_m3)
-    assert not D.parameter("engine_displacement_m3").continuous  # swept, not differentiated
+    assert design_space.values(big)["engine_displacement_m3"] == pytest.approx(2.0 * ref.engine.displacement_m3)
+    assert not design_space.parameter("engine_displacement_m3").continuous  # swept, not differentiated
     with pytest.raises(Exception, match="engine_displacement_m3"):
-        D.design("modified_cvpst", {"engine_displacement_m3": 1.0})  # 1 m^3: a unit slip
+        design_space.design("modified_cvpst", {"engine_displacement_m3": 1.0})  # 1 m^3: a unit slip
 
 
 def test_requirements_are_parsed_with_the_column_named():

@@ -6,27 +6,27 @@ import math
 import numpy as np
 import pytest
 
-from models import engine as E
-from models import fuel_map as F
+from models import engine as engine_model
+from models import fuel_map as fuel_maps
 from models.errors import ModelInputError
 from models.units import rpm_to_rad_s
 
-MAPS = F.shipped_maps()
+MAPS = fuel_maps.shipped_maps()
 
 
-def engine_of(m: F.FuelMap, **kw) -> E.EngineParameters:
+def engine_of(m: fuel_maps.FuelMap, **kw) -> engine_model.EngineParameters:
     """The map's engine burning the map's own test fuel (unless ``kw`` says otherwise)."""
     kw = {"fuel_lower_heating_value_J_kg": m.fuel_lower_heating_value_J_kg, **kw}
-    return E.EngineParameters(fuel_map=m, displacement_m3=m.displacement_m3, idle_speed_rad_s=m.idle_speed_rad_s,
+    return engine_model.EngineParameters(fuel_map=m, displacement_m3=m.displacement_m3, idle_speed_rad_s=m.idle_speed_rad_s,
                               max_speed_rad_s=min(rpm_to_rad_s(4000.0), m.speed_rad_s[-1]), torque_cap_Nm=500.0, **kw)
 
 
 def test_at_least_two_real_engines_and_one_generic_map_per_technology_are_shipped():
     real = [n for n in MAPS if not n.startswith("generic_")]
     assert len(real) >= 2
-    assert {F.shipped_map(n).technology for n in MAPS if n.startswith("generic_")} == set(F.TECHNOLOGIES)
+    assert {fuel_maps.shipped_map(n).technology for n in MAPS if n.startswith("generic_")} == set(fuel_maps.TECHNOLOGIES)
     for name in MAPS:
-        meta = F.shipped_map(name).meta
+        meta = fuel_maps.shipped_map(name).meta
         assert meta["source"] and meta["licence"] and meta.get("derivation"), name
 
 
@@ -34,50 +34,50 @@ def test_at_least_two_real_engines_and_one_generic_map_per_technology_are_shippe
 def test_the_expression_is_the_map_at_its_points_and_close_between(name):
     """The deviation docs/engine.md states, within the full-load envelope: at the grid points
     at most 0.13 % RMS and 0.83 %; between them at most 0.7 % from bilinear interpolation."""
-    d = F.grid_deviation(F.shipped_map(name))
+    d = fuel_maps.grid_deviation(fuel_maps.shipped_map(name))
     assert d["rms_at_points_percent"] < 0.13 and d["max_at_points_percent"] < 0.84
     assert d["max_between_percent"] < 0.7
 
 
 @pytest.mark.parametrize("name", MAPS)
 def test_never_negative_never_below_idle_and_rising_with_torque(name):
-    m = F.shipped_map(name)
+    m = fuel_maps.shipped_map(name)
     e = engine_of(m)
     w = np.linspace(0.5 * m.speed_rad_s[0], 1.2 * m.speed_rad_s[-1], 61)
     t = np.linspace(-120.0, 1.3 * max(m.torque_Nm), 121)
     W, T = np.meshgrid(w, t, indexing="ij")
-    fuel = np.asarray(E.fuel_rate_kg_s(W, T, e))
+    fuel = np.asarray(engine_model.fuel_rate_kg_s(W, T, e))
     assert np.all(fuel >= 0.0) and np.all(np.isfinite(fuel))
     # fired, at or above idle and at or above zero torque: never below the idle fuel
-    idle = E.idle_fuel_rate_kg_s(e)
+    idle = engine_model.idle_fuel_rate_kg_s(e)
     fired = (W >= m.idle_speed_rad_s) & (W <= m.speed_rad_s[-1]) & (T >= 0.0)
     assert np.all(fuel[fired] >= idle * (1 - 1e-9))
     assert idle == pytest.approx(np.interp(m.idle_speed_rad_s, m.speed_rad_s, np.asarray(m.fuel_kg_s)[:, 0]),
                                  rel=0.01)
     # rising with torque from the motoring torque to full load
     for ws in np.linspace(m.idle_speed_rad_s, m.speed_rad_s[-1], 9):
-        lo, hi = float(E.motoring_torque_Nm(ws, e)), float(E.full_load_torque_Nm(ws, e))
-        f = np.asarray(E.fuel_rate_kg_s(ws, np.linspace(lo, hi, 200), e))
+        lo, hi = float(engine_model.motoring_torque_Nm(ws, e)), float(engine_model.full_load_torque_Nm(ws, e))
+        f = np.asarray(engine_model.fuel_rate_kg_s(ws, np.linspace(lo, hi, 200), e))
         assert np.all(np.diff(f) > 0), ws
         # the fuel cut-off at the motoring torque (a softplus of 0.7 mg/s, the curves' rounded corners)
-        assert f[0] < 0.02 * float(E.fuel_rate_kg_s(ws, 0.0, e))
+        assert f[0] < 0.02 * float(engine_model.fuel_rate_kg_s(ws, 0.0, e))
 
 
 @pytest.mark.parametrize("name", ["mazda_skyactiv_g_20", "honda_l15b7", "chevrolet_ecotec_lcv_25"])
 def test_the_expression_is_c1_across_the_grid_lines(name):
-    m = F.shipped_map(name)
+    m = fuel_maps.shipped_map(name)
     e = engine_of(m)
     h = 1e-6
     for i in range(1, len(m.speed_rad_s) - 1):
         for t in (20.0, 60.0, 100.0):
             w = m.speed_rad_s[i]
-            left = (E.fuel_rate_kg_s(w, t, e) - E.fuel_rate_kg_s(w - h, t, e)) / h
-            right = (E.fuel_rate_kg_s(w + h, t, e) - E.fuel_rate_kg_s(w, t, e)) / h
+            left = (engine_model.fuel_rate_kg_s(w, t, e) - engine_model.fuel_rate_kg_s(w - h, t, e)) / h
+            right = (engine_model.fuel_rate_kg_s(w + h, t, e) - engine_model.fuel_rate_kg_s(w, t, e)) / h
             assert right == pytest.approx(left, rel=1e-3, abs=1e-9)
     for j in range(1, len(m.torque_Nm) - 1):
         w, t = rpm_to_rad_s(2000.0), m.torque_Nm[j]
-        left = (E.fuel_rate_kg_s(w, t, e) - E.fuel_rate_kg_s(w, t - 1e-4, e)) / 1e-4
-        right = (E.fuel_rate_kg_s(w, t + 1e-4, e) - E.fuel_rate_kg_s(w, t, e)) / 1e-4
+        left = (engine_model.fuel_rate_kg_s(w, t, e) - engine_model.fuel_rate_kg_s(w, t - 1e-4, e)) / 1e-4
+        right = (engine_model.fuel_rate_kg_s(w, t + 1e-4, e) - engine_model.fuel_rate_kg_s(w, t, e)) / 1e-4
         assert right == pytest.approx(left, rel=1e-3)
 
 
@@ -95,39 +95,39 @@ SOURCE_POINTS = {
 @pytest.mark.parametrize("name", sorted(SOURCE_POINTS))
 def test_the_measured_na_maps_are_their_sources_at_the_measured_points(name):
     """Within the 1.4 % their headers' derivations state."""
-    m = F.shipped_map(name)
+    m = fuel_maps.shipped_map(name)
     e = engine_of(m)
     for rpm, torque, fuel_g_s in SOURCE_POINTS[name]:
-        assert float(E.fuel_rate_kg_s(rpm_to_rad_s(rpm), torque, e)) == pytest.approx(fuel_g_s * 1e-3, rel=0.014)
+        assert float(engine_model.fuel_rate_kg_s(rpm_to_rad_s(rpm), torque, e)) == pytest.approx(fuel_g_s * 1e-3, rel=0.014)
 
 
 def test_the_measured_na_maps_carry_their_source_and_licence_and_the_class_maps_are_built_from_them():
     for name, engine in (("chevrolet_ecotec_lcv_25", "2013 Chevrolet 2.5L Ecotec LCV"),):
-        meta = F.shipped_map(name).meta
+        meta = fuel_maps.shipped_map(name).meta
         assert engine in meta["source"] and "US EPA" in meta["source"] and "at commit" in meta["source"]
         assert "public domain" in meta["licence"] and "17 U.S.C. 105" in meta["licence"]
-    assert F.shipped_map("chevrolet_ecotec_lcv_25").technology == F.shipped_map("generic_pfi_na").technology
-    assert F.shipped_map("generic_pfi_na").meta["source"].startswith("chevrolet_ecotec_lcv_25.csv")
+    assert fuel_maps.shipped_map("chevrolet_ecotec_lcv_25").technology == fuel_maps.shipped_map("generic_pfi_na").technology
+    assert fuel_maps.shipped_map("generic_pfi_na").meta["source"].startswith("chevrolet_ecotec_lcv_25.csv")
     # the Atkinson class map is the SKYACTIV-G 2.0 alone: the A25A-FKS is not shipped (no licensed copy)
-    assert F.shipped_map("generic_atkinson").meta["source"].startswith("mazda_skyactiv_g_20.csv")
-    assert "toyota_a25a_fks" not in F.shipped_maps()
+    assert fuel_maps.shipped_map("generic_atkinson").meta["source"].startswith("mazda_skyactiv_g_20.csv")
+    assert "toyota_a25a_fks" not in fuel_maps.shipped_maps()
 
 
 def test_resizing_keeps_the_mean_effective_pressures_and_the_heating_value_the_energy():
-    m = F.shipped_map("generic_atkinson")
+    m = fuel_maps.shipped_map("generic_atkinson")
     e = engine_of(m)
-    big = E.EngineParameters(fuel_map=m, fuel_map_scale=1.25, displacement_m3=1.25 * m.displacement_m3,
+    big = engine_model.EngineParameters(fuel_map=m, fuel_map_scale=1.25, displacement_m3=1.25 * m.displacement_m3,
                              idle_speed_rad_s=m.idle_speed_rad_s, max_speed_rad_s=rpm_to_rad_s(4000.0),
                              torque_cap_Nm=500.0, full_load_scale=1.1,
                              fuel_lower_heating_value_J_kg=m.fuel_lower_heating_value_J_kg)
     w = rpm_to_rad_s(2200.0)
-    assert E.fuel_rate_kg_s(w, 125.0, big) == pytest.approx(1.25 * E.fuel_rate_kg_s(w, 100.0, e), rel=1e-12)
-    assert E.motoring_torque_Nm(w, big) == pytest.approx(1.25 * E.motoring_torque_Nm(w, e), rel=1e-12)
-    assert E.full_load_torque_Nm(w, big) == pytest.approx(1.25 * 1.1 * E.full_load_torque_Nm(w, e), rel=1e-12)
+    assert engine_model.fuel_rate_kg_s(w, 125.0, big) == pytest.approx(1.25 * engine_model.fuel_rate_kg_s(w, 100.0, e), rel=1e-12)
+    assert engine_model.motoring_torque_Nm(w, big) == pytest.approx(1.25 * engine_model.motoring_torque_Nm(w, e), rel=1e-12)
+    assert engine_model.full_load_torque_Nm(w, big) == pytest.approx(1.25 * 1.1 * engine_model.full_load_torque_Nm(w, e), rel=1e-12)
     richer = engine_of(m, fuel_lower_heating_value_J_kg=2.0 * m.fuel_lower_heating_value_J_kg)
-    assert E.fuel_rate_kg_s(w, 100.0, richer) == pytest.approx(0.5 * E.fuel_rate_kg_s(w, 100.0, e), rel=1e-12)
+    assert engine_model.fuel_rate_kg_s(w, 100.0, richer) == pytest.approx(0.5 * engine_model.fuel_rate_kg_s(w, 100.0, e), rel=1e-12)
     with pytest.raises(ModelInputError, match="displacement_m3 .* is not the fuel map's"):
-        E.EngineParameters(fuel_map=m, displacement_m3=1.0e-3, idle_speed_rad_s=m.idle_speed_rad_s)
+        engine_model.EngineParameters(fuel_map=m, displacement_m3=1.0e-3, idle_speed_rad_s=m.idle_speed_rad_s)
 
 
 # --- bad map files ---------------------------------------------------------------------
@@ -158,7 +158,7 @@ def grid(rows=None) -> str:
 
 
 def test_a_good_map_reads():
-    m = F.parse_fuel_map(GOOD_HEAD + grid(), "m.csv")
+    m = fuel_maps.parse_fuel_map(GOOD_HEAD + grid(), "m.csv")
     assert m.name == "test_map" and len(m.speed_rad_s) == 5 and len(m.torque_Nm) == 4
     assert m.displacement_m3 == pytest.approx(1.6e-3)
 
@@ -184,7 +184,7 @@ def test_a_good_map_reads():
 ])
 def test_a_bad_map_is_refused_with_the_place_and_the_reason(change, message):
     with pytest.raises(ModelInputError, match=message) as info:
-        F.parse_fuel_map(change(GOOD_HEAD + grid()), "m.csv")
+        fuel_maps.parse_fuel_map(change(GOOD_HEAD + grid()), "m.csv")
     assert str(info.value).startswith("m.csv: ")
 
 
@@ -194,11 +194,11 @@ def test_a_bsfc_below_what_gasoline_engines_reach_is_refused():
                                                       for s in (800, 1600, 2400, 3200, 4000) for t in (25, 50, 100, 150)]
     text = GOOD_HEAD.replace("[100.0, 140.0]", "[100.0, 140.0]") + "\n".join(body) + "\n"
     with pytest.raises(ModelInputError, match=r"150 g/kWh at 2400 rpm, 100 N m is a brake efficiency of 0.56"):
-        F.parse_fuel_map(text, "m.csv")
+        fuel_maps.parse_fuel_map(text, "m.csv")
     zero = ["speed_rpm,torque_Nm,bsfc_g_per_kWh"] + [f"{s},{t},300" for s in (800, 1600, 2400, 3200, 4000)
                                                       for t in (0, 25, 50, 100, 150)]
     with pytest.raises(ModelInputError, match=r"line \d+: a BSFC at 0 N m: BSFC is undefined at zero"):
-        F.parse_fuel_map(GOOD_HEAD + "\n".join(zero) + "\n", "m.csv")
+        fuel_maps.parse_fuel_map(GOOD_HEAD + "\n".join(zero) + "\n", "m.csv")
 
 
 def test_a_bsfc_map_gives_the_same_fuel_as_the_fuel_rates():
@@ -209,6 +209,6 @@ def test_a_bsfc_map_gives_the_same_fuel_as_the_fuel_rates():
             bsfc = 260.0 + 3000.0 / t
             rows.append(f"{s},{t},{bsfc}")
             fuel_rows.append(f"{s},{t},{bsfc * t * s * math.pi / 30 / 3.6e6!r}")
-    a = F.parse_fuel_map(GOOD_HEAD + "\n".join(rows) + "\n", "a.csv")
-    b = F.parse_fuel_map(GOOD_HEAD + "\n".join(fuel_rows) + "\n", "b.csv")
+    a = fuel_maps.parse_fuel_map(GOOD_HEAD + "\n".join(rows) + "\n", "a.csv")
+    b = fuel_maps.parse_fuel_map(GOOD_HEAD + "\n".join(fuel_rows) + "\n", "b.csv")
     assert np.allclose(a.fuel_kg_s, b.fuel_kg_s, rtol=1e-12)

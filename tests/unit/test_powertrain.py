@@ -5,7 +5,7 @@ import pytest
 
 from cvpst.errors import USER_ERRORS
 from drive_cycles import DriveCycle
-from models import compiled as C
+from models import compiled as compiled_code
 from models import engine as engine_model
 from models.layouts import LAYOUTS, drive_ratio_range
 from models.parameters import DEFAULT
@@ -176,5 +176,5 @@ def test_elementwise_evaluation_reads_structural_zeros_as_zero():
         del junk
         doubled, zero = _evaluate(f, np.arange(50_000, dtype=float))
         assert np.array_equal(doubled, 2.0 * np.arange(50_000)) and not zero.any()
-    forward = C.resolve(transmission_model("shaft_cvt", "drive")._numeric["forward"])
+    forward = compiled_code.resolve(transmission_model("shaft_cvt", "drive")._numeric["forward"])
     assert forward.sparsity_out(2).nnz() == 0  # the case in the model

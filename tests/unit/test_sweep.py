@@ -1,6 +1,6 @@
 """Design sweeps (cvpst.sweep): case generation, refusals, resume, failed cases, results.
 
-The optimisation of a case is replaced by a stand-in (`cvpst.sweep._solve` monkeypatched:
+The optimisation of a case is replaced by a stand-in (`cvpst.sweep.cases._solve` monkeypatched:
 fuel a known function of the parameters) and the sweep runs in this process, so these
 tests check the bookkeeping in a fraction of a second; tests/integration/test_sweep_cli.py
 runs real optimisations on Dask.
@@ -50,7 +50,7 @@ def fake(monkeypatch):
             raise RuntimeError(f"solver exploded at pgt_ratio={task.parameters.get('pgt_ratio')}")
         return fake_solution(fake_fuel_g(design))
 
-    monkeypatch.setattr(sw, "_solve", solve)
+    monkeypatch.setattr(sw.cases, "_solve", solve)
     return state
 
 
@@ -308,13 +308,13 @@ def test_a_worker_with_only_the_trim_threshold_gets_the_mmap_threshold(monkeypat
     for environ, expected in (({"MALLOC_TRIM_THRESHOLD_": "65536"}, [(-3, 32 * 1024 * 1024)]),
                               ({"MALLOC_TRIM_THRESHOLD_": "65536", "MALLOC_MMAP_THRESHOLD_": "1"}, []), ({}, [])):
         calls.clear()
-        monkeypatch.setattr(sw, "_MALLOC_TUNED", False)
+        monkeypatch.setattr(sw.cases, "_MALLOC_TUNED", False)
         for name in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"):
             monkeypatch.delenv(name, raising=False)
         for name, value in environ.items():
             monkeypatch.setenv(name, value)
-        sw._tune_malloc()
-        sw._tune_malloc()  # once per process
+        sw.cases._tune_malloc()
+        sw.cases._tune_malloc()  # once per process
         assert calls == expected
 
 
@@ -323,12 +323,12 @@ def test_cases_with_their_own_model_functions_run_interpreted():
     wasted); vehicle and settings parameters share the reference's compiled functions."""
     from types import SimpleNamespace
 
-    from cvpst.sweep import _own_model
+    from cvpst.sweep.cases import _own_model
     from ocp import OCPSettings
-    from ocp import design as D
+    from ocp import design as design_space
 
     task = SimpleNamespace(layout="modified_cvpst", model="default", vehicle="reference", settings=OCPSettings())
-    own = {name: _own_model(task, D.design(task.layout, {name: value}, model="default", vehicle="reference",
+    own = {name: _own_model(task, design_space.design(task.layout, {name: value}, model="default", vehicle="reference",
                                            settings=task.settings))
            for name, value in (("pump_power_W", 260.0), ("final_drive", 3.0), ("vehicle_mass_kg", 1200.0),
                                ("ratio_rate_max_per_s", 0.5))}

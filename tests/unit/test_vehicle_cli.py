@@ -175,7 +175,7 @@ def test_a_sweep_carries_the_spec_to_its_workers_and_refuses_a_changed_file(tmp_
     assert all(isinstance(t.vehicle, VehicleSpec) and t.vehicle == spec for t in tasks)
     assert pickle.loads(pickle.dumps(tasks[0])).vehicle == spec  # what a worker gets: no path to read
     solved = []
-    monkeypatch.setattr(sw, "_solve", lambda task, design: solved.append(design) or _fake_solution())
+    monkeypatch.setattr(sw.cases, "_solve", lambda task, design: solved.append(design) or _fake_solution())
     out = tmp_path / "s"
     sw.sweep({"pgt_ratio": [5.0]}, [tiny_cycle()], ["cvpst"], out, scheduler="serial", vehicle=path, figures=False)
     assert solved[0].vehicle == spec.vehicle and solved[0].engine == spec.engine
@@ -189,7 +189,7 @@ def test_a_sweep_carries_the_spec_to_its_workers_and_refuses_a_changed_file(tmp_
 def test_a_study_saved_before_vehicle_files_is_the_reference_cars(tmp_path, monkeypatch):
     import cvpst.sweep as sw
 
-    monkeypatch.setattr(sw, "_solve", lambda task, design: _fake_solution())
+    monkeypatch.setattr(sw.cases, "_solve", lambda task, design: _fake_solution())
     out = tmp_path / "s"
     sw.sweep({"pgt_ratio": [5.0]}, [tiny_cycle()], ["cvpst"], out, scheduler="serial", figures=False)
     saved = json.loads((out / "sweep.json").read_text())

@@ -217,8 +217,8 @@ def test_the_rating_scales_through_one_parameter(tmp_path):
                                clamped_spin_torque_Nm=base.clamped_spin_torque_Nm) == base  # nothing else changes
     assert pt.transmission_parameters.pump == DEFAULT.pump
     # the design parameter scales by the same rule
-    from ocp import design as D
-    d = D.design("modified_cvpst", {"cvt_rated_torque_Nm": 180.0})
+    from ocp import design as design_space
+    d = design_space.design("modified_cvpst", {"cvt_rated_torque_Nm": 180.0})
     assert d.transmission == pt.transmission_parameters
     # a lower cap than the rating is an engine weaker than its transmission
     weak = load(tmp_path, minimal(engine={"torque_cap_Nm": 100.0}))
@@ -235,8 +235,8 @@ def test_the_final_drive_rule_and_a_fixed_ratio(tmp_path):
     for layout in ("shaft_cvt", "cvpst"):
         d = powertrain(layout, vehicle=fixed).driveline
         assert (d.final_drive_ratio, d.final_drive_efficiency) == (3.1, 0.97)
-    from ocp import design as D
-    assert D.design("cvpst", {}, vehicle=fixed).powertrain.driveline == powertrain("cvpst", vehicle=fixed).driveline
+    from ocp import design as design_space
+    assert design_space.design("cvpst", {}, vehicle=fixed).powertrain.driveline == powertrain("cvpst", vehicle=fixed).driveline
 
 
 # --- writing and the round trip ------------------------------------------------------------------------
@@ -305,15 +305,15 @@ def test_a_summary_from_before_vehicle_files_names_a_shipped_vehicle():
 
 
 def test_a_design_that_changes_the_vehicle_records_what_it_ran():
-    from ocp import design as D
+    from ocp import design as design_space
 
     city = shipped_spec("city_car")
-    assert spec_of(D.design("cvpst", {}, vehicle="city_car").powertrain) == city
-    assert spec_of(D.design("cvpst", {"pgt_ratio": 4.5}, vehicle="city_car").powertrain) == city  # not the vehicle's
-    heavier = spec_of(D.design("cvpst", {"vehicle_mass_kg": 1300.0}, vehicle="city_car").powertrain)
+    assert spec_of(design_space.design("cvpst", {}, vehicle="city_car").powertrain) == city
+    assert spec_of(design_space.design("cvpst", {"pgt_ratio": 4.5}, vehicle="city_car").powertrain) == city  # not the vehicle's
+    heavier = spec_of(design_space.design("cvpst", {"vehicle_mass_kg": 1300.0}, vehicle="city_car").powertrain)
     assert heavier.name == "custom" and heavier.meta["derived_from"] == "city_car"
     assert heavier.vehicle.mass_kg == 1300.0 and heavier.driveline == city.driveline
-    fixed = spec_of(D.design("cvpst", {"final_drive": 3.0}).powertrain)
+    fixed = spec_of(design_space.design("cvpst", {"final_drive": 3.0}).powertrain)
     assert fixed.driveline == DrivelineSpec(final_drive_ratio=3.0)
     assert spec_of(Powertrain("cvpst")) == shipped_spec("reference")  # built without a spec
     # the derived spec reads back as itself
