@@ -106,3 +106,5 @@ def _thesis_figures(model: str, out: Path) -> list[Path]:
     axes[0].legend()
     paths.append(_save(fig, out / f"fig5-19_5-20_vs_shaft_cvt_{model}.png", plt))
     return paths
+
+

@@ -27,7 +27,6 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -37,18 +36,10 @@ from models.compiled import compiled
 from models.constraints import Bound
 from models.powertrain import Powertrain, point
 from models.vehicle import WheelDemand
-from ocp import interrupt
-from ocp.candidates import serves_in_full
+from ocp import interrupt, problem_bounds
+from ocp.decisions import (BRAKE_NOMINAL_NM, CVT_TORQUE_NOMINAL_NM, IDLE_CVT_TORQUE_NM, N_DATA, SPEED_NOMINAL_RAD_S, TORQUE_SCALE_NM, DecisionIndex)
 from ocp.settings import OCPSettings
 
-#: nominal sizes of the scaled decision variables
-SPEED_NOMINAL_RAD_S = 200.0
-BRAKE_NOMINAL_NM = 500.0
-CVT_TORQUE_NOMINAL_NM = 50.0
-#: scale of the torque constraints, N m
-TORQUE_SCALE_NM = 50.0
-#: lower bound of the CVT torque where the thesis's fit is used, N m
-POSITIVE_CVT_TORQUE_NM = 1e-3
 #: IPOPT options for a start near the optimum
 WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
                       "ipopt.mu_strategy": "monotone"}
@@ -57,47 +48,6 @@ WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-8, "ipopt.bo
 #: the DP's modes 17 % fewer iterations in all (fewer or as many on 11), the same or a lower
 #: fuel; on the relaxed problem of `sur` mixed, so there the defaults stay (bench/README.md)
 FIXED_MODE_OPTIONS = {"ipopt.perturb_inc_fact": 2.0, "ipopt.perturb_inc_fact_first": 10.0}
-#: CVT torque at which a fixed-mode NLP evaluates the modes an interval is not in, N m
-IDLE_CVT_TORQUE_NM = 5.0
-#: data rows per interval: wheel speed, wheel torque, length, slip allowed (driving), a cold
-#: engine's friction excess (`models.engine_loads`)
-N_DATA = 5
-
-
-@dataclass(frozen=True)
-class Layout:
-    """Index bookkeeping of one interval's decision vector: (r, w_e, T_b, weights, CVT
-    torques of the modes whose CVT carries torque) with free modes; (r, w_e, T_b, CVT
-    torque) with fixed ones. ``loaded``: per mode, whether its CVT carries torque (in the
-    others the CVT torque is 0 and its residual vanishes: no unknown, no row)."""
-
-    modes: tuple[str, ...]
-    fixed: bool = False
-    loaded: tuple[bool, ...] | None = None
-
-    def __post_init__(self):
-        if self.loaded is None:
-            object.__setattr__(self, "loaded", (True,) * len(self.modes))
-
-    @property
-    def size(self) -> int:
-        return 4 if self.fixed else 3 + len(self.modes) + sum(self.loaded)
-
-    def weight(self, m: int) -> int:
-        if self.fixed:
-            raise ValueError("with fixed modes the weights are data, not decisions")
-        return 3 + m
-
-    def cvt(self, m: int) -> int | None:
-        """Index of mode m's CVT torque; None (free modes) where its CVT carries none."""
-        if self.fixed:
-            return 3
-        return 3 + len(self.modes) + sum(self.loaded[:m]) if self.loaded[m] else None
-
-    @property
-    def n_parameters(self) -> int:
-        """Data rows per interval: the cycle's, and with fixed modes the one-hot mode rows."""
-        return N_DATA + (len(self.modes) if self.fixed else 0)
 
 
 class CycleProblem:
@@ -109,7 +59,7 @@ class CycleProblem:
         self.pt, self.n, self.settings = pt, n_intervals, settings
         self.lay = layouts.layout(pt.layout)
         self.ratio_min, self.ratio_max = pt.ratio_range(self.lay.drive_mode)
-        self.idx = Layout(self.lay.modes, fixed_modes, tuple(pt.transmission(m).carries_cvt_torque
+        self.idx = DecisionIndex(self.lay.modes, fixed_modes, tuple(pt.transmission(m).carries_cvt_torque
                                                             for m in self.lay.modes))
         params = pt.transmission(self.lay.drive_mode).params
         self.rated_cvt_torque_Nm = params.cvt.rated_torque_Nm
@@ -316,67 +266,12 @@ class CycleProblem:
 
     # --- data, bounds, guesses ----------------------------------------------------
     def bounds(self, demand: WheelDemand, fixed_modes: np.ndarray | None = None):
-        """Variable bounds for a cycle (mode availability, brakes) and the modes if fixed
-        (required by a fixed-mode problem: the CVT torque within its rating, lock at 1:1)."""
-        n, idx, modes, pt = self.n, self.idx, self.idx.modes, self.pt
-        e = pt.engine
-        lo, hi = np.zeros((idx.size, n)), np.zeros((idx.size, n))
-        lo[0], hi[0] = self.ratio_min, self.ratio_max
-        lo[1], hi[1] = e.idle_speed_rad_s / SPEED_NOMINAL_RAD_S, e.max_speed_rad_s / SPEED_NOMINAL_RAD_S
-        braking = np.maximum(-demand.wheel_torque_Nm, 0.0) / BRAKE_NOMINAL_NM
-        lo[2], hi[2] = (braking if pt.traction_only else 0.0), braking
-        floor = POSITIVE_CVT_TORQUE_NM / CVT_TORQUE_NOMINAL_NM  # the thesis's fit needs T > 0
-        if idx.fixed:
-            if fixed_modes is None:
-                raise ValueError("a fixed-mode problem needs the modes (fixed_modes)")
-            rated = self.rated_cvt_torque_Nm / CVT_TORQUE_NOMINAL_NM
-            lo[3], hi[3] = -rated, rated
-            for m, mode in enumerate(modes):
-                on = fixed_modes == m
-                if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
-                    lo[3, on] = floor
-                if mode == "lock":
-                    hi[0, on] = 1.0  # lock only at 1:1
-                if mode == "neutral":
-                    lo[0, on] = self.ratio_max  # the CVT parked in the launch ratio
-            return lo, hi
-        allowed = self.available_modes(demand)
-        for m, mode in enumerate(modes):
-            hi[idx.weight(m)] = allowed[m]
-            j = idx.cvt(m)
-            if j is not None:
-                lo[j], hi[j] = -np.inf, np.inf
-                if self.positive_cvt_torque and layouts.cvt_turns(pt.layout, mode):
-                    lo[j] = floor
-            if fixed_modes is not None:
-                on = (fixed_modes == m).astype(float)
-                lo[idx.weight(m)] = hi[idx.weight(m)] = on
-        return lo, hi
+        """Variable bounds for a cycle (`ocp.problem_bounds.variable_bounds`)."""
+        return problem_bounds.variable_bounds(self, demand, fixed_modes)
 
     def available_modes(self, demand: WheelDemand) -> np.ndarray:
-        """(modes x n) 1 where a mode can serve the interval, else 0.
-
-        While braking the clutch must not slip, so a driving mode needs its input at idle
-        speed or above within its ratio range. Neutral (the brakes take the demand, the CVT
-        parked in the launch ratio) only while braking where not even the launch ratio keeps
-        the clutch closed, and at standstill: where it is needed, as for the causal
-        controllers (at speed the engine brakes with its fuel cut for less). Lock (ratio 1)
-        where its one candidate serves the demand held steady.
-        """
-        modes = self.idx.modes
-        w_out = demand.wheel_speed_rad_s * self.pt.driveline.final_drive_ratio
-        braking = demand.wheel_torque_Nm <= 0.0
-        idle = self.pt.engine.idle_speed_rad_s
-        closed = idle + 0.5 * self.pt.clutch.blend_width_rad_s  # the launch clutch closed above it
-        out = np.ones((len(modes), self.n))
-        for m, mode in enumerate(modes):
-            if mode == "neutral":
-                out[m] = braking & (w_out * self.ratio_max <= closed)
-            elif mode == "lock":  # one candidate per interval: whether it serves the demand held steady
-                out[m] = serves_in_full(self.pt, demand, "lock")
-            else:
-                out[m] = ~braking | (w_out * self.ratio_max >= idle)
-        return out
+        """(modes x n) 1 where a mode can serve the interval (`ocp.problem_bounds.available_modes`)."""
+        return problem_bounds.available_modes(self, demand)
 
     def parameters(self, demand: WheelDemand, x0: np.ndarray, fixed_modes: np.ndarray | None = None):
         """The NLP's parameter vector: the cycle's data rows (and with fixed modes their

@@ -216,7 +216,7 @@ class Solution:
     def _draw(self, out: Path) -> list[Path]:
         from matplotlib.figure import Figure
 
-        from models.engine import fuel_map_figure
+        from ocp.engine_figure import fuel_map_figure
 
         table = self.to_dataframe()
         s = self.summary

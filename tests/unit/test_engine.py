@@ -12,17 +12,17 @@ from models.engine import (
     bsfc_g_kWh,
     bsfc_minimum,
     friction_mep_Pa,
-    fuel_map_figure,
     fuel_mep_Pa,
     fuel_rate_kg_s,
     full_load_torque_Nm,
     idle_fuel_rate_kg_s,
-    inertia_power_W,
+    kinetic_energy_J,
     max_torque_Nm,
     motoring_torque_Nm,
 )
 from models.errors import ModelInputError
 from models.units import rpm_to_rad_s
+from ocp.engine_figure import fuel_map_figure
 
 P = EngineParameters()
 SPEEDS = np.linspace(P.idle_speed_rad_s, P.max_speed_rad_s, 81)
@@ -139,9 +139,9 @@ def test_fuel_zero_at_zero_speed():
     assert fuel_rate_kg_s(0.0, 50.0, P) == 0.0
 
 
-def test_inertia_power():
-    assert inertia_power_W(300.0, 20.0, P) == pytest.approx(P.inertia_kg_m2 * 300.0 * 20.0)
-    assert inertia_power_W(300.0, -20.0, P) < 0.0
+def test_kinetic_energy():
+    assert kinetic_energy_J(300.0, P) == pytest.approx(0.5 * P.inertia_kg_m2 * 300.0**2)
+    assert kinetic_energy_J(300.0, P) > kinetic_energy_J(200.0, P) > 0.0
     assert 0.1 <= P.inertia_kg_m2 <= 0.2
 
 
@@ -263,13 +263,13 @@ def test_symbolic_matches_numeric(sym):
     w, t, a = sym("w"), sym("t"), sym("a")
     f = ca.Function("f", [w, t, a], [
         fuel_rate_kg_s(w, t, P), max_torque_Nm(w, P), motoring_torque_Nm(w, P),
-        bsfc_g_kWh(w, t, P), inertia_power_W(w, a, P)])
+        bsfc_g_kWh(w, t, P), kinetic_energy_J(w + a, P)])
     ww, tt = envelope_grid(n_speed=21, n_torque=21, overrun_Nm=30.0)
     ww, tt = ww.ravel(), tt.ravel()
     aa = np.linspace(-50.0, 50.0, ww.size)
     out = f.map(ww.size)(ww.reshape(1, -1), tt.reshape(1, -1), aa.reshape(1, -1))
     expected = [fuel_rate_kg_s(ww, tt, P), max_torque_Nm(ww, P), motoring_torque_Nm(ww, P),
-                bsfc_g_kWh(ww, tt, P), inertia_power_W(ww, aa, P)]
+                bsfc_g_kWh(ww, tt, P), kinetic_energy_J(ww + aa, P)]
     for got, exp in zip(out, expected):
         np.testing.assert_allclose(np.asarray(got).ravel(), exp, rtol=1e-13, atol=0.0,
                                    equal_nan=True)
