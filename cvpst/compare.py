@@ -27,12 +27,6 @@ name.
 """
 from __future__ import annotations
 
-import dataclasses
-import math
-import os
-import socket
-import time
-import traceback
 import warnings
 from pathlib import Path
 
@@ -46,19 +40,17 @@ from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
     write_row,
 )
-from cvpst.study_io import as_list as _as_list, code_sha256, damaged_files, file_digests, \
-    differences as _differences, now as _now, resolve_cycles, resolve_layouts, \
-    safe_name, settings_dict as _settings_dict, study_vehicle, vehicle_record, with_vehicle_digest, \
-    write_json_atomic
+from cvpst.study_io import (as_list as _as_list, damaged_files, differences as _differences, now as _now, resolve_cycles, resolve_layouts, settings_dict as _settings_dict, study_vehicle, vehicle_record, with_vehicle_digest, write_json_atomic)
 from cvpst.validation import steady_table
 from drive_cycles import DriveCycle
 from models.checks import flag, instance
-from models.vehicle_file import VehicleSpec
 from models.parameters import VARIANTS
 from models.warm_up import check_start_temperature
-from ocp import OCPSettings, check_solver, interrupt, optimise
-from ocp.files import MARKER, atomic_file, atomic_folder, check_writable, own_folder
-from ocp.solution import json_text
+from ocp import OCPSettings, check_solver, interrupt
+from ocp.files import atomic_file, check_writable, own_folder
+
+from cvpst.compare_pairs import PAIR_KEY, PairTask, lost_pair, miss_count, pair_name, run_pair
+
 
 __all__ = ["CompareError", "TRACE_MISS_CYCLES", "REFERENCE_LAYOUT", "STUDY_FORMAT", "compare", "pair_name",
            "results_table", "steady_table", "study_info", "write_report"]
@@ -66,20 +58,9 @@ __all__ = ["CompareError", "TRACE_MISS_CYCLES", "REFERENCE_LAYOUT", "STUDY_FORMA
 #: shipped cycles the reference car cannot follow everywhere: optimised with
 #: ``allow_trace_miss=True`` so that they join the comparison with their miss reported
 TRACE_MISS_CYCLES = ("us06",)
-#: keys of pair.json that must agree for a saved pair to be reused
-PAIR_KEY = ("cycle", "layout", "model", "solver", "vehicle", "vehicle_sha256", "settings", "allow_trace_miss",
-            "cycle_sha256", "start_temperature_C")
 #: keys of study.json that every pair of the directory shares (absent from a study of before
 #: start temperatures: a warm start)
 STUDY_KEY = ("solver", "vehicle", "vehicle_sha256", "settings", "start_temperature_C")
-#: the files of a successful pair (pair.json is written last, then the folder is renamed)
-PAIR_FILES = ("summary.json", "timeseries.csv", "schedule.csv", "pair.json")
-
-
-# --- names and keys ------------------------------------------------------------------
-def pair_name(cycle: str, layout: str, model: str = "default") -> str:
-    """The pair's folder name: ``<cycle>__<layout>``, ``__<model>`` appended unless default."""
-    return f"{safe_name(cycle)}__{layout}" + ("" if model == "default" else f"__{model}")
 
 
 # --- inputs ------------------------------------------------------------------------
@@ -104,89 +85,6 @@ def _resolve_models(models) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-# --- one pair ----------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class _Task:
-    """Everything a worker process needs for one pair (picklable; the vehicle travels as its
-    `VehicleSpec`, so a worker needs no vehicle file)."""
-
-    name: str
-    cycle: DriveCycle
-    layout: str
-    model: str
-    solver: str
-    vehicle: VehicleSpec
-    settings: OCPSettings
-    allow_trace_miss: bool
-    pairs_dir: str
-    #: the engine starts cold at this temperature, degC (None: warm; `models.warm_up`)
-    start_temperature_C: float | None = None
-
-    def key(self) -> dict:
-        return {"cycle": self.cycle.name, "layout": self.layout, "model": self.model, "solver": self.solver,
-                **vehicle_record(self.vehicle), "settings": _settings_dict(self.settings),
-                "allow_trace_miss": self.allow_trace_miss, "cycle_sha256": self.cycle.trace_sha256,
-                "start_temperature_C": self.start_temperature_C}
-
-    def provenance(self) -> dict:
-        """What the pair records of its trip beside its key: the folder of a fleet's trip."""
-        folder = self.cycle.metadata.get("trip_folder")
-        return {} if folder is None else {"cycle_folder": str(folder)}
-
-
-def _write_pair(task: _Task, write) -> dict:
-    """``write(folder) -> record`` into a temporary folder that becomes the pair's folder
-    when complete (`ocp.files.atomic_folder`; pair.json is written last), then the pair's
-    row (``rows/``, `cvpst.study_dir.write_row`), by the process that solved it."""
-    folder = Path(task.pairs_dir) / task.name
-    with atomic_folder(folder, "*", f"pair {task.name}") as stage:
-        record = write(stage.path)
-        record["files"] = file_digests(stage.path, (MARKER,))  # checked whenever the pair is read again
-        (stage.path / "pair.json").write_text(json_text(record), encoding="utf-8")
-    write_row(folder, folder.parent.parent / "rows")
-    return record
-
-
-def _run_pair(task: _Task) -> dict:
-    """Optimise one pair into its folder. An exception of the solve is the pair's result
-    (recorded); one of the disk (`OSError`, an `ocp.files.OutputError` naming the pair) or
-    an interrupt stops the study, nothing recorded."""
-    return _write_pair(task, lambda tmp: _solve_pair(task, tmp))
-
-
-def _solve_pair(task: _Task, tmp: Path) -> dict:
-    record = {"format": STUDY_FORMAT, **task.key(), **task.provenance(), "pair": task.name, "started": _now(),
-              "code_sha256": code_sha256(), "worker": f"{socket.gethostname()}:{os.getpid()}"}
-    t0 = time.perf_counter()
-    try:
-        solution = optimise(task.cycle, task.layout, solver=task.solver, model=task.model, vehicle=task.vehicle,
-                            settings=task.settings, allow_trace_miss=task.allow_trace_miss,
-                            start_temperature_C=task.start_temperature_C)
-        solution.save(tmp)
-        summary = solution.summary
-        record.update(success=bool(summary.get("success", True)), error=None, error_type=None,
-                      trace_miss_count=int(summary["trace_miss"]["count"]))
-    except OSError:
-        raise  # the machine's fault, not the pair's: not a result
-    except Exception as exc:  # noqa: BLE001 - a failed pair is a result, not a crash
-        interrupt.check()  # an interrupt that became an exception is an interrupt, not a failed pair
-        record.update(success=False, error=str(exc), error_type=type(exc).__name__)
-        (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
-        for attr, file in (("last_iterate", "last_iterate.csv"), ("misses", "trace_miss.csv")):
-            frame = getattr(exc, attr, None)
-            if isinstance(frame, pd.DataFrame):
-                frame.to_csv(tmp / file, index=False, float_format="%.17g")
-    record.update(wall_time_s=time.perf_counter() - t0, finished=_now())
-    return record
-
-
-def _record_crash(task: _Task, message: str) -> dict:
-    """A pair whose worker process died (no exception to catch there): recorded from here."""
-    record = {"format": STUDY_FORMAT, **task.key(), **task.provenance(), "pair": task.name, "success": False,
-              "error": message, "error_type": "WorkerCrash", "wall_time_s": math.nan, "finished": _now()}
-    return _write_pair(task, lambda tmp: record)
-
-
 # --- the study -----------------------------------------------------------------------
 def _open_study(out: Path, config: dict, cycles: list[str], layouts: list[str], models: list[str],
                 trace_cycle: str | None) -> dict:
@@ -205,16 +103,6 @@ def _open_study(out: Path, config: dict, cycles: list[str], layouts: list[str], 
     if trace_cycle is not None or "trace_cycle" not in study:
         study["trace_cycle"] = trace_cycle or "wltc_class3b"
     return study
-
-
-def _miss_count(folder: Path, saved: dict) -> int | None:
-    """Trace-miss intervals of a solved pair (pair.json, else its summary.json)."""
-    if "trace_miss_count" in saved:
-        return saved["trace_miss_count"]
-    try:
-        return int(_read_json(folder / "summary.json")["trace_miss"]["count"])
-    except (CompareError, KeyError, TypeError, ValueError):
-        return None
 
 
 def _clean_temporaries(pairs_dir: Path) -> None:
@@ -264,7 +152,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     ``group_by``: "folder" gives fleet.csv one block per folder of trips (a vehicle) beside
     the fleet's total, "none" one table (`cvpst.fleet`); None keeps the study's choice.
     """
-    from ocp.final_drive import parse_final_drive, with_final_drive
+    from ocp.final_drive import parse_final_drive
 
     kind, fd_value = parse_final_drive(final_drive)
     if kind == "equal":
@@ -278,18 +166,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
                                 group_by=group_by)
     if min_top_speed_kmh is not None:
         raise CompareError("compare: min_top_speed_kmh (--min-top-speed-kmh) goes with final_drive equal:METRIC")
-    check_solver(solver, error=CompareError)
-    if jobs is not None and workers is not None and jobs != workers:
-        raise CompareError(f"compare: jobs ({jobs!r}) and workers ({workers!r}) name one thing; give one")
-    workers = workers if workers is not None else jobs if jobs is not None else 1
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise CompareError(f"compare: workers: must be a whole number >= 1, got {workers!r}")
-    try:
-        address = check_scheduler(scheduler, "compare")
-    except StudyInputError as exc:
-        raise CompareError(str(exc)) from None
-    # one worker on this machine: the pairs in this process (no cluster to start)
-    serial = scheduler == "serial" or (scheduler == "local" and workers == 1)
+    workers, address, serial = _checked_workers(solver, jobs, workers, scheduler)
     if allow_trace_miss is not None:
         flag(allow_trace_miss, "compare: allow_trace_miss")
     for name, value in (("retry_failed", retry_failed), ("progress", progress), ("report", report)):
@@ -306,6 +183,49 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     if trace_cycle is not None:
         trace_cycle = _canonical_cycle(trace_cycle)
     vehicle = study_vehicle(vehicle)
+    final_drives, vehicles = _vehicles_of(vehicle, layout_list, final_drives, kind, fd_value)
+    out = own_folder(out_dir, "compare: out_dir")  # refused unless new, empty or a study's; before any solve
+    pairs_dir = check_writable(out / "pairs", "compare")
+    config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings),
+              "start_temperature_C": start_temperature_C}
+    study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
+    _record_in_study(study, vehicle, layout_list, group_by, fleet_reference, skipped_cycles, final_drives)
+    _clean_temporaries(pairs_dir)
+
+    tasks = [PairTask(pair_name(c.name, lay, model), c, lay, model, solver, vehicles[lay], settings,
+                      _allows_miss(c, allow_trace_miss), str(pairs_dir), start_temperature_C)
+             for c in cycle_list for model in model_list for lay in layout_list]
+
+    todo = _pairs_to_solve(tasks, out, pairs_dir, retry_failed)
+    _write_study_files(out, study, tasks, todo, pairs_dir)
+
+    # longest cycles first: the last tasks are then the short ones
+    todo.sort(key=lambda t: -t.cycle.duration_s)
+    if todo and not serial:
+        reach(scheduler, address, "compare")
+    try:
+        run_study(todo, len(tasks), run_pair, lambda record: None, lost_pair,  # each pair stores itself
+                  scheduler if not serial else "serial", workers, what="pairs",
+                  name=lambda t: f"pair-{t.name}", title=lambda r: r["pair"], who="compare", preload="cvpst.compare",
+                  raising=(OSError,), show=progress)
+    except KeyboardInterrupt:
+        _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
+        raise
+    if report:
+        write_report(out, thesis_maps=thesis_maps)
+    return results_table(out)
+
+
+def _allows_miss(cycle: DriveCycle, allow_trace_miss: bool | None) -> bool:
+    """Whether a pair of this cycle may miss the trace: `TRACE_MISS_CYCLES` by default."""
+    return (cycle.name in TRACE_MISS_CYCLES) if allow_trace_miss is None else bool(allow_trace_miss)
+
+
+def _vehicles_of(vehicle, layout_list, final_drives, kind, fd_value) -> tuple[dict, dict]:
+    """The fixed final drives (one ratio for every layout, or the sized study's own) checked,
+    and each layout's vehicle with its final drive."""
+    from ocp.final_drive import parse_final_drive, with_final_drive
+
     final_drives = dict(final_drives or {})
     if kind == "value":
         final_drives = {lay: fd_value for lay in layout_list}
@@ -315,11 +235,44 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
         parse_final_drive(ratio)  # a finite ratio > 0
     vehicles = {lay: with_final_drive(vehicle, final_drives[lay]) if lay in final_drives else vehicle
                 for lay in layout_list}
-    out = own_folder(out_dir, "compare: out_dir")  # refused unless new, empty or a study's; before any solve
-    pairs_dir = check_writable(out / "pairs", "compare")
-    config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings),
-              "start_temperature_C": start_temperature_C}
-    study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
+    return final_drives, vehicles
+
+
+def _write_study_files(out: Path, study: dict, tasks: list, todo: list, pairs_dir: Path) -> None:
+    """study.json, the rows of pairs reused from a study of before rows were kept, and the
+    steady 1:1 table the report reads."""
+    write_json_atomic(out / "study.json", study)
+    waiting = {t.name for t in todo}
+    for task in tasks:
+        if task.name not in waiting and not (out / "rows" / f"{task.name}.parquet").exists():
+            write_row(pairs_dir / task.name, out / "rows")
+    if not (out / "steady_1to1.csv").exists():
+        with atomic_file(out / "steady_1to1.csv") as tmp:
+            steady_table().to_csv(tmp, index=False, float_format="%.17g")
+
+
+def _checked_workers(solver, jobs, workers, scheduler) -> tuple[int, object, bool]:
+    """The solver checked, and the workers (``jobs`` their older name), the scheduler's
+    address and whether the pairs run in this process (one worker on this machine: no
+    cluster to start)."""
+    check_solver(solver, error=CompareError)
+    if jobs is not None and workers is not None and jobs != workers:
+        raise CompareError(f"compare: jobs ({jobs!r}) and workers ({workers!r}) name one thing; give one")
+    workers = workers if workers is not None else jobs if jobs is not None else 1
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise CompareError(f"compare: workers: must be a whole number >= 1, got {workers!r}")
+    try:
+        address = check_scheduler(scheduler, "compare")
+    except StudyInputError as exc:
+        raise CompareError(str(exc)) from None
+    return workers, address, scheduler == "serial" or (scheduler == "local" and workers == 1)
+
+
+def _record_in_study(study: dict, vehicle, layout_list, group_by, fleet_reference, skipped_cycles,
+                     final_drives) -> None:
+    """What the study records beside its key: the vehicle in full, how the report groups
+    fleet.csv, the fleet's reference layout, the trips that could not be read, the fixed
+    final drives."""
     study["vehicle_spec"] = vehicle.to_dict()  # for the record (the key is its digest)
     if group_by is not None:  # how the report groups fleet.csv: outside the study's key
         study["group_by"] = group_by
@@ -334,17 +287,12 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
         study["skipped_cycles"] = list(known.values())
     if final_drives:  # for the record (each pair's key holds its own vehicle's digest)
         study["final_drives"] = {**study.get("final_drives", {}), **{k: float(v) for k, v in final_drives.items()}}
-    _clean_temporaries(pairs_dir)
 
-    tasks = []
-    for c in cycle_list:
-        miss = (c.name in TRACE_MISS_CYCLES) if allow_trace_miss is None else bool(allow_trace_miss)
-        for model in model_list:
-            for lay in layout_list:
-                tasks.append(_Task(pair_name(c.name, lay, model), c, lay, model, solver, vehicles[lay], settings, miss,
-                                   str(pairs_dir), start_temperature_C))
 
-    def saved_of(task: _Task) -> dict | None:
+def _pairs_to_solve(tasks: list, out: Path, pairs_dir: Path, retry_failed: bool) -> list:
+    """The pairs not saved yet, damaged, or failed and to be retried (`cvpst.store.plan_reuse`);
+    `CompareError` where a saved pair was solved as asked otherwise."""
+    def saved_of(task: PairTask) -> dict | None:
         """The pair's saved record; None if absent or damaged (a file cut short or changed
         since: solved again, never read)."""
         path = pairs_dir / task.name / "pair.json"
@@ -354,46 +302,23 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
         damage = damaged_files(path.parent, saved.get("files"))
         if damage:  # the pair's folder is replaced whole when solved again
             warnings.warn(f"{out}/pairs/{task.name}: {'; '.join(damage)}; solving this pair again", RuntimeWarning,
-                          stacklevel=3)
+                          stacklevel=4)
             return None
         return saved
 
-    def keys_of(task: _Task, saved: dict):
-        if saved.get("success", False) and _miss_count(pairs_dir / task.name, saved) == 0:
+    def keys_of(task: PairTask, saved: dict):
+        if saved.get("success", False) and miss_count(pairs_dir / task.name, saved) == 0:
             # followed everywhere: allowing a miss or not gives the same solution
             return tuple(k for k in PAIR_KEY if k != "allow_trace_miss")
         return PAIR_KEY
 
-    # a failed pair solved again is replaced whole when its new record is complete (`_write_pair`)
-    todo, _, stale = plan_reuse(tasks, saved_of, _Task.key, keys_of, retry_failed, lambda t: f"pairs/{t.name}")
+    # a failed pair solved again is replaced whole when its new record is complete (`write_pair`)
+    todo, _, stale = plan_reuse(tasks, saved_of, PairTask.key, keys_of, retry_failed, lambda t: f"pairs/{t.name}")
     if stale:
         raise CompareError(f"{out}: saved pairs differ from what is asked, refusing to mix them:\n  "
                            + "\n  ".join(stale) + "\nask as they were (e.g. --allow-trace-miss), use another --out, "
                            "or delete those folders")
-    write_json_atomic(out / "study.json", study)
-    waiting = {t.name for t in todo}
-    for task in tasks:  # the rows of pairs reused from a study of before rows were kept
-        if task.name not in waiting and not (out / "rows" / f"{task.name}.parquet").exists():
-            write_row(pairs_dir / task.name, out / "rows")
-    if not (out / "steady_1to1.csv").exists():
-        with atomic_file(out / "steady_1to1.csv") as tmp:
-            steady_table().to_csv(tmp, index=False, float_format="%.17g")
-
-    # longest cycles first: the last tasks are then the short ones
-    todo.sort(key=lambda t: -t.cycle.duration_s)
-    if todo and not serial:
-        reach(scheduler, address, "compare")
-    try:
-        run_study(todo, len(tasks), _run_pair, lambda record: None, _lost_pair,  # each pair stores itself
-                  scheduler if not serial else "serial", workers, what="pairs",
-                  name=lambda t: f"pair-{t.name}", title=lambda r: r["pair"], who="compare", preload="cvpst.compare",
-                  raising=(OSError,), show=progress)
-    except KeyboardInterrupt:
-        _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
-        raise
-    if report:
-        write_report(out, thesis_maps=thesis_maps)
-    return results_table(out)
+    return todo
 
 
 def compare_at_equal(cycles, layouts, out_dir, metric: str, reference: str = "shaft_cvt",
@@ -412,13 +337,6 @@ def compare_at_equal(cycles, layouts, out_dir, metric: str, reference: str = "sh
             **options)
     equal_performance.write_sizing(out, record, sizing)
     return compare(cycle_list, layout_list, out, vehicle=vehicle, **options)
-
-
-def _lost_pair(task: _Task, exc: BaseException) -> dict:
-    """A pair whose task did not return (its worker died, the scheduler gave up): recorded
-    from the client, as failed."""
-    reason = str(exc) or type(exc).__name__
-    return _record_crash(task, f"the worker died or the task was lost while solving this pair ({reason})")
 
 
 def write_report(out_dir, trace_cycle: str | None = None, thesis_maps: str = "missing", executor=None) -> list[Path]:

@@ -109,51 +109,12 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     broken = np.full(n, "", dtype=object)
     for m in dict.fromkeys(modes):
         k = np.flatnonzero(modes == m)
-        excess = demand.engine_friction_excess[k]
-        c = steady(pt, m, demand.wheel_speed_rad_s[k], demand.wheel_torque_Nm[k], r[k], w_e[k], demand.dt_s[k],
-                   tolerance_Nm=EXACT_TOLERANCE_Nm, exact=True, friction_excess=excess)
-        side = engine_side(pt, m, c, energy_prev[k], pump_rate_power_W(pt, m, rate[k]), demand.dt_s[k],
-                           tolerance_Nm=rules.TORQUE_TOLERANCE_Nm)
-        cat = side["category"]
-        t_cvt = c["cvt_torque_in_Nm"].copy()
-        wheel = demand.wheel_torque_Nm[k].astype(float).copy()
-        brake = np.zeros(k.size)
-        if m == "neutral":
-            wheel = np.where(cat == rules.SHORT, 0.0, wheel)  # traction in neutral: nothing arrives
-        else:
-            t_out = c["output_torque_Nm"].copy()
-            # brakes sharing or a miss: the clutch torque that puts the engine at the rule's torque
-            cut = (cat == rules.BRAKES) | (cat == rules.SHORT)
-            if cut.any():
-                target = c["clutch_torque_Nm"][cut] - (side["engine_torque_demand_Nm"][cut]
-                                                       - side["engine_torque_Nm"][cut])
-                t0, t1 = c["clutch_torque_zero_Nm"][cut], c["clutch_torque_Nm"][cut]
-                span = t1 - t0
-                frac = np.clip((target - t0) / np.where(span != 0.0, span, 1.0), 0.0, 1.0)
-                c0 = c["cvt_torque_zero_Nm"][cut]
-                t_out[cut], t_cvt[cut] = pt.transmission(m).forward_torques(
-                    c["input_speed_rad_s"][cut], target + c["pump_input_Nm"][cut], c["ratio"][cut],
-                    np.zeros(int(cut.sum())), frac * t_out[cut], c0 + frac * (t_cvt[cut] - c0))
-            at_wheel = np.asarray(driveline.wheel_torque_Nm(t_out, pt.driveline), dtype=float)
-            braking = demand.wheel_torque_Nm[k] < 0
-            brake = np.where(braking, np.maximum(at_wheel - demand.wheel_torque_Nm[k], 0.0), 0.0)
-            wheel = np.where(cat == rules.SHORT, at_wheel, wheel)
-        frame = evaluate_points(pt, m, wheel_speed_rad_s=demand.wheel_speed_rad_s[k], wheel_torque_Nm=wheel,
-                                ratio=state[k], cvt_torque_in_Nm=t_cvt, brake_torque_Nm=brake,
-                                engine_speed_prev_rad_s=w_prev[k], dt_s=demand.dt_s[k], ratio_rate_per_s=rate[k],
-                                engine_speed_rad_s=w_e[k], ratio_rate_max_per_s=rate_max, engine_friction_excess=excess)
+        frame, wheel, cat, ok, reasons = _mode_rows(pt, m, k, demand, r, state, w_e, w_prev, energy_prev, rate,
+                                                    rate_max)
         for f in POINT_FIELDS:
             columns[f][k] = frame[f].to_numpy()
         delivered[k] = wheel
         category[k] = cat
-        ok = side["admissible"].copy()
-        reasons = np.full(k.size, "", dtype=object)
-        for name in CONSTRAINT_NAMES:  # a broken constraint named first, then the engine rule
-            violated = frame[f"margin_{name}"].to_numpy() < -rules.TORQUE_TOLERANCE_Nm
-            ok &= ~violated
-            reasons = np.where(violated & (reasons == ""), name, reasons)
-        reasons = np.where(~ok & (reasons == ""), "the engine torque after the history (inertia, pump, brake share: "
-                           "models.constraints.engine_rule)", reasons)
         admissible[k] = ok
         broken[k] = reasons
     if not admissible.all():
@@ -173,3 +134,52 @@ def evaluate_schedule(pt: Powertrain, demand: WheelDemand, modes, ratios=None, e
     if frame["trace_miss"].any() and not allow_trace_miss:
         raise trace_miss.refusal(frame, where)
     return frame
+
+
+def _mode_rows(pt: Powertrain, m: str, k: np.ndarray, demand: WheelDemand, r, state, w_e, w_prev, energy_prev, rate,
+               rate_max):
+    """The exact numbers of a schedule's intervals ``k`` in mode ``m`` (`evaluate_schedule`):
+    the point frame, the wheel torque delivered, the engine rule's category, whether each is
+    admissible and, where not, the first constraint it breaks."""
+    excess = demand.engine_friction_excess[k]
+    c = steady(pt, m, demand.wheel_speed_rad_s[k], demand.wheel_torque_Nm[k], r[k], w_e[k], demand.dt_s[k],
+               tolerance_Nm=EXACT_TOLERANCE_Nm, exact=True, friction_excess=excess)
+    side = engine_side(pt, m, c, energy_prev[k], pump_rate_power_W(pt, m, rate[k]), demand.dt_s[k],
+                       tolerance_Nm=rules.TORQUE_TOLERANCE_Nm)
+    cat = side["category"]
+    t_cvt = c["cvt_torque_in_Nm"].copy()
+    wheel = demand.wheel_torque_Nm[k].astype(float).copy()
+    brake = np.zeros(k.size)
+    if m == "neutral":
+        wheel = np.where(cat == rules.SHORT, 0.0, wheel)  # traction in neutral: nothing arrives
+    else:
+        t_out = c["output_torque_Nm"].copy()
+        # brakes sharing or a miss: the clutch torque that puts the engine at the rule's torque
+        cut = (cat == rules.BRAKES) | (cat == rules.SHORT)
+        if cut.any():
+            target = c["clutch_torque_Nm"][cut] - (side["engine_torque_demand_Nm"][cut]
+                                                   - side["engine_torque_Nm"][cut])
+            t0, t1 = c["clutch_torque_zero_Nm"][cut], c["clutch_torque_Nm"][cut]
+            span = t1 - t0
+            frac = np.clip((target - t0) / np.where(span != 0.0, span, 1.0), 0.0, 1.0)
+            c0 = c["cvt_torque_zero_Nm"][cut]
+            t_out[cut], t_cvt[cut] = pt.transmission(m).forward_torques(
+                c["input_speed_rad_s"][cut], target + c["pump_input_Nm"][cut], c["ratio"][cut],
+                np.zeros(int(cut.sum())), frac * t_out[cut], c0 + frac * (t_cvt[cut] - c0))
+        at_wheel = np.asarray(driveline.wheel_torque_Nm(t_out, pt.driveline), dtype=float)
+        braking = demand.wheel_torque_Nm[k] < 0
+        brake = np.where(braking, np.maximum(at_wheel - demand.wheel_torque_Nm[k], 0.0), 0.0)
+        wheel = np.where(cat == rules.SHORT, at_wheel, wheel)
+    frame = evaluate_points(pt, m, wheel_speed_rad_s=demand.wheel_speed_rad_s[k], wheel_torque_Nm=wheel,
+                            ratio=state[k], cvt_torque_in_Nm=t_cvt, brake_torque_Nm=brake,
+                            engine_speed_prev_rad_s=w_prev[k], dt_s=demand.dt_s[k], ratio_rate_per_s=rate[k],
+                            engine_speed_rad_s=w_e[k], ratio_rate_max_per_s=rate_max, engine_friction_excess=excess)
+    ok = side["admissible"].copy()
+    reasons = np.full(k.size, "", dtype=object)
+    for name in CONSTRAINT_NAMES:  # a broken constraint named first, then the engine rule
+        violated = frame[f"margin_{name}"].to_numpy() < -rules.TORQUE_TOLERANCE_Nm
+        ok &= ~violated
+        reasons = np.where(violated & (reasons == ""), name, reasons)
+    reasons = np.where(~ok & (reasons == ""), "the engine torque after the history (inertia, pump, brake share: "
+                       "models.constraints.engine_rule)", reasons)
+    return frame, wheel, cat, ok, reasons

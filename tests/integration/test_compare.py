@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import cvpst.compare as cmp
+import cvpst.compare_pairs as compare_pairs
 from cvpst.cli import main
 from cvpst.compare import CompareError, compare, results_table, write_report
 from drive_cycles import DriveCycle
@@ -68,7 +68,7 @@ def snapshot(out: Path) -> dict:
 
 def count_calls(monkeypatch, fail_layout=None, exc=RuntimeError("boom")):
     calls = []
-    real = cmp.optimise
+    real = compare_pairs.optimise
 
     def fake(cycle, layout, **kw):
         calls.append((cycle.name, layout))
@@ -76,7 +76,7 @@ def count_calls(monkeypatch, fail_layout=None, exc=RuntimeError("boom")):
             raise exc
         return real(cycle, layout, **kw)
 
-    monkeypatch.setattr(cmp, "optimise", fake)
+    monkeypatch.setattr(compare_pairs, "optimise", fake)
     return calls
 
 
@@ -188,7 +188,7 @@ def test_report_is_rewritten_from_the_saved_files_only(copy, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("the report must not solve")
 
-    for module in (cmp, ocp, ocp.api):
+    for module in (compare_pairs, ocp, ocp.api):
         monkeypatch.setattr(module, "optimise", refuse)
     original = pd.read_csv(copy / "comparison.csv")
     for name in ("report.md", "report.html", "comparison.csv"):

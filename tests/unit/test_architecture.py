@@ -75,3 +75,27 @@ def test_no_import_circle_among_modules(graph):
 def test_a_lower_layer_never_imports_a_higher_one(graph, lower, higher):
     chains = graph.find_shortest_chains(importer=lower, imported=higher, as_packages=True)
     assert not chains
+
+
+#: files of one job (issue #27 C): the most lines a module and a function may have
+MAX_MODULE_LINES, MAX_FUNCTION_LINES = 450, 100
+
+
+def test_modules_and_functions_stay_small():
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    big = []
+    for package in PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            text = path.read_text(encoding="utf-8")
+            name = path.relative_to(root).as_posix()
+            if text.count("\n") > MAX_MODULE_LINES:
+                big.append(f"{name}: {text.count(chr(10))} lines")
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    length = node.end_lineno - node.lineno + 1
+                    if length > MAX_FUNCTION_LINES:
+                        big.append(f"{name}:{node.name}: {length} lines")
+    assert big == []
