@@ -28,9 +28,6 @@ PAIR_KEY = ("cycle", "layout", "model", "solver", "vehicle", "vehicle_sha256", "
             "cycle_sha256", "start_temperature_C")
 
 
-#: the files of a successful pair (pair.json is written last, then the folder is renamed)
-PAIR_FILES = ("summary.json", "timeseries.csv", "schedule.csv", "pair.json")
-
 
 # --- names and keys ------------------------------------------------------------------
 def pair_name(cycle: str, layout: str, model: str = "default") -> str:

@@ -20,7 +20,7 @@ ENVIRONMENT_ERRORS = (OSError, CompilerError, MemoryError)
 BAD_INPUT, ENVIRONMENT, INTERRUPTED, BUG = 2, 1, 130, 1
 
 
-def one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+def one_line_warning(message, category, filename, _lineno, file=None, line=None) -> None:
     """`warnings.showwarning` of the command line: ``warning: <message>``, one line (no file,
     line number or source)."""
     import sys

@@ -1,8 +1,8 @@
 """The same `casadi.Function`, compiled to C and cached on disk.
 
 CasADi evaluates an SX Function in its virtual machine; the C code it generates for
-the same Function, compiled with the system's C compiler, runs 2-4x faster on the
-transmission's Newton steps. :func:`compiled` returns that compiled twin (same inputs,
+the same Function, compiled with the system's C compiler, runs several times faster on the
+transmission's Newton steps (bench/README.md, "Design choices, measured"). :func:`compiled` returns that compiled twin (same inputs,
 outputs and numbers: no fast-math, no reordering of floating-point operations), or the
 Function itself where compiling is off or impossible. It never changes a model: the
 expressions still come from the one function that builds them. The library of a Function

@@ -252,11 +252,6 @@ class EngineParameters:
         """The full-load curve's peak torque, N m (from idle to the maximum speed)."""
         return self.peak_torque()[1]
 
-    @property
-    def peak_torque_speed_rad_s(self) -> float:
-        """The engine speed of that peak, rad/s."""
-        return self.peak_torque()[0]
-
     def peak_torque(self) -> tuple[float, float]:
         """(speed, torque) of the full-load curve's peak between idle and the maximum speed."""
         if self.fuel_map is None:

@@ -183,7 +183,7 @@ def _grid(body: list[tuple[int, str]], where: str):
             _fail(where, f"line {line_no}: {text!r}: not a finite number")
         rows.append((line_no, *numbers))
     speeds, torques = [], []
-    for (line_prev, s0, t0, _), (line_no, s, t, _) in zip(rows, rows[1:]):
+    for (_, s0, t0, _), (line_no, s, t, _) in zip(rows, rows[1:]):
         if s < s0 or (s == s0 and not t > t0):
             _fail(where, f"line {line_no}: ({s:g} rpm, {t:g} N m) after ({s0:g} rpm, {t0:g} N m): the rows must be "
                          "sorted by speed, then by torque, both increasing")

@@ -168,8 +168,8 @@ class PumpParameters:
     #: width of the smooth |ratio rate| in the shifting power (`models.pump`), 1/s: the
     #: shifting power blends in over the first 1 % of the maximum rate (it then runs at most
     #: 1.7 W below the linear rise). Most optima hold the ratio steady, at the kink of
-    #: |rate|: 1e-3 made the NLP's curvature there 10x higher and cost IPOPT 10-40 % more
-    #: iterations on 1 s cycles, 5x more on 0.2 s steps (bench/README.md)
+    #: |rate|: a narrower width makes the NLP's curvature there higher and costs IPOPT
+    #: iterations (bench/README.md, "Design choices, measured")
     ratio_rate_width_per_s: float = 1e-2
     #: which configurations pay the pump. "thesis": 200 W on the modified and the
     #: direct-drive CVPST only, as in Appendix D; "clamped": every clamped CVT, reduced

@@ -333,7 +333,7 @@ def point(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio, 
         launch_clutch.slip_speed_rad_s(w_e, w_in), losses, constraint_set)
 
 
-def _fast(f: ca.Function):
+def _compiled_in_background(f: ca.Function):
     """``f`` for numbers: its compiled library when cached, else CasADi's VM while the library
     builds in the background (`models.compiled`; the same numbers either way)."""
     return compiled(f, background=True)
@@ -375,7 +375,7 @@ def point_function(pt: Powertrain, mode: str) -> ca.Function:
         raise ModelInputError(f"point_function: constraints {sorted(unknown)} missing from CONSTRAINT_NAMES")
     outs = [getattr(p, f) if not f.startswith("loss_") else p.losses_W[f[5:-2]] for f in POINT_FIELDS]
     outs += [_margin(p.constraints[c]) if c in p.constraints else ca.inf for c in CONSTRAINT_NAMES]
-    return _fast(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
+    return _compiled_in_background(ca.Function(f"powertrain_{pt.layout}_{mode}", syms,
                              [ca.SX(o) if not isinstance(o, ca.SX) else o for o in outs]))
 
 
@@ -415,13 +415,13 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
 def _engine_functions(p: EngineParameters):
     """(fuel(w, T), limits(w) -> (T_max, T_mot)) as casadi Functions of `models.engine`."""
     w, t = ca.SX.sym("w"), ca.SX.sym("t")
-    fuel = _fast(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
-    limits = _fast(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
+    fuel = _compiled_in_background(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
+    limits = _compiled_in_background(ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p),
                                                engine_model.motoring_torque_Nm(w, p)]))
     return fuel, limits
 
 
-def _call(f, *args):
+def _evaluate_elementwise(f, *args):
     """Evaluate a scalar casadi Function elementwise on arrays (broadcast; shape kept)."""
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
     shape = arrays[0].shape
@@ -431,9 +431,9 @@ def _call(f, *args):
 
 def fuel_rate_kg_s(pt: Powertrain, engine_speed_rad_s, engine_torque_Nm):
     """`models.engine.fuel_rate_kg_s` through its casadi Function (any array shape)."""
-    return _call(_engine_functions(pt.engine)[0], engine_speed_rad_s, engine_torque_Nm)
+    return _evaluate_elementwise(_engine_functions(pt.engine)[0], engine_speed_rad_s, engine_torque_Nm)
 
 
 def engine_limits_Nm(pt: Powertrain, engine_speed_rad_s):
     """(maximum, motoring) engine torque at engine speeds (any array shape), N m."""
-    return _call(_engine_functions(pt.engine)[1], engine_speed_rad_s)
+    return _evaluate_elementwise(_engine_functions(pt.engine)[1], engine_speed_rad_s)

@@ -3,7 +3,6 @@ import math
 
 RAD_S_PER_RPM = math.pi / 30.0
 M_S_PER_KMH = 1.0 / 3.6
-M_S_PER_MPH = 0.44704
 
 
 def rpm_to_rad_s(speed_rpm):

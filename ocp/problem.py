@@ -44,9 +44,9 @@ from ocp.settings import OCPSettings
 WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
                       "ipopt.mu_strategy": "monotone"}
 #: IPOPT options of the fixed-mode NLP: finer steps of the Hessian regularisation (its
-#: Lagrangian Hessian is indefinite on most early iterations). On 12 layout x cycle pairs with
-#: the DP's modes 17 % fewer iterations in all (fewer or as many on 11), the same or a lower
-#: fuel; on the relaxed problem of `sur` mixed, so there the defaults stay (bench/README.md)
+#: Lagrangian Hessian is indefinite on most early iterations): fewer iterations with the DP's
+#: modes, mixed on the relaxed problem of `sur`, so there the defaults stay (bench/README.md,
+#: "Design choices, measured")
 FIXED_MODE_OPTIONS = {"ipopt.perturb_inc_fact": 2.0, "ipopt.perturb_inc_fact_first": 10.0}
 
 

@@ -32,9 +32,7 @@ class OCPSettings:
     integer: Literal["dp", "sur"] = "dp"
     #: start of the relaxed NLP of "sur": "dp" (the DP's schedule with one-hot mode weights; no
     #: baseline run) or "causal" (the causal baseline's schedule, independent of the DP's modes).
-    #: On 4 layouts x WLTC 3b, UDDS, NEDC "dp" reached the same optimum on 6 pairs (shaft CVT,
-    #: CVPST: 14-44 % fewer relaxed iterations) and a lower objective on the other 6 (modified and
-    #: direct-drive CVPST: 0.001-0.15 % lower, in 3-190 % more iterations); bench/README.md
+    #: "dp" reaches the same or a lower optimum (bench/README.md, "Design choices, measured")
     relaxed_start: Literal["dp", "causal"] = "dp"
     #: start of the re-solve of "sur" with the rounded modes: "dp" (the DP over the rounded
     #: modes: a consistent schedule; the relaxed optimum where those modes cannot follow the

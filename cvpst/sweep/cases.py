@@ -113,8 +113,8 @@ def _tune_malloc() -> None:
     Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
     (``distributed.nanny.pre-spawn-environ``). Setting any malloc threshold stops glibc
     from raising its mmap threshold (128 KiB) dynamically, so every larger array is mapped
-    and unmapped afresh (page faults, zeroing): a DP case then takes about 35 % more CPU
-    (bench/README.md). Where that variable is set and ``MALLOC_MMAP_THRESHOLD_`` is not,
+    and unmapped afresh (page faults, zeroing), and a DP case takes markedly more CPU
+    (bench/README.md, "Design choices, measured"). Where that variable is set and ``MALLOC_MMAP_THRESHOLD_`` is not,
     the mmap threshold is set to glibc's dynamic maximum (`mallopt`, glibc only)."""
     global _MALLOC_TUNED
     if _MALLOC_TUNED:

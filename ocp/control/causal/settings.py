@@ -42,9 +42,9 @@ class ControllerSettings:
     #: the demand's trend (W/s, rising only) is extrapolated this far ahead for the target, s,
     #: in full where the demand reaches what the car can deliver at its speed, not at all
     #: below ``anticipation_load`` of it (linear between). Off by default: the preview reads
-    #: the demand that comes instead of guessing it from the trend (with 2 s, the default
-    #: before the 10 s preview, the controllers burnt up to 2 % more fuel, NYCC; the few
-    #: intervals it kept on the lock layouts the lock's entry floor keeps: bench/README.md)
+    #: the demand that comes instead of guessing it from the trend, which costs fuel and is
+    #: not needed on the lock layouts, whose entry floor keeps those intervals (bench/README.md,
+    #: "Design choices, measured")
     anticipation_s: float = 0.0
     anticipation_load: float = 0.5
     #: a step of the acceleration demand the engine can take at its present speed (torque
