@@ -63,7 +63,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
         part = demand.take(slice(k0, k_end))
         data = stage_data(pt, st, part)
         chain, reach, floor, short_first, entry, next_fail, limit, slow = _chunk_preview(
-            pt, st, data, part, settings, floors, at_limit is not None, rate_max)
+            pt, st, data, part, settings, floors, at_limit is not None, rate_max, neutral, hi)
         for r in range(k1 - k0):
             k = k0 + r
             dt = float(part.dt_s[r])
@@ -123,13 +123,12 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
 
 
 def _chunk_preview(pt: Powertrain, st: States, data: dict, part: WheelDemand, settings: ControllerSettings,
-                   floors: bool, planner: bool, rate_max: float):
+                   floors: bool, planner: bool, rate_max: float, neutral: np.ndarray, hi: float):
     """What the preview reads over one chunk of the loop (`run_causal`): the intervals it
     chains, how far each reads, the spin-up floor, where the first interval is short, the
     modes' entry floors and the next interval each mode held cannot serve, where the car is
-    at its limit ahead (for a ``planner``), and where the car is too slow to be engaged."""
-    hi = pt.ratio_range(pt.drive_mode)[1]
-    neutral = np.array(pt.modes, dtype=object)[st.mode_of] == "neutral"
+    at its limit ahead (for a ``planner``), and where the car is too slow to be engaged
+    (``neutral``: the states in neutral; ``hi``: the drive mode's largest ratio)."""
     engaged = ~neutral
     chain = preview_intervals(part.t_start_s, part.dt_s, settings.preview_s) if floors else 0
     reach = np.minimum(window_end(part.t_start_s, part.dt_s, settings.preview_s), len(part.dt_s))
