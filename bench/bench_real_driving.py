@@ -2,7 +2,8 @@
 (run by hand; the table of bench/README.md, issue #14 C).
 
     .venv/bin/python bench/bench_real_driving.py [--layouts all] [--cycles all] [--kinds 1s,0.5s,0.2s,0.1s,noise,jitter]
-        [--preview-s S] [--receding] [--baseline-policy NAME] [--rules-at-limit] [--csv PATH [--resume]]
+        [--preview-s S] [--receding] [--baseline-policy NAME] [--rules-at-limit] [--vehicle NAME|FILE]
+        [--csv PATH [--resume]]
 
 For every layout, cycle and variant (`drive_cycles.variants`): the DP's missed intervals,
 the intervals the DP follows but the baseline (`--baseline-policy`, default `min_engine_speed`) or the schedule map
@@ -23,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
+from cvpst.study_io import study_vehicle
 from drive_cycles import variants
 from models.layouts import LAYOUTS
 from models.powertrain import powertrain
@@ -71,7 +73,9 @@ def main():
     ap.add_argument("--receding", action="store_true", help="also the receding-horizon DP (ocp.control.receding)")
     ap.add_argument("--baseline-policy", default="min_engine_speed", choices=baseline.POLICIES[:2])
     ap.add_argument("--rules-at-limit", action="store_true")
+    ap.add_argument("--vehicle", default="reference", help="a shipped vehicle or a vehicle file (default: reference)")
     args = ap.parse_args()
+    vehicle = study_vehicle(args.vehicle)  # a name or a file, checked (cvpst.study_io)
     layouts = list(LAYOUTS) if args.layouts == "all" else args.layouts.split(",")
     cycles = drive_cycles.names(extra=True) if args.cycles == "all" else args.cycles.split(",")
     rows = []
@@ -79,8 +83,8 @@ def main():
         rows = pd.read_csv(args.csv).to_dict("records")
     done = {(r["layout"], r["cycle"], r["variant"]) for r in rows}
     for layout in layouts:
-        pt = powertrain(layout)
-        policy, _, _ = train_policy(["wltc3b", "udds", "hwfet"], layout, check=False)
+        pt = powertrain(layout, vehicle=vehicle)
+        policy, _, _ = train_policy(["wltc3b", "udds", "hwfet"], layout, vehicle=vehicle, check=False)
         for name in cycles:
             for kind in args.kinds.split(","):
                 if (layout, name, kind) in done:
