@@ -7,20 +7,23 @@
 A study directory (see docs/compare.md)::
 
     DIR/study.json                         solver, vehicle (name, digest, spec), OCP settings, cycles, layouts, models
-    DIR/pairs/<cycle>__<layout>/           one pair (default model): pair.json + `Solution.save` files
-    DIR/pairs/<cycle>__<layout>__<model>/  the same for another model variant (e.g. fox2003)
+    DIR/units/<cycle>__<layout>/           one pair (default model): record.json + `Solution.save` files
+    DIR/units/<cycle>__<layout>__<model>/  the same for another model variant (e.g. fox2003)
     DIR/steady_1to1.csv                    Table 5-3 averages at 1:1, thesis and both model variants
     DIR/rows/<pair>.parquet                each finished pair's row as it arrives (`pandas.read_parquet(DIR/rows)`)
     DIR/comparison.csv, comparison.parquet, fleet.csv, report.md, report.html, figures/   (`cvpst.report`)
 
-A pair is computed in a temporary folder and renamed into place when it is complete, so
-a pair folder is either complete or absent; a run started again with the same directory
-reuses every pair folder it finds (``pair.json`` is written last) and computes only the
-missing ones. ``pair.json`` records the size and SHA-256 of every other file of the pair;
-a file that no longer matches (cut short by a full disk or an interrupted copy, edited) is
-never read: `compare` solves that pair again, the report refuses naming the file. A pair
-that fails is recorded too (``success`` false, the error in ``pair.json``, the traceback in
-``error.txt``) and never stops the others. Pairs of one directory share solver, vehicle (its
+The pairs are the units of the study's store (`cvpst.store`, the same as a sweep's cases):
+a pair is computed in a temporary folder and renamed into place when it is complete, so a
+pair folder is either complete or absent; a run started again with the same directory
+reuses every pair it finds (``record.json`` is written last) and computes only the missing
+ones. ``record.json`` records the size and SHA-256 of every other file of the pair and its
+own; a file that no longer matches (cut short by a full disk or an interrupted copy,
+edited) is never read: `compare` solves that pair again, the report refuses naming the
+file. A pair that fails is recorded too (``success`` false, the error, its type and the
+traceback in ``record.json``, the traceback also in ``error.txt``) and never stops the
+others. Studies written before the store kept their pairs in ``pairs/<pair>/pair.json``:
+they are read as they are, and a pair solved again moves to ``units/``. Pairs of one directory share solver, vehicle (its
 name and the digest of its numbers, `models.vehicle_file`) and settings; a run asking for
 others is refused (`CompareError`), as is a pair whose cycle trace changed under the same
 name.
@@ -35,12 +38,13 @@ import pandas as pd
 from cvpst import equal_performance
 from cvpst.fleet import GROUPINGS
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
-from cvpst.store import clean_temporaries, plan_reuse
+from cvpst.store import UNITS, open_definition, plan_reuse
 from cvpst.study_dir import (  # the reading side, also importable from here
-    REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, _merge, _read_json, results_table, study_info,
-    write_row,
+    REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, pair_store, results_table, study_info, write_row,
 )
-from cvpst.study_io import (as_list as _as_list, differences as _differences, now as _now, read_unit, resolve_cycles, resolve_layouts, settings_dict as _settings_dict, study_vehicle, vehicle_record, with_vehicle_digest, write_json_atomic)
+from cvpst.study_io import (as_list as _as_list, now as _now, resolve_cycles, resolve_layouts,
+                            settings_dict as _settings_dict, study_vehicle, vehicle_record, with_vehicle_digest,
+                            write_json_atomic)
 from cvpst.validation import steady_table
 from drive_cycles import DriveCycle
 from models.checks import flag, instance
@@ -88,29 +92,17 @@ def _resolve_models(models) -> list[str]:
 # --- the study -----------------------------------------------------------------------
 def _open_study(out: Path, config: dict, cycles: list[str], layouts: list[str], models: list[str],
                 trace_cycle: str | None) -> dict:
-    """Create or extend study.json; refuse a directory that holds another solver/vehicle/settings."""
-    path = out / "study.json"
-    if path.exists():
-        study = with_vehicle_digest(_read_json(path))
-        diff = _differences(study, config, STUDY_KEY)
-        if diff:
-            raise CompareError(f"{out}: this study was run with other settings ({'; '.join(diff)}); "
-                               f"use another --out, or delete {out} to start afresh")
-    else:
-        study = {"format": STUDY_FORMAT, **config, "cycles": [], "layouts": [], "models": [], "created": _now()}
-    study.update(cycles=_merge(study["cycles"], cycles), layouts=_merge(study["layouts"], layouts),
-                 models=_merge(study["models"], models), updated=_now())
+    """study.json to write (`cvpst.store.open_definition`): a new one, or the saved one with
+    the cycles, layouts and models asked added; one of another solver, vehicle or settings
+    is refused."""
+    wanted = {"format": STUDY_FORMAT, **config, "cycles": cycles, "layouts": layouts, "models": models}
+    study = open_definition(out / "study.json", wanted, STUDY_KEY, CompareError,
+                            grows=("cycles", "layouts", "models"), upgrade=with_vehicle_digest)
+    study.setdefault("created", _now())
+    study["updated"] = _now()
     if trace_cycle is not None or "trace_cycle" not in study:
         study["trace_cycle"] = trace_cycle or "wltc_class3b"
     return study
-
-
-def _clean_temporaries(pairs_dir: Path) -> None:
-    """Remove what an interrupted run left (`cvpst.store.clean_temporaries`): temporaries,
-    pair folders without pair.json, rows (``rows/``) of pairs that are no longer there."""
-    clean_temporaries(pairs_dir, lambda p: p.is_dir() and not (p / "pair.json").exists())
-    clean_temporaries(pairs_dir.parent / "rows",
-                      lambda p: not (pairs_dir / p.name.removesuffix(".parquet") / "pair.json").exists())
 
 
 @interrupt.interruptible
@@ -185,19 +177,20 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     vehicle = study_vehicle(vehicle)
     final_drives, vehicles = _vehicles_of(vehicle, layout_list, final_drives, kind, fd_value)
     out = own_folder(out_dir, "compare: out_dir")  # refused unless new, empty or a study's; before any solve
-    pairs_dir = check_writable(out / "pairs", "compare")
+    store = pair_store(out)
+    check_writable(out / UNITS, "compare")
     config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings),
               "start_temperature_C": start_temperature_C}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)
     _record_in_study(study, vehicle, layout_list, group_by, fleet_reference, skipped_cycles, final_drives)
-    _clean_temporaries(pairs_dir)
+    store.clean()
 
     tasks = [PairTask(pair_name(c.name, lay, model), c, lay, model, solver, vehicles[lay], settings,
-                      _allows_miss(c, allow_trace_miss), str(pairs_dir), start_temperature_C)
+                      _allows_miss(c, allow_trace_miss), str(out), start_temperature_C)
              for c in cycle_list for model in model_list for lay in layout_list]
 
-    todo = _pairs_to_solve(tasks, out, pairs_dir, retry_failed)
-    _write_study_files(out, study, tasks, todo, pairs_dir)
+    todo = _pairs_to_solve(tasks, store, retry_failed)
+    _write_study_files(out, study, tasks, todo, store)
 
     # longest cycles first: the last tasks are then the short ones
     todo.sort(key=lambda t: -t.cycle.duration_s)
@@ -209,7 +202,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
                   name=lambda t: f"pair-{t.name}", title=lambda r: r["pair"], who="compare", preload="cvpst.compare",
                   raising=(OSError,), show=progress)
     except KeyboardInterrupt:
-        _clean_temporaries(pairs_dir)  # what the stopped workers left half-written
+        store.clean()  # what the stopped workers left half-written
         raise
     if report:
         write_report(out, thesis_maps=thesis_maps)
@@ -238,14 +231,14 @@ def _vehicles_of(vehicle, layout_list, final_drives, kind, fd_value) -> tuple[di
     return final_drives, vehicles
 
 
-def _write_study_files(out: Path, study: dict, tasks: list, todo: list, pairs_dir: Path) -> None:
+def _write_study_files(out: Path, study: dict, tasks: list, todo: list, store) -> None:
     """study.json, the rows of pairs reused from a study of before rows were kept, and the
     steady 1:1 table the report reads."""
     write_json_atomic(out / "study.json", study)
     waiting = {t.name for t in todo}
     for task in tasks:
-        if task.name not in waiting and not (out / "rows" / f"{task.name}.parquet").exists():
-            write_row(pairs_dir / task.name, out / "rows")
+        if task.name not in waiting and not store.has_row(task.name):
+            write_row(store, task.name)
     if not (out / "steady_1to1.csv").exists():
         with atomic_file(out / "steady_1to1.csv") as tmp:
             steady_table().to_csv(tmp, index=False, float_format="%.17g")
@@ -289,32 +282,28 @@ def _record_in_study(study: dict, vehicle, layout_list, group_by, fleet_referenc
         study["final_drives"] = {**study.get("final_drives", {}), **{k: float(v) for k, v in final_drives.items()}}
 
 
-def _pairs_to_solve(tasks: list, out: Path, pairs_dir: Path, retry_failed: bool) -> list:
+def _pairs_to_solve(tasks: list, store, retry_failed: bool) -> list:
     """The pairs not saved yet, damaged, or failed and to be retried (`cvpst.store.plan_reuse`);
     `CompareError` where a saved pair was solved as asked otherwise."""
     def saved_of(task: PairTask) -> dict | None:
         """The pair's saved record; None if absent or damaged (a file cut short or changed
         since: solved again, never read)."""
-        path = pairs_dir / task.name / "pair.json"
-        if not path.exists():
-            return None
-        saved, damage = read_unit(path.parent, "pair.json")
+        saved, damage = store.read(task.name)
         if damage:  # the pair's folder is replaced whole when solved again
-            warnings.warn(f"{out}/pairs/{task.name}: {'; '.join(damage)}; solving this pair again", RuntimeWarning,
-                          stacklevel=4)
-            return None
-        return with_vehicle_digest(saved)
+            warnings.warn(f"{store.located(task.name)[1].parent}: {'; '.join(damage)}; solving this pair again",
+                          RuntimeWarning, stacklevel=4)
+        return None if saved is None else with_vehicle_digest(saved)
 
     def keys_of(task: PairTask, saved: dict):
-        if saved.get("success", False) and miss_count(pairs_dir / task.name, saved) == 0:
+        if saved.get("success", False) and miss_count(store.located(task.name)[0], saved) == 0:
             # followed everywhere: allowing a miss or not gives the same solution
             return tuple(k for k in PAIR_KEY if k != "allow_trace_miss")
         return PAIR_KEY
 
     # a failed pair solved again is replaced whole when its new record is complete (`write_pair`)
-    todo, _, stale = plan_reuse(tasks, saved_of, PairTask.key, keys_of, retry_failed, lambda t: f"pairs/{t.name}")
+    todo, _, stale = plan_reuse(tasks, saved_of, PairTask.key, keys_of, retry_failed, lambda t: f"units/{t.name}")
     if stale:
-        raise CompareError(f"{out}: saved pairs differ from what is asked, refusing to mix them:\n  "
+        raise CompareError(f"{store.root}: saved pairs differ from what is asked, refusing to mix them:\n  "
                            + "\n  ".join(stale) + "\nask as they were (e.g. --allow-trace-miss), use another --out, "
                            "or delete those folders")
     return todo

@@ -1,6 +1,6 @@
-"""One pair of a comparison (a cycle, a layout, a model variant): its task, its solve into a
-temporary folder renamed into place when complete, its record (`pair.json`, written last),
-and the record of a pair that failed or was lost."""
+"""One pair of a comparison (a cycle, a layout, a model variant): its task, its solve into its
+unit of the study's store (`cvpst.store`: a temporary folder renamed into place when complete,
+its record written last), and the record of a pair that failed or was lost."""
 from __future__ import annotations
 
 import dataclasses
@@ -8,22 +8,20 @@ import math
 import os
 import socket
 import time
-import traceback
 from pathlib import Path
 
 import pandas as pd
 
-from cvpst.study_dir import STUDY_FORMAT, CompareError, _read_json, write_row
-from cvpst.study_io import code_sha256, file_digests, safe_name, sealed, vehicle_record
+from cvpst.store import failure, lost
+from cvpst.study_dir import STUDY_FORMAT, CompareError, _read_json, pair_store, write_row
+from cvpst.study_io import code_sha256, safe_name, vehicle_record
 from cvpst.study_io import now as _now
 from cvpst.study_io import settings_dict as _settings_dict
 from drive_cycles import DriveCycle
 from models.vehicle_file import VehicleSpec
 from ocp import OCPSettings, interrupt, optimise
-from ocp.files import MARKER, atomic_folder
-from ocp.solution import json_text
 
-#: keys of pair.json that must agree for a saved pair to be reused
+#: keys of a pair's record that must agree for a saved pair to be reused
 PAIR_KEY = ("cycle", "layout", "model", "solver", "vehicle", "vehicle_sha256", "settings", "allow_trace_miss",
             "cycle_sha256", "start_temperature_C")
 
@@ -49,7 +47,8 @@ class PairTask:
     vehicle: VehicleSpec
     settings: OCPSettings
     allow_trace_miss: bool
-    pairs_dir: str
+    #: the study's folder
+    out_dir: str
     #: the engine starts cold at this temperature, degC (None: warm; `models.warm_up`)
     start_temperature_C: float | None = None
 
@@ -66,16 +65,11 @@ class PairTask:
 
 
 def write_pair(task: PairTask, write) -> dict:
-    """``write(folder) -> record`` into a temporary folder that becomes the pair's folder
-    when complete (`ocp.files.atomic_folder`; pair.json is written last), then the pair's
-    row (``rows/``, `cvpst.study_dir.write_row`), by the process that solved it."""
-    folder = Path(task.pairs_dir) / task.name
-    with atomic_folder(folder, "*", f"pair {task.name}") as stage:
-        record = write(stage.path)
-        record["files"] = file_digests(stage.path, (MARKER,))  # checked whenever the pair is read again
-        record = sealed(record)  # its own digest: a pair.json cut short or edited is noticed too
-        (stage.path / "pair.json").write_text(json_text(record), encoding="utf-8")
-    write_row(folder, folder.parent.parent / "rows")
+    """``write(folder) -> record`` into the pair's unit of the study's store (`Store.write`),
+    then the pair's row (``rows/``, `cvpst.study_dir.write_row`), by the process that solved it."""
+    store = pair_store(task.out_dir)
+    record = store.write(task.name, write, f"pair {task.name}")
+    write_row(store, task.name)
     return record
 
 
@@ -96,14 +90,14 @@ def solve_pair(task: PairTask, tmp: Path) -> dict:
                             start_temperature_C=task.start_temperature_C)
         solution.save(tmp)
         summary = solution.summary
-        record.update(success=bool(summary.get("success", True)), error=None, error_type=None,
+        record.update(success=bool(summary.get("success", True)), error=None, error_type=None, traceback=None,
                       trace_miss_count=int(summary["trace_miss"]["count"]))
     except OSError:
         raise  # the machine's fault, not the pair's: not a result
     except Exception as exc:  # noqa: BLE001 - a failed pair is a result, not a crash
         interrupt.check()  # an interrupt that became an exception is an interrupt, not a failed pair
-        record.update(success=False, error=str(exc), error_type=type(exc).__name__)
-        (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        record.update(failure(exc))
+        (tmp / "error.txt").write_text(record["traceback"], encoding="utf-8")
         for attr, file in (("last_iterate", "last_iterate.csv"), ("misses", "trace_miss.csv")):
             frame = getattr(exc, attr, None)
             if isinstance(frame, pd.DataFrame):
@@ -112,15 +106,10 @@ def solve_pair(task: PairTask, tmp: Path) -> dict:
     return record
 
 
-def record_crash(task: PairTask, message: str) -> dict:
-    """A pair whose worker process died (no exception to catch there): recorded from here."""
-    record = {"format": STUDY_FORMAT, **task.key(), **task.provenance(), "pair": task.name, "success": False,
-              "error": message, "error_type": "WorkerCrash", "wall_time_s": math.nan, "finished": _now()}
-    return write_pair(task, lambda tmp: record)
 
 
 def miss_count(folder: Path, saved: dict) -> int | None:
-    """Trace-miss intervals of a solved pair (pair.json, else its summary.json)."""
+    """Trace-miss intervals of a solved pair (its record, else its summary.json)."""
     if "trace_miss_count" in saved:
         return saved["trace_miss_count"]
     try:
@@ -132,5 +121,6 @@ def miss_count(folder: Path, saved: dict) -> int | None:
 def lost_pair(task: PairTask, exc: BaseException) -> dict:
     """A pair whose task did not return (its worker died, the scheduler gave up): recorded
     from the client, as failed."""
-    reason = str(exc) or type(exc).__name__
-    return record_crash(task, f"the worker died or the task was lost while solving this pair ({reason})")
+    record = {"format": STUDY_FORMAT, **task.key(), **task.provenance(), "pair": task.name,
+              **lost(exc, "solving this pair"), "wall_time_s": math.nan, "finished": _now()}
+    return write_pair(task, lambda tmp: record)

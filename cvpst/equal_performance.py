@@ -3,7 +3,7 @@
 equals the reference layout's (`ocp.final_drive`), the fuel compared at those final drives
 beside the comparison at the vehicle's own rule.
 
-The study folder holds the rule's comparison as always (``pairs/``, ``comparison.csv``,
+The study folder holds the rule's comparison as always (``units/``, ``comparison.csv``,
 ``report.md``), the sized one in ``equal_<METRIC>/`` (a study of its own, each layout with
 its fixed final drive), the sizing in ``final_drive.csv`` and ``final_drive.json``; the
 report of the folder gains the section "At equal performance" (`section_lines`): the

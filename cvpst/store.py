@@ -1,28 +1,188 @@
-"""The saved records of a resumable study (`cvpst.compare`'s pairs, `cvpst.sweep`'s cases):
-what an interrupted run left is cleaned (`clean_temporaries`), and which records can be
-reused and which must be computed is decided by one rule for both (`plan_reuse`). Each
-record is written whole (`ocp.files`), the tasks run on `cvpst.executor.run_study`.
+"""The one store of every resumable study: a comparison's pairs, a sweep's cases, a fleet's
+trips (a fleet is a comparison). A study folder holds::
 
-A task whose record is absent is computed. A saved record is reused when it asks what the
-task asks (its key fields equal); a failed one is computed again when asked differently or
-when failed tasks are retried. A successful record that asks something else is *stale*: the
-study refuses to mix it with the new results, naming every such record at once (the caller
-raises with the list), never overwriting a result silently.
+    DIR/<definition>.json        what the study asks (study.json, sweep.json): `open_definition`
+    DIR/units/<id>/record.json   one unit: its record, written last, with the size and SHA-256 of
+                                 every other file of the unit folder and its own digest
+    DIR/units/<id>/...           the unit's files (a pair's `Solution.save` files; a case has none)
+    DIR/rows/<id>.parquet        the unit's row, written as it finishes (`pandas.read_parquet(DIR/rows)`)
+
+A unit is written in a temporary folder renamed into place when complete (`Store.write`), so a
+unit folder is whole or absent. A unit is read by one integrity rule (`Store.read`): its record
+must match its own digest and every file its digests; a damaged unit is computed again by the
+study and refused by its report, naming the file. A unit that failed has the same record keys
+in every study (`failure`, `lost`). Folders of before the one store (``pairs/<id>/pair.json``,
+``cases/<id>.json``) are still read; a unit computed again is written to ``units/``.
+
+Which records are reused and which computed is one rule for every study (`plan_reuse`).
 """
 from __future__ import annotations
 
+import dataclasses
+import traceback
 from pathlib import Path
+from typing import Callable
 
-from cvpst.study_io import differences
+from cvpst.study_io import differences, file_digests, read_json, read_unit, sealed
 from models.scratch import remove
+from ocp.files import MARKER, atomic_file, atomic_folder
+from ocp.solution import json_text
 
-__all__ = ["clean_temporaries", "plan_reuse"]
+__all__ = ["RECORD", "ROWS", "UNITS", "Store", "clean_temporaries", "failure", "lost", "open_definition",
+           "plan_reuse"]
+
+UNITS = "units"
+RECORD = "record.json"
+ROWS = "rows"
+#: where studies written before the one store kept their units: (folder, record name), the
+#: record name with ``{id}`` where the record is a file of its own, not a folder's
+_LEGACY = (("pairs", "pair.json"), ("cases", "{id}.json"))
+
+
+# --- the record of a unit that failed ----------------------------------------------------
+def failure(exc: BaseException) -> dict:
+    """The failure part of a unit's record, the same in every study: ``success`` false, the
+    error's message, its type and the traceback (call within the ``except``)."""
+    return {"success": False, "error": str(exc) or type(exc).__name__, "error_type": type(exc).__name__,
+            "traceback": traceback.format_exc()}
+
+
+def lost(exc: BaseException, doing: str) -> dict:
+    """The failure part of the record of a unit whose task did not return (its worker died,
+    the scheduler gave up), written by the client; ``doing``: e.g. "solving this pair";
+    ``exc``: what the scheduler reported (its type is the record's ``error_type``)."""
+    reason = str(exc) or type(exc).__name__
+    return {"success": False, "error": f"the worker died or the task was lost while {doing} ({reason})",
+            "error_type": type(exc).__name__, "traceback": None}
+
+
+# --- the definition ------------------------------------------------------------------------
+def open_definition(path: Path, wanted: dict, frozen, error: type[Exception], grows=(), also=None,
+                    upgrade=lambda saved: saved) -> dict:
+    """The study definition to write at ``path``: ``wanted`` where there is none yet, else the
+    saved one (``upgrade``: a definition of an older format brought to today's) with the axes
+    ``grows`` (lists, e.g. the cycles of a comparison) grown by what is asked. A saved study
+    that differs on a ``frozen`` key, or where ``also(saved, wanted)`` finds more differences
+    (readable lines), is refused with them all (``error``)."""
+    path = Path(path)
+    if not path.exists():
+        return dict(wanted)
+    saved = upgrade(read_json(path, error))
+    diff = differences(saved, wanted, frozen) + (also(saved, wanted) if also else [])
+    if diff:
+        raise error(f"{path.parent}: holds another study ({'; '.join(diff)}); ask as it was asked to resume it, "
+                    f"use another --out, or delete {path.parent} to start afresh")
+    grown = {axis: list(dict.fromkeys([*saved.get(axis, []), *wanted.get(axis, [])])) for axis in grows}
+    return {**saved, **grown}
+
+
+# --- the units -----------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Store:
+    """The units of the study folder ``root``; ``error``: the study's error type; ``again``:
+    how a damaged unit is computed again, for the refusal (e.g. "rerun `cvpst compare` with
+    the same --out")."""
+
+    root: Path
+    error: type[Exception] = ValueError
+    again: str = "run the study again with the same --out"
+
+    def folder(self, uid: str) -> Path:
+        """Where the unit ``uid`` is written (``units/<id>``)."""
+        return Path(self.root) / UNITS / uid
+
+    def located(self, uid: str) -> tuple[Path | None, Path] | None:
+        """``(folder, record)`` of the saved unit ``uid`` (a unit of before the one store:
+        its old place; a case of a sweep then has no folder), None if absent."""
+        if (self.folder(uid) / RECORD).is_file():
+            return self.folder(uid), self.folder(uid) / RECORD
+        for old, name in _LEGACY:
+            if "{id}" in name:
+                path = Path(self.root) / old / name.format(id=uid)
+                if path.is_file():
+                    return None, path
+            elif (Path(self.root) / old / uid / name).is_file():
+                return Path(self.root) / old / uid, Path(self.root) / old / uid / name
+        return None
+
+    def ids(self) -> list[str]:
+        """Every saved unit's id (sorted)."""
+        root = Path(self.root)
+        found = {p.parent.name for p in (root / UNITS).glob(f"*/{RECORD}") if not p.parent.name.startswith(".")}
+        for old, name in _LEGACY:
+            if "{id}" in name:
+                found |= {p.name.removesuffix(".json") for p in (root / old).glob("*.json")
+                          if not p.name.startswith(".")}
+            else:
+                found |= {p.parent.name for p in (root / old).glob(f"*/{name}") if not p.parent.name.startswith(".")}
+        return sorted(found)
+
+    def read(self, uid: str) -> tuple[dict | None, list[str]]:
+        """The saved unit by the one integrity rule: ``(record, [])`` where it is sound,
+        ``(None, problems)`` where its record or a file differs from what was written (each
+        ``"name: reason"``), ``(None, [])`` where there is none."""
+        where = self.located(uid)
+        if where is None:
+            return None, []
+        folder, path = where
+        record, damage = read_unit(path.parent, path.name)
+        if folder is None and record is not None:
+            damage = []  # a case of before the one store: a record without files
+        return (None, damage) if damage else (record, [])
+
+    def checked(self, uid: str) -> tuple[dict, Path | None]:
+        """``(record, folder)`` of the saved unit ``uid``; a damaged one is refused naming
+        the file and what to do (``error``)."""
+        record, damage = self.read(uid)
+        if damage:
+            where = self.located(uid)[1]
+            raise self.error(f"{where}: {'; '.join(damage)}; this unit no longer matches what was written: "
+                             f"{self.again} to compute it again")
+        if record is None:
+            raise self.error(f"{self.root}: no unit {uid!r}")
+        return record, self.located(uid)[0]
+
+    def write(self, uid: str, fill: Callable[[Path], dict], what: str = "") -> dict:
+        """``fill(folder) -> record`` into a temporary folder that becomes the unit's folder
+        when complete; its record (``record.json``, last) holds the digests of the files
+        ``fill`` wrote and its own. A copy of the unit in a place of before the one store is
+        removed. Returns the record as written."""
+        with atomic_folder(self.folder(uid), "*", what or f"unit {uid}") as stage:
+            record = fill(stage.path)
+            record["files"] = file_digests(stage.path, (MARKER,))  # checked whenever the unit is read
+            record = sealed(record)  # its own digest: a record cut short or edited is noticed too
+            (stage.path / RECORD).write_text(json_text(record), encoding="utf-8")
+        for old, name in _LEGACY:
+            remove(Path(self.root) / old / (name.format(id=uid) if "{id}" in name else uid))
+        return record
+
+    def write_row(self, uid: str, frame) -> Path:
+        """The unit's row (a one-row table) as ``rows/<id>.parquet`` (atomic): the study's
+        results as they arrive, readable at any time with ``pandas.read_parquet(DIR/rows)``."""
+        path = Path(self.root) / ROWS / f"{uid}.parquet"
+        with atomic_file(path) as tmp:
+            frame.to_parquet(tmp, index=False)
+        return path
+
+    def has_row(self, uid: str) -> bool:
+        return (Path(self.root) / ROWS / f"{uid}.parquet").exists()
+
+    def clean(self) -> None:
+        """Remove what an interrupted run left: temporaries, unit folders without their
+        record, rows of units that are no longer there. Run before any unit is computed."""
+        clean_temporaries(Path(self.root) / UNITS, lambda p: p.is_dir() and not (p / RECORD).exists())
+        for old, name in _LEGACY:
+            if "{id}" not in name:
+                clean_temporaries(Path(self.root) / old, lambda p, n=name: p.is_dir() and not (p / n).exists())
+            else:
+                clean_temporaries(Path(self.root) / old)
+        clean_temporaries(Path(self.root) / ROWS,
+                          lambda p: self.located(p.name.removesuffix(".parquet")) is None)
 
 
 def clean_temporaries(folder: Path, incomplete=lambda entry: False) -> None:
-    """Remove what an interrupted run left in a study's records ``folder``: temporaries
-    (``.tmp-*``, files or folders) and the entries ``incomplete(entry)`` names (e.g. a pair
-    folder without its pair.json). Run before any task of the study starts."""
+    """Remove what an interrupted run left in ``folder``: temporaries (``.tmp-*``, files or
+    folders) and the entries ``incomplete(entry)`` names."""
     if not Path(folder).is_dir():
         return
     for p in Path(folder).iterdir():
@@ -33,6 +193,12 @@ def clean_temporaries(folder: Path, incomplete=lambda entry: False) -> None:
 def plan_reuse(tasks, saved_of, wanted_of, keys_of, retry_failed: bool, label_of):
     """``(todo, redo, stale)`` of ``tasks``: the tasks to compute (``redo``: those among them
     whose failed record is replaced) and the stale records as readable lines.
+
+    A task whose record is absent is computed. A saved record is reused when it asks what the
+    task asks (its key fields equal); a failed one is computed again when asked differently or
+    when failed tasks are retried. A successful record that asks something else is *stale*:
+    the study refuses to mix it with the new results, naming every such record at once (the
+    caller raises with the list), never overwriting a result silently.
 
     ``saved_of(task)``: the saved record or None (absent); ``wanted_of(task)``: the record
     the task would write (its key fields); ``keys_of(task, saved)``: the fields that must

@@ -1,6 +1,7 @@
 """A saved comparison directory, read: its study.json, one row per pair (comparison.csv's
-table, `results_table`), each pair's files checked against their record first. The report
-(`cvpst.report`) reads a study only through this module; running one is `cvpst.compare`.
+table, `results_table`), each pair read from the study's store (`cvpst.store`: its record and
+files checked first). The report (`cvpst.report`) reads a study only through this module;
+running one is `cvpst.compare`.
 """
 from __future__ import annotations
 
@@ -11,13 +12,14 @@ import numpy as np
 import pandas as pd
 
 import drive_cycles
-from cvpst.study_io import read_json, read_unit, summary_columns
+from cvpst.store import Store
+from cvpst.study_io import read_json, summary_columns
 from models.errors import ModelInputError
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 
-__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "TIE_PERCENT", "results_table", "rows_frame",
-           "study_info", "write_row"]
+__all__ = ["COLUMNS", "CompareError", "REFERENCE_LAYOUT", "STUDY_FORMAT", "TIE_PERCENT", "pair_store", "results_table",
+           "rows_frame", "study_info", "write_row"]
 
 #: the layout every other is measured against in the report (the common CVPST)
 REFERENCE_LAYOUT = "cvpst"
@@ -25,13 +27,18 @@ REFERENCE_LAYOUT = "cvpst"
 #: 0.01 ratio grid and the fixed mode-switch cost move a cycle's fuel by a few tenths of
 #: a percent (a judgement, stated in the report)
 TIE_PERCENT = 0.5
-#: version of the study directory's format (study.json, pair.json)
+#: version of the study directory's format (study.json, a pair's record)
 STUDY_FORMAT = 1
 
 
 class CompareError(ModelInputError):
     """A comparison that cannot run as asked: unknown names, a study directory holding
     other settings, two cycles of one name, a directory that is not a study."""
+
+
+def pair_store(out_dir) -> Store:
+    """The store of a comparison's pairs (`cvpst.store`: ``units/<pair>/``)."""
+    return Store(Path(out_dir), CompareError, "rerun `cvpst compare` with the same --out")
 
 
 def _read_json(path: Path) -> dict:
@@ -64,11 +71,7 @@ def _first_lock_s(series: pd.DataFrame) -> float:
     return float(series["t_s"].to_numpy()[np.argmax(lock)]) if lock.any() else math.nan
 
 
-def _row(folder: Path) -> dict:
-    pair, damage = read_unit(folder, "pair.json")
-    if damage:
-        raise CompareError(f"{folder}: {'; '.join(damage)}; this pair's files no longer match its record "
-                           "(pair.json): rerun `cvpst compare` with the same --out to solve it again")
+def _row(pair: dict, folder: Path) -> dict:
     row = {"cycle": pair["cycle"], "layout": pair["layout"], "model": pair["model"], "solver": pair["solver"],
            "success": bool(pair.get("success")), "error": pair.get("error") or "",
            "allow_trace_miss": bool(pair.get("allow_trace_miss")), "pair": folder.name,
@@ -121,14 +124,13 @@ COLUMNS = (["cycle", "layout", "model", "solver", "success", "fuel_L_per_100km",
 
 
 def results_table(out_dir) -> pd.DataFrame:
-    """One row per saved pair (`COLUMNS`), read from the pair folders only; ordered by the
-    study's cycles, then the registry's layouts, then the models as first run."""
+    """One row per saved pair (`COLUMNS`), read from the study's store only (a damaged pair
+    refused naming its file); ordered by the study's cycles, then the registry's layouts,
+    then the models as first run."""
     out = Path(out_dir)
     study = study_info(out)
-    pairs_dir = out / "pairs"
-    folders = sorted(p for p in pairs_dir.iterdir() if p.is_dir() and not p.name.startswith(".")
-                     and (p / "pair.json").exists()) if pairs_dir.exists() else []
-    table = rows_frame([_row(p) for p in folders])
+    store = pair_store(out)
+    table = rows_frame([_row(*store.checked(name)) for name in store.ids()])
     if table.empty:
         return table
     cycles = _merge(study.get("cycles", []), sorted(set(table["cycle"])))
@@ -162,12 +164,7 @@ def rows_frame(rows: list[dict]) -> pd.DataFrame:
     return table
 
 
-def write_row(folder: Path, rows_dir: Path) -> Path:
-    """The pair ``folder``'s row as ``rows_dir/<pair>.parquet`` (atomic): the study's results
-    as they arrive, readable at any time with ``pandas.read_parquet(rows_dir)``."""
-    from ocp.files import atomic_file
-
-    path = rows_dir / f"{folder.name}.parquet"  # the folder made with the file
-    with atomic_file(path) as tmp:
-        rows_frame([_row(folder)]).to_parquet(tmp, index=False)
-    return path
+def write_row(store: Store, name: str) -> Path:
+    """The saved pair ``name``'s row as ``rows/<pair>.parquet`` (`Store.write_row`): the
+    study's results as they arrive, readable at any time with ``pandas.read_parquet(DIR/rows)``."""
+    return store.write_row(name, rows_frame([_row(*store.checked(name))]))

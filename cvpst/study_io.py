@@ -213,7 +213,7 @@ def damaged_files(folder: Path, recorded: dict | None) -> list[str]:
     return problems
 
 
-#: the key under which a saved unit's record (a compare pair's pair.json, a sweep's case) holds
+#: the key under which a saved unit's record (`cvpst.store`: a compare pair's, a sweep case's) holds
 #: the digest of the rest of it
 SEAL = "record_sha256"
 

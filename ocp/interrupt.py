@@ -55,18 +55,34 @@ def _handler(previous: Callable) -> Callable:
     return on_sigint
 
 
+def _quiet_hook(previous: Callable) -> Callable:
+    """A `sys.unraisablehook` that drops a `KeyboardInterrupt` Python could not raise (one that
+    landed in a garbage collector's callback or a finaliser: "Exception ignored in ..."): the
+    handler remembered it, and `check` raises it where the run can stop; others go to
+    ``previous``."""
+
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            _State.received = True
+            return
+        previous(unraisable)
+
+    return hook
+
+
 @contextlib.contextmanager
 def watching() -> Iterator[None]:
     """Remember every Ctrl-C within (see the module). The outermost `watching` starts a
     new run (no interrupt remembered yet) and installs the handler; nested ones share it."""
     outermost = _State.depth == 0
-    previous = None
+    previous = hook = None
     if outermost:
         _State.received = False
         if threading.current_thread() is threading.main_thread():
             current = signal.getsignal(signal.SIGINT)
             if callable(current):  # not SIG_IGN (ignored) nor SIG_DFL (killed)
                 previous = signal.signal(signal.SIGINT, _handler(current))
+                hook, sys.unraisablehook = sys.unraisablehook, _quiet_hook(sys.unraisablehook)
     _State.depth += 1
     try:
         yield
@@ -74,6 +90,7 @@ def watching() -> Iterator[None]:
         _State.depth -= 1
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
+            sys.unraisablehook = hook
 
 
 def interrupted() -> bool:

@@ -1,6 +1,6 @@
 """The study report of a comparison directory (`cvpst.compare`), from its saved files only.
 
-`write_report(dir)` reads ``pairs/*/pair.json``, ``summary.json`` and ``timeseries.csv``
+`write_report(dir)` reads ``units/*/record.json``, ``summary.json`` and ``timeseries.csv``
 (through `cvpst.study_dir.results_table`) and ``steady_1to1.csv``, and writes
 ``comparison.csv``, ``report.md``, ``report.html`` (the same content, by markdown-it-py) and
 ``figures/``. Nothing is solved again; the thesis-style efficiency maps (`cvpst.plots`)

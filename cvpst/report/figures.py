@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from cvpst.report.cells import title
-from cvpst.study_dir import CompareError
+from cvpst.study_dir import CompareError, pair_store
 from models.layouts import LAYOUTS
 from models.powertrain import LOSS_COMPONENTS
 
@@ -117,7 +117,7 @@ def fig_traces(out: Path, table: pd.DataFrame, cycle: str, model: str, path: Pat
     fig = _figure(figsize=(11.0, 9.0))
     ax_v, ax_r, ax_m, ax_e = fig.subplots(4, 1, sharex=True, height_ratios=[1.2, 2, 1, 2])
     for k, r in enumerate(part.itertuples()):
-        ts = pd.read_csv(out / "pairs" / r.pair / "timeseries.csv",
+        ts = pd.read_csv(pair_store(out).located(r.pair)[0] / "timeseries.csv",
                          usecols=["t_s", "v_kmh", "mode", "ratio", "engine_speed_rpm"])
         t = ts["t_s"].to_numpy()
         if k == 0:

@@ -39,7 +39,7 @@ def _header_lines(study: dict, table: pd.DataFrame, models: list[str]) -> list[s
              f"limit {s.get('ratio_rate_max_per_s') or 'of the pump model'}. {len(table)} pairs "
              f"({len(ok_all)} solved, {len(table) - len(ok_all)} failed); study last run {study.get('updated', '-')}.",
              "",
-             "Every number below is read from the saved pairs (`pairs/*/summary.json`, `timeseries.csv`) and "
+             "Every number below is read from the saved pairs (`units/*/summary.json`, `timeseries.csv`) and "
              "`steady_1to1.csv`; `comparison.csv` holds them at full precision; `cvpst report` rewrites this file "
              "from them without solving. Losses are those of the transmission and driveline (CVT, gears, planetary, "
              "bearings, pump, launch clutch, final drive); friction braking is not a loss here.", ""]
@@ -70,7 +70,7 @@ def _model_lines(part: pd.DataFrame, model: str) -> list[str]:
     lines.append("")
     failed = part[~part["success"]]
     if not failed.empty:
-        lines += ["Failed pairs (details in `pairs/<pair>/pair.json` and `error.txt`):", ""]
+        lines += ["Failed pairs (details in `units/<pair>/record.json` and `error.txt`):", ""]
         lines += [f"- {r.layout} on {r.cycle}: {short_error(r)}" for r in failed.itertuples()]
         lines.append("")
     missed = part[part["success"] & (part["trace_miss_count"].fillna(0) > 0)]

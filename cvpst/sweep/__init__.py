@@ -13,14 +13,18 @@ point is optimised for every layout over every cycle (`ocp.optimise` with
     DIR/sweep.json            the study: parameters, samples/seed, cycles (sha256), layouts,
                               solver, model, vehicle (name, digest, spec), settings, the list of
                               cases, code digest
-    DIR/cases/<case_id>.json  one finished case (written atomically by the client as it arrives)
+    DIR/units/<case_id>/record.json  one finished case (the study's store, `cvpst.store`: written
+                              whole by the client as it arrives, with its own digest)
+    DIR/rows/<case_id>.parquet  its row of results.csv, as it arrives (`pandas.read_parquet(DIR/rows)`)
     DIR/results.csv, results.parquet, best_designs.csv, fuel_vs_<p>.png, losses_vs_<p>.png
 
 Cases run as Dask tasks (`run_case`, a top-level function that returns the case's record
 and never raises): on a `distributed.LocalCluster` of single-threaded worker processes
 (``scheduler="local"``), on an existing scheduler (its address, or a `distributed.Client`),
 or in this process without Dask (``scheduler="serial"``, for debugging and benchmarks).
-A case whose file exists is not computed again; a failed case is stored with its error.
+A case stored whole is not computed again (one cut short or edited is); a failed case is
+stored with its error. Sweeps written before the store kept their cases in
+``cases/<case_id>.json``: they are read as they are.
 """
 from __future__ import annotations
 
@@ -32,9 +36,8 @@ import pandas as pd
 
 from cvpst.executor import SchedulerError, StudyInputError, local_cluster, reach, run_study
 from cvpst.executor import check_scheduler as _check_scheduler
-from cvpst.store import clean_temporaries, plan_reuse
-from cvpst.study_io import (code_sha256, differences, normalised, now, read_sealed, sealed, with_vehicle_digest,
-                            write_json_atomic)
+from cvpst.store import UNITS, open_definition, plan_reuse
+from cvpst.study_io import code_sha256, normalised, now, with_vehicle_digest, write_json_atomic
 from cvpst.sweep.cases import CaseTask, lost_case, plan, run_case
 from cvpst.sweep.figures import plot_results
 from cvpst.sweep.names import NUMBERS, PERFORMANCE_LEVELS, PERFORMANCE_NUMBERS, STUDY_KEY, SWEEP_FORMAT, SweepError
@@ -53,7 +56,9 @@ from cvpst.sweep.results import (
     best_designs,
     check_computed,
     parse_requirement,
+    case_store,
     results_table,
+    rows_frame,
     sweep_info,
     write_results,
     write_staged_results,
@@ -79,15 +84,20 @@ def check_scheduler(scheduler) -> tuple[str, int] | None:
 
 
 def _open_study(out: Path, definition: dict) -> dict:
-    """The sweep.json to write: the new definition, or the saved one if it asks the same;
-    a directory holding another study is refused with the differences."""
-    path = out / "sweep.json"
-    if not path.exists():
-        return {**definition, "code_sha256": code_sha256(), "created": now()}
-    saved = sweep_info(out)
-    diff = differences(with_vehicle_digest(saved), definition, [k for k in STUDY_KEY if k != "cycles"])
-    cycles = {c["name"]: c["sha256"] for c in saved.get("cycles", [])}, \
-        {c["name"]: c["sha256"] for c in definition["cycles"]}
+    """The sweep.json to write (`cvpst.store.open_definition`): the new definition, or the
+    saved one if it asks the same; a directory holding another study is refused with the
+    differences (a sweep grows no axis: its cases are one design of experiments)."""
+    study = open_definition(out / "sweep.json", definition, [k for k in STUDY_KEY if k != "cycles"], SweepError,
+                            also=_more_differences, upgrade=with_vehicle_digest)
+    return study if "created" in study else {**study, "code_sha256": code_sha256(), "created": now()}
+
+
+def _more_differences(saved: dict, definition: dict) -> list[str]:
+    """What `open_definition`'s key comparison does not say of two sweeps: the cycles and
+    their traces, the parameters' names and order, the list of cases."""
+    diff = []
+    cycles = ({c["name"]: c["sha256"] for c in saved.get("cycles", [])},
+              {c["name"]: c["sha256"] for c in definition["cycles"]})
     if list(cycles[0]) != list(cycles[1]):
         diff.append(f"cycles: saved {list(cycles[0])}, asked {list(cycles[1])}")
     diff += [f"cycle {name}: its trace changed (cycle_sha256 saved {cycles[0][name][:12]}..., now "
@@ -98,10 +108,7 @@ def _open_study(out: Path, definition: dict) -> dict:
         diff.insert(0, f"parameters: saved {names[0]}, asked {names[1]}")
     if not diff and saved.get("cases") != definition["cases"]:
         diff = ["cases: the saved list of cases differs from the one this request generates"]
-    if diff:
-        raise SweepError(f"{out}: holds another sweep ({'; '.join(diff)}); ask for the same sweep to resume it, "
-                         f"use another --out, or delete {out} to start afresh")
-    return saved
+    return diff
 
 
 @interrupt.interruptible
@@ -148,38 +155,37 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     claim(out_dir, "sweep: out_dir")  # a folder of the user's is refused before anything is written
     out = Path(out_dir)
     study = _open_study(out, definition)
-    cases_dir = out / "cases"
+    store = case_store(out)
 
     def saved_of(task: CaseTask) -> dict | None:
         """The case's saved record; None if absent or damaged (cut short or edited since it was
         written: computed again, never read)."""
-        path = cases_dir / f"{task.case_id}.json"
-        if not path.exists():
-            return None
-        saved, damage = read_sealed(path)
+        saved, damage = store.read(task.case_id)
         if damage:
-            warnings.warn(f"{out}/cases/{task.case_id}.json: {damage}; computing this case again", RuntimeWarning,
-                          stacklevel=4)
+            warnings.warn(f"{store.located(task.case_id)[1]}: {'; '.join(damage)}; computing this case again",
+                          RuntimeWarning, stacklevel=4)
         return saved
 
     todo, _, stale = plan_reuse(tasks, saved_of, lambda t: normalised(t.key()), lambda t, saved: list(t.key()),
-                                retry_failed, lambda t: f"cases/{t.case_id}.json")
+                                retry_failed, lambda t: str(store.located(t.case_id)[1].relative_to(out)))
     if stale:
         raise SweepError(f"{out}: stored cases are not the case of that name in {out / 'sweep.json'}, refusing to "
                          "mix them:\n  " + "\n  ".join(stale) + "\ndelete those files to compute them again")
     if todo:
         reach(scheduler, address, "sweep")
     own_folder(out, "sweep: out_dir")
-    check_writable(cases_dir, "sweep")  # before any case runs
-    clean_temporaries(cases_dir)  # what an interrupted run left
+    check_writable(out / UNITS, "sweep")  # before any case runs
+    store.clean()  # what an interrupted run left
+
+    def keep(record: dict) -> None:
+        """A finished case into the store, and its row."""
+        store.write(record["case_id"], lambda folder: dict(record), f"case {record['case_id']}")
+        store.write_row(record["case_id"], rows_frame([record], study))
     write_json_atomic(out / "sweep.json", {**study, "require": [r.text for r in requirements], "updated": now()})
     todo.sort(key=lambda t: (-t.cycle.duration_s, t.point))  # longest first: the last tasks are short ones
-    run_study(todo, len(tasks), run_case,
-              lambda record: write_json_atomic(cases_dir / f"{record['case_id']}.json", sealed(record)), lost_case,
-              scheduler,
-              workers, what="cases", name=lambda t: f"case-{t.case_id}", title=lambda r: r["case_id"], who="sweep",
+    run_study(todo, len(tasks), run_case, keep, lost_case, scheduler, workers, what="cases", name=lambda t: f"case-{t.case_id}", title=lambda r: r["case_id"], who="sweep",
               preload="cvpst.sweep", show=progress_bar)
-    versions = {case.get("code_sha256") for case in (read_sealed(p)[0] for p in cases_dir.glob("*.json")) if case}
+    versions = {case.get("code_sha256") for case in (store.read(uid)[0] for uid in store.ids()) if case}
     versions -= {None}
     if len(versions) > 1:
         warnings.warn(f"{out}: its cases were computed with {len(versions)} versions of the code (code_sha256 in "

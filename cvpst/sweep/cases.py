@@ -8,11 +8,11 @@ import math
 import os
 import socket
 import time
-import traceback
 
 import numpy as np
 
 from cvpst.executor import MMAP_THRESHOLD_BYTES, WORKER_ENV
+from cvpst.store import failure, lost
 from cvpst.study_io import (
     code_sha256,
     normalised,
@@ -140,7 +140,7 @@ def _own_model(task: CaseTask, design: design_space.Design) -> bool:
 
 
 def run_case(task: CaseTask) -> dict:
-    """Optimise one case and return its record (the content of cases/<case_id>.json).
+    """Optimise one case and return its record (the content of units/<case_id>/record.json).
     Never raises: an exception is the case's result (``success`` false, its type, message
     and traceback)."""
     for name, value in WORKER_ENV.items():  # for what this process loads from here on
@@ -163,8 +163,7 @@ def run_case(task: CaseTask) -> dict:
             record.update(_performance(task, design))
     except Exception as exc:  # noqa: BLE001 - a failed case is a result, not a crash
         interrupt.check()  # an interrupt that became an exception is an interrupt, not a failed case
-        record.update(success=False, error=str(exc) or type(exc).__name__, error_type=type(exc).__name__,
-                      traceback=traceback.format_exc())
+        record.update(failure(exc))
     # CPU time of this process: well below the wall time when the cores are shared
     record.update(wall_time_s=time.perf_counter() - t0, cpu_time_s=time.process_time() - cpu0, finished=now())
     return record
@@ -174,9 +173,7 @@ def lost_case(task: CaseTask, exc: BaseException) -> dict:
     """The record of a case whose task did not return (its worker died, the scheduler gave up)."""
     return {"format": SWEEP_FORMAT, **task.key(), "design": task.design, "solver": task.solver,
             "model": task.model, **vehicle_record(task.vehicle), "allow_trace_miss": task.allow_trace_miss,
-            "success": False, "error": f"the task did not return: {exc}" if str(exc) else "the task did not return",
-            "error_type": type(exc).__name__, "traceback": None, "wall_time_s": math.nan, "cpu_time_s": math.nan,
-            "finished": now()}
+            **lost(exc, "computing this case"), "wall_time_s": math.nan, "cpu_time_s": math.nan, "finished": now()}
 
 
 def plan(params, cycles=None, layouts=None, samples: int | None = None, seed: int = 0, solver: str = "dp", *,

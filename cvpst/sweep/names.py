@@ -5,7 +5,7 @@ from __future__ import annotations
 from cvpst.executor import StudyInputError
 from models.powertrain import LOSS_COMPONENTS
 
-#: version of the sweep directory's format (sweep.json, cases/*.json)
+#: version of the sweep directory's format (sweep.json, the cases' records)
 SWEEP_FORMAT = 1
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from cvpst.study_io import read_json, read_sealed
+from cvpst.store import Store
+from cvpst.study_io import read_json
 from cvpst.sweep.figures import plot_results
 from cvpst.sweep.names import NUMBERS, PERFORMANCE_NUMBERS, SweepError
 from models.parameters_base import unknown_name_message
@@ -23,6 +24,11 @@ def sweep_info(out_dir) -> dict:
         raise SweepError(f"{out_dir}: not a sweep directory (no sweep.json); run `cvpst sweep --param ... --out "
                          f"{out_dir}` first")
     return read_json(path, SweepError)
+
+
+def case_store(out_dir) -> Store:
+    """The store of a sweep's cases (`cvpst.store`: ``units/<case_id>/``)."""
+    return Store(Path(out_dir), SweepError, "rerun `cvpst sweep` with the same --out")
 
 
 def _row(record: dict, swept: list[str]) -> dict:
@@ -43,23 +49,24 @@ def results_table(out_dir) -> pd.DataFrame:
     """One row per stored case, in the order of sweep.json's cases: case_id, point, layout,
     cycle, the swept parameters, success, fuel, every loss component (kJ), the other
     energies, mode switches, trace miss, times, error, worker, code digest, then the value
-    of every other design parameter. Read from cases/*.json only."""
+    of every other design parameter. Read from the study's store only (a damaged case
+    refused naming its file)."""
     out = Path(out_dir)
     study = sweep_info(out)
+    store = case_store(out)
+    return rows_frame([store.checked(case["case_id"])[0] for case in study["cases"]
+                       if store.located(case["case_id"]) is not None], study)
+
+
+def rows_frame(records: list[dict], study: dict) -> pd.DataFrame:
+    """The rows of case ``records`` as a table of fixed column types (`results_table`), the
+    same whatever rows it holds: so that the one-row Parquet files of ``rows/`` read back as
+    one dataset."""
     swept = list(study["parameters"])
-    rows = []
-    for case in study["cases"]:
-        path = out / "cases" / f"{case['case_id']}.json"
-        if path.exists():
-            record, damage = read_sealed(path)
-            if damage:
-                raise SweepError(f"{path}: {damage}; rerun `cvpst sweep` with the same --out to compute this case "
-                                 "again")
-            rows.append(_row(record, swept))
     others = [n for n in design_space.PARAMETERS if n not in swept]
     columns = (["case_id", "point", "layout", "cycle", *swept, "success", *NUMBERS, "error_type", "error",
                 "wall_time_s", "cpu_time_s", "worker", "code_sha256", *others])
-    table = pd.DataFrame(rows, columns=columns)
+    table = pd.DataFrame([_row(record, swept) for record in records], columns=columns)
     table["success"] = table["success"].astype(bool)
     for col in ("mode_switches", "trace_miss_count"):
         table[col] = table[col].astype("Int64")

@@ -265,13 +265,13 @@ def test_case_10_ctrl_c_on_compare_is_one_line_130_and_a_rerun_resumes(tmp_path)
     args = ("compare", "--cycle-file", cycle, "--layouts", "all", "--jobs", 2, "--out", out, "--no-progress",
             "--maps", "never")
     p = popen(*args, cwd=tmp_path)
-    pairs = out / "pairs"
-    _, err = interrupt_when(p, lambda: pairs.is_dir() and any((d / "pair.json").exists() for d in pairs.iterdir()))
+    pairs = out / "units"
+    _, err = interrupt_when(p, lambda: pairs.is_dir() and any((d / "record.json").exists() for d in pairs.iterdir()))
     line = one_line(err)
     assert p.returncode == 130 and "interrupted" in line and "rerun" in line
     assert temporaries(tmp_path) == []
     done = sorted(d.name for d in pairs.iterdir())
-    assert 1 <= len(done) < 4 and all((pairs / d / "pair.json").exists() for d in done)
+    assert 1 <= len(done) < 4 and all((pairs / d / "record.json").exists() for d in done)
     again = cvpst(*args, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     table = pd.read_csv(out / "comparison.csv")
@@ -284,9 +284,8 @@ def test_ctrl_c_on_a_sweep_on_a_local_cluster_is_one_line_130(tmp_path):
     out = tmp_path / "sweep"
     p = popen("sweep", "--param", "pump_power_W=100,150,200,250,300,350", "--cycle-file", cycle, "--workers", 2,
               "--out", out, "--no-progress", "--no-figures", cwd=tmp_path)
-    cases = out / "cases"
-    _, err = interrupt_when(p, lambda: cases.is_dir() and any(c.suffix == ".json" and not c.name.startswith(".")
-                                                              for c in cases.iterdir()))
+    cases = out / "units"
+    _, err = interrupt_when(p, lambda: cases.is_dir() and any(cases.glob("*/record.json")))
     line = one_line(err)
     assert p.returncode == 130 and "rerun" in line
     assert temporaries(tmp_path) == []
@@ -349,4 +348,4 @@ def test_a_full_disk_while_compare_solves_stops_it_and_records_no_failed_pair(tm
     line = one_line(p.stderr)
     assert p.returncode == 1 and "pair tiny__" in line and "file too large" in line
     # the disk's fault is not the pair's: nothing recorded as a failed pair, nothing half-written
-    assert not list((out / "pairs").glob("*/pair.json")) and temporaries(tmp_path) == []
+    assert not list((out / "units").glob("*/record.json")) and temporaries(tmp_path) == []

@@ -91,8 +91,8 @@ def compare_args(tmp_path, repeats: int = 20, workers: int = 1):
 
 
 #: a study: where its finished records appear (folder, pattern), its results and their rows
-STUDIES = {"sweep": ("sweep/cases", "*.json", "sweep/results.csv", 4),
-           "compare": ("study/pairs", "*/pair.json", "study/comparison.csv", 3)}
+STUDIES = {"sweep": ("sweep/units", "*/record.json", "sweep/results.csv", 4),
+           "compare": ("study/units", "*/record.json", "study/comparison.csv", 3)}
 
 
 def check_study(tmp_path, study: str, args, after_s: float = 0.0):

@@ -207,7 +207,7 @@ def test_every_result_names_the_vehicle_it_solved(tmp_path, capsys):
     status, _, err = run_main(capsys, "compare", "--cycle-file", trip, "--layouts", "cvpst", "--final-drive", "3.5",
                               "--workers", 1, "--out", tmp_path / "study", "--no-progress", "--maps", "never")
     assert status == 0, err
-    pair = tmp_path / "study" / "pairs" / "trip__cvpst"
+    pair = tmp_path / "study" / "units" / "trip__cvpst"
     summary = json.loads((pair / "summary.json").read_text())
     assert summary["vehicle"] == "reference_final_drive_3.5"  # never the shipped name with other numbers
     assert summary["vehicle_spec"]["meta"]["derived_from"] == "reference"
@@ -220,7 +220,7 @@ def test_every_result_names_the_vehicle_it_solved(tmp_path, capsys):
                               "cvpst", "--scheduler", "serial", "--out", tmp_path / "sweep", "--no-progress",
                               "--no-figures")
     assert status == 0, err
-    case = next((tmp_path / "sweep" / "cases").glob("*.json"))
+    case = next((tmp_path / "sweep" / "units").glob("*/record.json"))
     assert spec_from_summary(case).vehicle.mass_kg == 1300.0
 
 

@@ -2,10 +2,12 @@
 full disk or an interrupted copy, edited) never feeds a report: `report` refuses naming the
 file, `compare` solves that pair again and ends with the numbers of an untouched study."""
 import json
+import shutil
 
 import pandas as pd
 
 from cvpst.cli import main
+from cvpst.study_io import sealed
 from faults_helpers import one_line
 from ocp.files import MARKER
 
@@ -27,9 +29,9 @@ def study(tmp_path, capsys, cycle_file):
 
 def test_every_file_of_a_pair_is_recorded_with_its_size_and_digest(tmp_path, capsys, cycle_file):
     out, _ = study(tmp_path, capsys, cycle_file)
-    for pair in (out / "pairs").iterdir():
-        files = json.loads((pair / "pair.json").read_text())["files"]
-        assert set(files) == {p.name for p in pair.iterdir()} - {"pair.json", MARKER}  # the marker is no result
+    for pair in (out / "units").iterdir():
+        files = json.loads((pair / "record.json").read_text())["files"]
+        assert set(files) == {p.name for p in pair.iterdir()} - {"record.json", MARKER}  # the marker is no result
         assert {"summary.json", "timeseries.csv", "schedule.csv"} <= set(files)
         assert all(files[n]["bytes"] == (pair / n).stat().st_size for n in files)
 
@@ -37,7 +39,7 @@ def test_every_file_of_a_pair_is_recorded_with_its_size_and_digest(tmp_path, cap
 def test_a_pair_cut_short_is_refused_by_the_report_and_solved_again_by_compare(tmp_path, capsys, cycle_file):
     out, args = study(tmp_path, capsys, cycle_file)
     before = pd.read_csv(out / "comparison.csv")
-    pair = out / "pairs" / f"{cycle_file.stem}__modified_cvpst"
+    pair = out / "units" / f"{cycle_file.stem}__modified_cvpst"
     series = pair / "timeseries.csv"
     text = series.read_bytes()
     series.write_bytes(text[: len(text) // 3])  # the end of the file lost (a full disk, a copy interrupted)
@@ -56,7 +58,7 @@ def test_a_pair_cut_short_is_refused_by_the_report_and_solved_again_by_compare(t
 
 def test_a_pair_file_edited_in_place_is_noticed_too(tmp_path, capsys, cycle_file):
     out, args = study(tmp_path, capsys, cycle_file)
-    summary = out / "pairs" / f"{cycle_file.stem}__shaft_cvt" / "summary.json"
+    summary = out / "units" / f"{cycle_file.stem}__shaft_cvt" / "summary.json"
     edited = summary.read_text().replace('"dp_chunks": 1', '"dp_chunks": 2')  # the same length
     assert len(edited) == len(summary.read_text()) and edited != summary.read_text()
     summary.write_text(edited)
@@ -68,7 +70,7 @@ def test_a_pair_file_edited_in_place_is_noticed_too(tmp_path, capsys, cycle_file
 def test_a_pair_record_cut_short_or_edited_is_refused_and_solved_again(tmp_path, capsys, cycle_file):
     out, args = study(tmp_path, capsys, cycle_file)
     before = pd.read_csv(out / "comparison.csv")
-    record = out / "pairs" / f"{cycle_file.stem}__shaft_cvt" / "pair.json"
+    record = out / "units" / f"{cycle_file.stem}__shaft_cvt" / "record.json"
     saved = json.loads(record.read_text())
     assert len(saved["record_sha256"]) == 64
     text = record.read_text()
@@ -78,13 +80,13 @@ def test_a_pair_record_cut_short_or_edited_is_refused_and_solved_again(tmp_path,
     record.write_text(edited)  # a number changed: valid JSON, another content
     status, _, err = run(capsys, "report", out)
     line = one_line(err)
-    assert status == 2 and "pair.json" in line and "changed" in line and str(record.parent) in line
+    assert status == 2 and "record.json" in line and "changed" in line and str(record.parent) in line
 
     record.write_text(text[: len(text) // 2])  # cut short
     status, _, err = run(capsys, "report", out)
-    assert status == 2 and "pair.json" in one_line(err) and "cut short" in one_line(err)
+    assert status == 2 and "record.json" in one_line(err) and "cut short" in one_line(err)
     status, _, err = run(capsys, *args)
-    assert status == 0 and any("pair.json" in w and "solving this pair again" in w for w in err.splitlines()), err
+    assert status == 0 and any("record.json" in w and "solving this pair again" in w for w in err.splitlines()), err
     cols = ["cycle", "layout", "fuel_g", "fuelled_loss_total_kJ", "trace_miss_count"]
     pd.testing.assert_frame_equal(pd.read_csv(out / "comparison.csv")[cols], before[cols])
 
@@ -101,7 +103,7 @@ def sweep_study(tmp_path, capsys, cycle_file):
 def test_a_sweep_case_cut_short_or_edited_is_detected_as_a_pair_is(tmp_path, capsys, cycle_file):
     out, args = sweep_study(tmp_path, capsys, cycle_file)
     before = pd.read_csv(out / "results.csv")
-    case = sorted((out / "cases").glob("*.json"))[0]
+    case = sorted((out / "units").glob("*/record.json"))[0]
     text = case.read_text()
     fuel = json.loads(text)["fuel_g"]
     edited = text.replace(f'"fuel_g": {fuel!r}', f'"fuel_g": {fuel * 0.9!r}', 1)
@@ -109,13 +111,13 @@ def test_a_sweep_case_cut_short_or_edited_is_detected_as_a_pair_is(tmp_path, cap
     case.write_text(edited)  # a result changed by hand
     status, _, err = run(capsys, "sweep", "--report-only", "--out", out)
     line = one_line(err)
-    assert status == 2 and case.name in line and "changed" in line
+    assert status == 2 and str(case) in line and "changed" in line
 
     case.write_text(text[: len(text) // 3])  # cut short
     status, _, err = run(capsys, "sweep", "--report-only", "--out", out)
-    assert status == 2 and case.name in one_line(err) and "cut short" in one_line(err)
+    assert status == 2 and str(case) in one_line(err) and "cut short" in one_line(err)
     status, _, err = run(capsys, *args)  # the sweep again: that case computed again, the others reused
-    assert status == 0 and any(case.name in w and "computing this case again" in w for w in err.splitlines()), err
+    assert status == 0 and any(str(case) in w and "computing this case again" in w for w in err.splitlines()), err
     after = pd.read_csv(out / "results.csv")
     cols = ["case_id", "layout", "cycle", "pump_power_W", "success", "fuel_g"]
     pd.testing.assert_frame_equal(after[cols], before[cols])
@@ -124,10 +126,47 @@ def test_a_sweep_case_cut_short_or_edited_is_detected_as_a_pair_is(tmp_path, cap
 def test_a_record_written_before_seals_still_reads(tmp_path, capsys, cycle_file):
     out, _ = sweep_study(tmp_path, capsys, cycle_file)
     before = pd.read_csv(out / "results.csv")
-    for case in (out / "cases").glob("*.json"):
+    for case in (out / "units").glob("*/record.json"):
         record = json.loads(case.read_text())
         del record["record_sha256"]
         case.write_text(json.dumps(record, indent=2))
     status, _, err = run(capsys, "sweep", "--report-only", "--out", out)
     assert status == 0, err
+    pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), before)
+
+
+# --- studies written before the one store (issue #27 A): read as they are ----------------------------
+def test_a_comparison_written_before_the_store_still_reads_and_resumes(tmp_path, capsys, cycle_file):
+    out, args = study(tmp_path, capsys, cycle_file)
+    before = pd.read_csv(out / "comparison.csv")
+    (out / "units").rename(out / "pairs")  # the place and name of a pair's record before the one store
+    for folder in (out / "pairs").iterdir():
+        (folder / "record.json").rename(folder / "pair.json")
+    shutil.rmtree(out / "rows")
+    status, _, err = run(capsys, "report", out)
+    assert status == 0, err
+    pd.testing.assert_frame_equal(pd.read_csv(out / "comparison.csv"), before)
+    stamps = {str(p): p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")}
+    status, _, err = run(capsys, *args)  # resumed: every pair reused where it is, its row written
+    assert status == 0, err
+    assert {str(p): p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")} == stamps
+    assert not (out / "units").exists() or not any((out / "units").iterdir())
+    assert len(pd.read_parquet(out / "rows")) == len(before)
+
+
+def test_a_sweep_written_before_the_store_still_reads(tmp_path, capsys, cycle_file):
+    out, args = sweep_study(tmp_path, capsys, cycle_file)
+    before = pd.read_csv(out / "results.csv")
+    (out / "cases").mkdir()
+    for record in (out / "units").glob("*/record.json"):  # a case was a file of its own before the one store
+        saved = json.loads(record.read_text())
+        del saved["files"]
+        (out / "cases" / f"{record.parent.name}.json").write_text(json.dumps(sealed(saved)))
+    shutil.rmtree(out / "units")
+    status, _, err = run(capsys, "sweep", "--report-only", "--out", out)
+    assert status == 0, err
+    pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), before)
+    status, _, err = run(capsys, *args)  # resumed: nothing computed again
+    assert status == 0, err
+    assert not (out / "units").exists() or not any((out / "units").glob("*/record.json"))
     pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), before)

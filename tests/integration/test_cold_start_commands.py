@@ -49,7 +49,7 @@ def test_compare_runs_its_pairs_cold_and_refuses_to_mix_warm_ones(tmp_path, trip
                    report=False)
     assert cold["fuel_g"].iloc[0] > 1.05 * warm["fuel_g"].iloc[0]
     assert cold["loss_engine_warm_up_kJ"].iloc[0] > 0 and warm["loss_engine_warm_up_kJ"].iloc[0] == 0
-    pair = json.loads((tmp_path / "cold" / "pairs" / "trip__shaft_cvt" / "pair.json").read_text())
+    pair = json.loads((tmp_path / "cold" / "units" / "trip__shaft_cvt" / "record.json").read_text())
     assert pair["start_temperature_C"] == COLD_C
     assert json.loads((tmp_path / "cold" / "study.json").read_text())["start_temperature_C"] == COLD_C
     with pytest.raises(CompareError, match="start_temperature_C: saved 20.0, asked None"):

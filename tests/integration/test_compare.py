@@ -64,7 +64,7 @@ def copy(study, tmp_path):
 
 
 def snapshot(out: Path) -> dict:
-    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")}
+    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in (out / "units").rglob("*")}
 
 
 def count_calls(monkeypatch, fail_layout=None, exc=RuntimeError("boom")):
@@ -104,7 +104,7 @@ def test_comparison_csv_has_a_row_per_pair_with_the_agreed_columns(study):
 def test_every_number_matches_the_pairs_summary(study):
     table = pd.read_csv(study.out / "comparison.csv")
     for r in table.itertuples():
-        s = json.loads((study.out / "pairs" / r.pair / "summary.json").read_text())
+        s = json.loads((study.out / "units" / r.pair / "summary.json").read_text())
         assert r.fuel_g == pytest.approx(s["fuel_g"], rel=1e-15)
         assert r.loss_cvt_kJ == pytest.approx(s["energy_J"]["cvt"] / 1e3, rel=1e-15)
         assert r.mode_switches == s["mode_switches"]
@@ -112,12 +112,12 @@ def test_every_number_matches_the_pairs_summary(study):
 
 
 def test_pair_folders_are_complete_and_no_temporary_is_left(study):
-    folders = sorted(p.name for p in (study.out / "pairs").iterdir())
+    folders = sorted(p.name for p in (study.out / "units").iterdir())
     assert folders == ["short__cvpst", "short__modified_cvpst"]
     for name in folders:
-        files = {p.name for p in (study.out / "pairs" / name).iterdir()}
-        assert {"pair.json", "summary.json", "timeseries.csv", "schedule.csv"} <= files
-        pair = json.loads((study.out / "pairs" / name / "pair.json").read_text())
+        files = {p.name for p in (study.out / "units" / name).iterdir()}
+        assert {"record.json", "summary.json", "timeseries.csv", "schedule.csv"} <= files
+        pair = json.loads((study.out / "units" / name / "record.json").read_text())
         assert pair["success"] is True and pair["solver"] == "dp" and pair["allow_trace_miss"] is False
 
 
@@ -136,13 +136,13 @@ def test_an_interrupted_pair_leaves_no_folder_and_is_solved_next_time(copy, monk
     with pytest.raises(KeyboardInterrupt):
         compare(cycle_files=[study.short], layouts=LAYOUTS + ["shaft_cvt"], out_dir=copy, thesis_maps="never")
     assert calls == [("short", "shaft_cvt")]
-    assert not (copy / "pairs" / "short__shaft_cvt").exists()
+    assert not (copy / "units" / "short__shaft_cvt").exists()
     monkeypatch.undo()
     before = snapshot(copy)
     calls = count_calls(monkeypatch)
     table = compare(cycle_files=[study.short], layouts=LAYOUTS + ["shaft_cvt"], out_dir=copy, report=False)
     assert calls == [("short", "shaft_cvt")]  # only the missing pair
-    assert not [p for p in (copy / "pairs").iterdir() if p.name.startswith(".")]  # the temporary is gone
+    assert not [p for p in (copy / "units").iterdir() if p.name.startswith(".")]  # the temporary is gone
     assert all(snapshot(copy)[k] == v for k, v in before.items() if "/.tmp-" not in k)
     assert table["success"].all() and len(table) == 3
 
@@ -154,7 +154,7 @@ def test_a_failing_pair_is_recorded_and_the_others_finish(copy, monkeypatch, stu
     assert calls == [("short", "direct_drive_cvpst")]
     row = table.set_index("layout").loc["direct_drive_cvpst"]
     assert not row["success"] and "boom" in row["error"]
-    assert "RuntimeError" in (copy / "pairs" / "short__direct_drive_cvpst" / "error.txt").read_text()
+    assert "RuntimeError" in (copy / "units" / "short__direct_drive_cvpst" / "error.txt").read_text()
     assert table.set_index("layout").loc[LAYOUTS, "success"].all()
     assert "direct_drive_cvpst on short: boom" in (copy / "report.md").read_text()
     # a failed pair counts as done; --retry-failed solves it again
@@ -179,7 +179,7 @@ def test_cli_in_parallel_records_an_unfollowable_cycle_and_exits_1(copy, study, 
     assert harsh["error"].str.contains("cannot follow the trace").all()
     assert table[table["cycle"] == "short"]["success"].all()
     assert all(snapshot(copy)[k] == v for k, v in before.items())  # the short pairs reused, untouched
-    assert (copy / "pairs" / "harsh__cvpst" / "trace_miss.csv").exists()
+    assert (copy / "units" / "harsh__cvpst" / "trace_miss.csv").exists()
 
 
 def test_report_is_rewritten_from_the_saved_files_only(copy, monkeypatch):
@@ -196,15 +196,15 @@ def test_report_is_rewritten_from_the_saved_files_only(copy, monkeypatch):
         (copy / name).unlink()
     shutil.rmtree(copy / "figures")
     # a number changed in a saved summary shows in the report: it is read, not recomputed
-    path = copy / "pairs" / "short__modified_cvpst" / "summary.json"
+    path = copy / "units" / "short__modified_cvpst" / "summary.json"
     summary = json.loads(path.read_text())
     summary["fuel_L_per_100km"] = 9.87654
     path.write_text(json.dumps(summary))
     from cvpst.study_io import file_digests  # recorded as the pair's own (else refused as damaged)
 
-    record = json.loads((path.parent / "pair.json").read_text())
-    record["files"] = file_digests(path.parent, exclude={"pair.json"})
-    (path.parent / "pair.json").write_text(json.dumps(sealed(record)))  # and the record sealed again
+    record = json.loads((path.parent / "record.json").read_text())
+    record["files"] = file_digests(path.parent, exclude={"record.json"})
+    (path.parent / "record.json").write_text(json.dumps(sealed(record)))  # and the record sealed again
     assert main(["report", str(copy), "--maps", "never"]) == 0
     again = pd.read_csv(copy / "comparison.csv")
     assert again.set_index("layout").loc["modified_cvpst", "fuel_L_per_100km"] == 9.87654
@@ -266,7 +266,7 @@ def test_unknown_names_are_refused_with_a_hint(tmp_path):
 def test_models_join_one_study_with_their_own_folders(copy, study):
     table = compare(cycle_files=[study.short], layouts=["cvpst"], out_dir=copy, models="fox2003",
                     thesis_maps="never")
-    assert (copy / "pairs" / "short__cvpst__fox2003" / "summary.json").exists()
+    assert (copy / "units" / "short__cvpst__fox2003" / "summary.json").exists()
     assert set(zip(table["layout"], table["model"])) == {("cvpst", "default"), ("modified_cvpst", "default"),
                                                           ("cvpst", "fox2003")}
     text = (copy / "report.md").read_text()
@@ -301,7 +301,7 @@ def test_the_report_flags_pairs_solved_with_another_version_of_the_code(copy):
     table = pd.read_csv(copy / "comparison.csv")
     assert table["code_sha256"].nunique() == 1 and len(table["code_sha256"].iloc[0]) == 64
     assert "**Caution:**" not in (copy / "report.md").read_text()
-    path = copy / "pairs" / "short__cvpst" / "pair.json"
+    path = copy / "units" / "short__cvpst" / "record.json"
     pair = json.loads(path.read_text())
     pair["code_sha256"] = "0" * 64
     path.write_text(json.dumps(sealed(pair)))  # as that version wrote it: a sound record

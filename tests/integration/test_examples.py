@@ -34,5 +34,5 @@ def test_compare_two_layouts(tmp_path):
     assert "modified CVPST against common CVPST:" in p.stdout
     study = out / "study"
     for name in ("comparison.csv", "report.md", "report.html", "figures/fuel_default.png",
-                 "pairs/trip__cvpst/summary.json", "pairs/trip__modified_cvpst/summary.json"):
+                 "units/trip__cvpst/summary.json", "units/trip__modified_cvpst/summary.json"):
         assert (study / name).exists()

@@ -62,7 +62,7 @@ def test_cli_compare_at_equal_launch_reports_both_rankings(tmp_path):
     rule = pd.read_csv(out / "comparison.csv")
     assert sized.success.all() and rule.success.all()
     # the sized pairs ran at the sized final drive: their summaries say so
-    summary = json.loads(next((out / record["folder"] / "pairs").glob("*modified_cvpst*/summary.json")).read_text())
+    summary = json.loads(next((out / record["folder"] / "units").glob("*modified_cvpst*/summary.json")).read_text())
     assert summary["vehicle_spec"]["driveline"]["final_drive_ratio"] == pytest.approx(
         record["final_drives"]["modified_cvpst"])
     report = (out / "report.md").read_text()
@@ -74,7 +74,7 @@ def test_cli_compare_at_one_final_drive_for_all(tmp_path):
     out = tmp_path / "fd"
     assert main(["compare", "--cycles", "nedc", "--layouts", "modified_cvpst", "--final-drive", "3.2",
                  "--out", str(out), "--no-progress", "--jobs", "1", "--maps", "never"]) == 0
-    summary = json.loads(next((out / "pairs").glob("*/summary.json")).read_text())
+    summary = json.loads(next((out / "units").glob("*/summary.json")).read_text())
     assert summary["vehicle_spec"]["driveline"]["final_drive_ratio"] == 3.2
 
 
@@ -89,4 +89,4 @@ def test_cli_compare_final_drive_refuses_bad_input_before_any_solve(tmp_path, ca
                  "--no-progress", *argv])
     assert code == 2
     assert words in capsys.readouterr().err
-    assert not (out / "pairs").exists() or not any((out / "pairs").iterdir())
+    assert not (out / "units").exists() or not any((out / "units").iterdir())

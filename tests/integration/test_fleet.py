@@ -85,7 +85,7 @@ def test_fleet_figures_are_the_totals_over_the_trips(study):
 def test_a_rerun_after_a_lost_trip_gives_the_same_numbers_and_no_duplicate(study):
     out, argv = study
     before = pd.read_csv(out / "fleet.csv")
-    lost = next((out / "pairs").glob("trip5__direct_drive_cvpst*"))
+    lost = next((out / "units").glob("trip5__direct_drive_cvpst*"))
     shutil.rmtree(lost)  # a trip whose worker was killed: its folder never completed
     assert main(argv) == 0
     after = pd.read_csv(out / "fleet.csv")
@@ -140,7 +140,7 @@ def test_the_same_study_through_a_scheduler_and_workers_started_apart(study, tmp
         assert main(args) == 0
         local, far = (pd.read_csv(d / "fleet.csv") for d in (out, remote))
         pd.testing.assert_frame_equal(local, far)
-        workers = {json.loads(p.read_text())["worker"] for p in (remote / "pairs").glob("*/pair.json")}
+        workers = {json.loads(p.read_text())["worker"] for p in (remote / "units").glob("*/record.json")}
         assert workers and not any(w.endswith(f":{os.getpid()}") for w in workers)  # solved in the workers
     finally:
         for p in reversed(procs):
@@ -168,15 +168,15 @@ def test_a_fleet_study_killed_hard_part_way_resumes_to_the_same_numbers(study, t
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.Popen([sys.executable, "-m", "cvpst.cli", "compare", *args], cwd=tmp_path, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    pairs = killed / "pairs"
+    pairs = killed / "units"
     t0 = time.monotonic()
-    while not (pairs.is_dir() and len(list(pairs.glob("*/pair.json"))) >= 2):
+    while not (pairs.is_dir() and len(list(pairs.glob("*/record.json"))) >= 2):
         assert p.poll() is None, "the study ended before it could be killed"
         assert time.monotonic() - t0 < 120
         time.sleep(0.05)
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(timeout=30)
-    done = len(list(pairs.glob("*/pair.json")))
+    done = len(list(pairs.glob("*/record.json")))
     assert done < len(SEEDS) * len(LAYOUTS)  # killed part way
     again = cvpst("compare", *args, cwd=tmp_path)
     assert again.returncode == 0, again.stderr

@@ -68,9 +68,9 @@ def test_a_tiny_sweep_on_a_local_cluster(tmp_path, capsys):
     pd.testing.assert_frame_equal(parquet.drop(columns=text), table.drop(columns=text), check_dtype=False)
 
     # resumed: nothing to compute; --report-only rebuilds the results from the stored cases
-    stamps = {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()}
+    stamps = {str(p): p.stat().st_mtime_ns for p in (out / "units").glob("*/record.json")}
     assert main(args) == 0
-    assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == stamps
+    assert {str(p): p.stat().st_mtime_ns for p in (out / "units").glob("*/record.json")} == stamps
     for name in ("results.csv", "results.parquet", "best_designs.csv", "fuel_vs_pump_power_W.png"):
         (out / name).unlink()
     assert main(["sweep", "--out", str(out), "--report-only"]) == 0

@@ -67,4 +67,4 @@ def test_a_requirement_on_a_figure_not_computed_is_refused_before_any_case(tmp_p
                  "--out", str(tmp_path / "sw"), "--no-progress"])
     assert code == 2
     assert "--performance all" in capsys.readouterr().err
-    assert not (tmp_path / "sw" / "cases").exists()
+    assert not (tmp_path / "sw" / "units").exists()

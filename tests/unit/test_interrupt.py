@@ -105,3 +105,29 @@ def test_other_output_on_stderr_passes(capsys):
         interrupt.call(lambda: (sys.stderr.write("CasADi - "), sys.stderr.write("a warning of its own\n"),
                                 sys.stderr.write("another line\n")))
     assert capsys.readouterr().err == "CasADi - a warning of its own\nanother line\n"
+
+
+def test_a_ctrl_c_python_cannot_raise_is_remembered_not_printed(capsys):
+    """A Ctrl-C landing in a garbage collector's callback (distributed's, in a study's client)
+    is "Exception ignored in ..." to Python: within a run it prints nothing and `check`
+    raises it."""
+    import gc
+    import sys
+
+    before = sys.unraisablehook
+
+    def callback(phase, info):
+        if phase == "start":
+            raise KeyboardInterrupt  # what the SIGINT handler raises there
+
+    with interrupt.watching():
+        gc.callbacks.append(callback)
+        try:
+            gc.collect()
+        finally:
+            gc.callbacks.remove(callback)
+        assert interrupt.interrupted()
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+    assert sys.unraisablehook is before
+    assert "Exception ignored" not in capsys.readouterr().err

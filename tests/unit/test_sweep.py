@@ -138,8 +138,8 @@ def test_a_sweep_stores_one_file_per_case_and_resumes(tmp_path, fake):
     out = tmp_path / "s"
     table = run(out)
     assert len(fake.calls) == 12 and len(table) == 12 and table["success"].all()
-    files = sorted((out / "cases").glob("*.json"))
-    assert len(files) == 12 and not list((out / "cases").glob(".tmp-*"))
+    files = sorted((out / "units").glob("*/record.json"))
+    assert len(files) == 12 and not list((out / "units").glob(".tmp-*"))
     record = json.loads(files[0].read_text())
     assert record["success"] and record["parameters"] == {"pgt_ratio": 4.0, "pump_power_W": 200.0}
     assert record["loss_cvt_kJ"] == 1.0 and record["wall_time_s"] >= 0.0
@@ -151,10 +151,10 @@ def test_a_sweep_stores_one_file_per_case_and_resumes(tmp_path, fake):
     run(out)  # all stored: nothing is computed again
     assert fake.calls == []
     files[3].unlink()  # as if killed before that case finished
-    (out / "cases" / ".tmp-half-written.json").write_text("{")
+    (out / "units" / ".tmp-half-written").mkdir()
     table = run(out)
-    assert fake.calls == [files[3].stem] and len(table) == 12
-    assert not list((out / "cases").glob(".tmp-*"))
+    assert fake.calls == [files[3].parent.name] and len(table) == 12
+    assert not list((out / "units").glob(".tmp-*"))
 
 
 def test_a_failed_case_is_stored_with_its_error_and_the_others_finish(tmp_path, fake):
@@ -167,7 +167,7 @@ def test_a_failed_case_is_stored_with_its_error_and_the_others_finish(tmp_path, 
     assert (failed["error_type"] == "RuntimeError").all()
     assert failed["error"].str.contains("solver exploded at pgt_ratio=6.0").all()
     assert failed["fuel_g"].isna().all() and table[table["success"]]["fuel_g"].notna().all()
-    record = json.loads((out / "cases" / f"{failed['case_id'].iloc[0]}.json").read_text())
+    record = json.loads((out / "units" / failed["case_id"].iloc[0] / "record.json").read_text())
     assert "Traceback" in record["traceback"] and record["success"] is False
 
     fake.calls.clear()
@@ -212,7 +212,7 @@ def test_another_request_on_the_same_directory_is_refused_with_the_differences(t
     with pytest.raises(sw.SweepError, match="cycle tiny: its trace changed"):
         run(out, cycles=[moved])
     # a stored case that is not the case of its name is refused, not silently reused
-    path = out / "cases" / "0000__tiny__cvpst.json"
+    path = out / "units" / "0000__tiny__cvpst" / "record.json"
     record = json.loads(path.read_text())
     record["parameters"]["pgt_ratio"] = 9.0
     path.write_text(json.dumps(sealed(record)))  # a sound record (e.g. copied from another sweep), not damage

@@ -151,12 +151,12 @@ def test_a_compare_study_keys_its_pairs_on_the_vehicle_digest(tmp_path):
     table = compare([tiny_cycle()], ["cvpst"], out, vehicle=path, report=False)
     assert table["success"].all()
     study = json.loads((out / "study.json").read_text())
-    pair = json.loads((out / "pairs" / "tiny__cvpst" / "pair.json").read_text())
+    pair = json.loads((out / "units" / "tiny__cvpst" / "record.json").read_text())
     digest = read_vehicle_file(path).digest
     assert study["vehicle"] == pair["vehicle"] == "test_car"
     assert study["vehicle_sha256"] == pair["vehicle_sha256"] == digest
     assert study["vehicle_spec"]["vehicle"]["mass_kg"] == 1100.0
-    summary = json.loads((out / "pairs" / "tiny__cvpst" / "summary.json").read_text())
+    summary = json.loads((out / "units" / "tiny__cvpst" / "summary.json").read_text())
     assert summary["vehicle_sha256"] == digest
     compare([tiny_cycle()], ["cvpst"], out, vehicle=path, report=False)  # the same file: reused
     write(tmp_path, GOOD.replace("mass_kg = 1100.0", "mass_kg = 1150.0"))  # changed under the same name
@@ -179,7 +179,7 @@ def test_a_sweep_carries_the_spec_to_its_workers_and_refuses_a_changed_file(tmp_
     out = tmp_path / "s"
     sw.sweep({"pgt_ratio": [5.0]}, [tiny_cycle()], ["cvpst"], out, scheduler="serial", vehicle=path, figures=False)
     assert solved[0].vehicle == spec.vehicle and solved[0].engine == spec.engine
-    case = json.loads(next((out / "cases").glob("*.json")).read_text())
+    case = json.loads(next((out / "units").glob("*/record.json")).read_text())
     assert case["vehicle"] == "test_car" and case["vehicle_sha256"] == spec.digest
     write(tmp_path, GOOD.replace("inertia_kg_m2 = 0.15", "inertia_kg_m2 = 0.2"))
     with pytest.raises(sw.SweepError, match="vehicle_sha256"):
