@@ -38,7 +38,7 @@ import pandas as pd
 from cvpst import equal_performance
 from cvpst.fleet import GROUPINGS
 from cvpst.executor import StudyInputError, check_scheduler, reach, run_study
-from cvpst.store import UNITS, open_definition, plan_reuse
+from cvpst.store import open_definition, plan_reuse
 from cvpst.study_dir import (  # the reading side, also importable from here
     REFERENCE_LAYOUT, STUDY_FORMAT, CompareError, _canonical_cycle, pair_store, results_table, study_info, write_row,
 )
@@ -51,7 +51,7 @@ from models.checks import flag, instance
 from models.parameters import VARIANTS
 from models.warm_up import check_start_temperature
 from ocp import OCPSettings, check_solver, interrupt
-from ocp.files import atomic_file, check_writable, own_folder
+from ocp.files import atomic_file, own_folder
 
 from cvpst.compare_pairs import PAIR_KEY, PairTask, lost_pair, miss_count, pair_name, run_pair
 
@@ -177,8 +177,7 @@ def compare(cycles=None, layouts=None, out_dir="out/compare", jobs: int | None =
     vehicle = study_vehicle(vehicle)
     final_drives, vehicles = _vehicles_of(vehicle, layout_list, final_drives, kind, fd_value)
     out = own_folder(out_dir, "compare: out_dir")  # refused unless new, empty or a study's; before any solve
-    store = pair_store(out)
-    check_writable(out / UNITS, "compare")
+    store = pair_store(out).writable("compare")
     config = {"solver": solver, **vehicle_record(vehicle), "settings": _settings_dict(settings),
               "start_temperature_C": start_temperature_C}
     study = _open_study(out, config, [c.name for c in cycle_list], layout_list, model_list, trace_cycle)

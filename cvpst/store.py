@@ -25,7 +25,7 @@ from typing import Callable
 
 from cvpst.study_io import differences, file_digests, read_json, read_unit, sealed
 from models.scratch import remove
-from ocp.files import MARKER, atomic_file, atomic_folder
+from ocp.files import MARKER, atomic_file, atomic_folder, check_writable
 from ocp.solution import json_text
 
 __all__ = ["RECORD", "ROWS", "UNITS", "Store", "clean_temporaries", "failure", "lost", "open_definition",
@@ -86,6 +86,12 @@ class Store:
     root: Path
     error: type[Exception] = ValueError
     again: str = "run the study again with the same --out"
+
+    def writable(self, who: str) -> Store:
+        """This store, its units' folder created and written to (`ocp.files.check_writable`:
+        an `OutputError` naming it now, not after the work)."""
+        check_writable(Path(self.root) / UNITS, who)
+        return self
 
     def folder(self, uid: str) -> Path:
         """Where the unit ``uid`` is written (``units/<id>``)."""

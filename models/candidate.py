@@ -152,7 +152,8 @@ def steady(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque_Nm, ratio,
     demand's), ``torque_base_Nm``/``torque_zero_Nm`` (engine torque
     held steady), ``pump_torque_per_W``, ``max_torque_Nm``, ``motoring_torque_Nm``,
     ``energy_J``, ``wheel_power_per_Nm``, ``static_ok`` (every `STATIC_CONSTRAINTS` holds),
-    ``fuel_base_kg_s`` (fuel held steady, brakes sharing by the rule), ``category_base``,
+    ``fuel_base_kg_s`` (fuel held steady, brakes sharing by the rule), ``torque_limit_Nm`` (the
+    most engine torque the engine and the transmission take held steady, the rule's), ``category_base``,
     ``power_short_base_W`` (the miss when held steady), ``steady_ok`` (admissible held steady).
     ``cvt_guess_Nm``/``cvt_guess_zero_Nm``: starts of the CVT torque's Newton solves (NaN:
     none), e.g. a grid's interpolation of its neighbours. ``exact``: the cap where the CVT
@@ -258,6 +259,7 @@ def held_steady(pt: Powertrain, mode: str, transmission: dict, dt_s, friction_ex
     out["category_base"] = held["category"]
     out["power_short_base_W"] = held["power_short_W"]
     out["engine_torque_base_Nm"] = held["engine_torque_Nm"]
+    out["torque_limit_Nm"] = held["engine_torque_limit_Nm"]  # the rule's, held steady: the headroom's ceiling
     out["fuel_base_kg_s"] = fuel_rate_kg_s(pt, w_e, held["engine_torque_Nm"])
     out["steady_ok"] = c["static_ok"] & held["admissible"]
     return out

@@ -81,7 +81,7 @@ CANDIDATE_INPUTS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque
 _RULE_INPUT_NAMES = frozenset(RULE_INPUTS)
 #: outputs of :func:`engine_rule`, in order
 RULE_OUTPUTS = ("engine_torque_Nm", "category", "power_short_W", "admissible", "engine_torque_demand_Nm",
-                "engine_torque_zero_Nm")
+                "engine_torque_zero_Nm", "engine_torque_limit_Nm")
 
 
 class Bound(NamedTuple):
@@ -153,7 +153,9 @@ def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, torque_floor_Nm, 
     its screened numbers the evaluation accepts on its exact ones.
 
     Returns (engine torque, category `FULL`/`BRAKES`/`SHORT`, power short in W, admissible
-    0/1, engine torque for the demand, and with nothing delivered, inertia and pump included).
+    0/1, engine torque for the demand, and with nothing delivered, inertia and pump included,
+    and the most engine torque the engine and the transmission take in traction: the limit
+    a controller's headroom is measured to, `models.candidate.held_steady`).
     """
     inertia = (energy_J - energy_prev_J) / (dt_s * engine_speed_rad_s)
     coupling = inertia + pump_torque_per_W * pump_power_W
@@ -176,7 +178,7 @@ def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, torque_floor_Nm, 
     # braking: the brakes can take enough; a miss: the engine still carries the transmission
     enough = (ca.if_else(shared, zero >= floor - tolerance_Nm, 1.0)
               * ca.if_else(over, zero <= limit + tolerance_Nm, 1.0))
-    return torque, category, short, within * enough, need, zero
+    return torque, category, short, within * enough, need, zero, limit
 
 
 @functools.lru_cache(maxsize=1)

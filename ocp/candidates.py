@@ -234,6 +234,7 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
     out["steady_ok"] = np.zeros((n, size), dtype=bool)
     out["held_ok"] = np.zeros((n, size), dtype=bool)
     out["power_short_base_W"] = np.zeros((n, size))
+    out["torque_limit_Nm"] = np.zeros((n, size))
     solved = {name: np.full((len(first_t), size), np.nan) for name in ("cvt_torque_in_Nm", "cvt_torque_zero_Nm")}
     for m, mode in enumerate(pt.modes):
         s, w_w, r, w_e, w_in = _mode_cells(pt, st, m, solving)
@@ -262,7 +263,7 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
                 d, at = by_row[start_t[i]], slice(None)
             c = held_steady(pt, mode, c, distinct.dt_s[d], distinct.engine_friction_excess[d])
             cell = d * size + s[j][at]  # flat index into the [n, S] arrays (their flat views)
-            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm", "power_short_base_W"):
+            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm", "power_short_base_W", "torque_limit_Nm"):
                 out[f].reshape(-1)[cell] = c[f]
             out["ok"].reshape(-1)[cell] = c["static_ok"]
             out["steady_ok"].reshape(-1)[cell] = c["steady_ok"] & (c["category_base"] != 3.0)

@@ -31,7 +31,7 @@ def add_arguments(p):
     g = p.add_argument_group("reserve (a causal controller does not see the demand coming; what it keeps free for it "
                              "costs fuel at every instant)")
     g.add_argument("--reserve-fraction", type=float, default=d.reserve_fraction,
-                   help=f"share of the engine's maximum torque kept free (default {d.reserve_fraction:g})")
+                   help=f"share of the most engine torque the car takes (full load, or the CVT's cap) kept free (default {d.reserve_fraction:g})")
     g.add_argument("--acceleration-reserve-m-s2", type=float, default=d.acceleration_reserve_m_s2,
                    help="engine torque kept free for a step of the acceleration demand of this size at the present "
                         f"speed, m/s^2 (default {d.acceleration_reserve_m_s2:g})")

@@ -36,7 +36,7 @@ import pandas as pd
 
 from cvpst.executor import SchedulerError, StudyInputError, local_cluster, reach, run_study
 from cvpst.executor import check_scheduler as _check_scheduler
-from cvpst.store import UNITS, open_definition, plan_reuse
+from cvpst.store import open_definition, plan_reuse
 from cvpst.study_io import code_sha256, normalised, now, with_vehicle_digest, write_json_atomic
 from cvpst.sweep.cases import CaseTask, lost_case, plan, run_case
 from cvpst.sweep.figures import plot_results
@@ -65,7 +65,7 @@ from cvpst.sweep.results import (
 )
 from models.checks import flag
 from ocp import OCPSettings, interrupt
-from ocp.files import check_writable, claim, own_folder
+from ocp.files import claim, own_folder
 
 __all__ = ["NUMBERS", "PERFORMANCE_LEVELS", "PERFORMANCE_NUMBERS", "SWEEP_FORMAT", "CaseTask", "Requirement",
            "SchedulerError", "SweepError", "best_designs", "check_scheduler", "design_points", "factorial",
@@ -174,7 +174,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     if todo:
         reach(scheduler, address, "sweep")
     own_folder(out, "sweep: out_dir")
-    check_writable(out / UNITS, "sweep")  # before any case runs
+    store.writable("sweep")  # before any case runs
     store.clean()  # what an interrupted run left
 
     def keep(record: dict) -> None:

@@ -47,6 +47,14 @@ def test_above_what_the_transmission_may_take_the_wheels_are_short_too():
     assert spun["engine_torque_Nm"] == pytest.approx(88.0) and spun["power_short_W"] == pytest.approx(2500.0)
 
 
+def test_the_limit_of_traction_is_the_full_load_or_the_transmissions_cap_whichever_is_lower():
+    """The rule's own limit, which a causal controller's headroom is measured to (one torque
+    window: `models.candidate.held_steady`'s ``torque_limit_Nm``)."""
+    assert rule()["engine_torque_limit_Nm"] == 110.0
+    assert rule(torque_cap_Nm=90.0)["engine_torque_limit_Nm"] == 90.0
+    assert rule(torque_cap_Nm=90.0, energy_prev_J=3400.0)["engine_torque_limit_Nm"] == pytest.approx(88.0)
+
+
 def test_braking_below_the_motoring_torque_is_shared_with_the_brakes():
     r = rule(braking=1.0, torque_base_Nm=-60.0, torque_zero_Nm=4.0, wheel_power_demand_W=-15000.0)
     assert r["category"] == rules.BRAKES and r["engine_torque_Nm"] == -25.0 and r["admissible"]
@@ -112,3 +120,22 @@ def test_the_generated_c_code_is_the_rule():
     source = rules.engine_rule_c_source()
     assert "int engine_rule(" in source
     assert all(f'"{name}"' in source for name in rules.RULE_INPUTS)
+
+
+def test_a_candidates_headroom_ceiling_is_the_rules_limit_held_steady():
+    """`held_steady` keeps the rule's limit (no second statement of the torque window): the
+    full load where the transmission takes it, the CVT's cap where that is lower."""
+    from drive_cycles import DriveCycle
+    from models.candidate import steady
+    from models.powertrain import input_speed_rad_s, powertrain
+    from models.vehicle import wheel_demand
+
+    pt = powertrain("shaft_cvt")
+    demand = wheel_demand(DriveCycle("hard", [0.0, 1.0, 2.0], [30 / 3.6, 30 / 3.6 + 2.5, 30 / 3.6 + 5.0]), pt.vehicle)
+    lo, hi = pt.ratio_range(pt.drive_mode)
+    ratio = np.linspace(lo, hi, 9)
+    w = np.broadcast_to(demand.wheel_speed_rad_s[0], ratio.shape)
+    c = steady(pt, pt.drive_mode, w, demand.wheel_torque_Nm[0], ratio, input_speed_rad_s(pt, w, ratio),
+               demand.dt_s[0])
+    assert np.isfinite(c["torque_cap_Nm"]).any() and np.isinf(c["torque_cap_Nm"]).any()  # both kinds of state
+    assert np.array_equal(c["torque_limit_Nm"], np.minimum(c["max_torque_Nm"], c["torque_cap_Nm"]))

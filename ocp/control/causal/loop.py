@@ -97,7 +97,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             alpha = dt / (settings.trend_time_constant_s + dt) if settings.trend_time_constant_s > 0 else 1.0
             trend = (1 - alpha) * trend + alpha * rate
             offer = Offer(k, st, allowed, full, side["power_short_W"], data["engine_speed_rad_s"][r],
-                          data["torque_base_Nm"][r], data["max_torque_Nm"][r], data["fuel_base_kg_s"][r],
+                          data["torque_base_Nm"][r], data["torque_limit_Nm"][r], data["fuel_base_kg_s"][r],
                           data["steady_ok"][r], data["held_ok"][r], data["power_short_base_W"][r], engaged,
                           float(part.v_m_s[r]), float(part.a_m_s2[r]), p_w, trend, dt,
                           data["wheel_power_per_Nm"][r], previous, previous_mode, speed_prev, held, float(floor[r]),

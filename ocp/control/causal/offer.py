@@ -22,9 +22,10 @@ class Offer:
     full: np.ndarray
     power_short_W: np.ndarray
     engine_speed_rad_s: np.ndarray
-    #: steady numbers (held, no history): engine torque and its maximum, fuel
+    #: steady numbers (held, no history): engine torque and the most the engine rule lets it
+    #: take in traction (its full load, or less where the CVT's rating binds), fuel
     torque_base_Nm: np.ndarray
-    max_torque_Nm: np.ndarray
+    torque_limit_Nm: np.ndarray
     fuel_base_kg_s: np.ndarray
     #: statically admissible and serving the demand in full when held
     steady_ok: np.ndarray

@@ -195,11 +195,12 @@ def preview_intervals(t_start_s: np.ndarray, dt_s: np.ndarray, preview_s: float)
     return int(min(MAX_PREVIEW_INTERVALS, (end - np.arange(t_start_s.size) - 1).max(initial=1)))
 
 
-def most_delivered_W(wheel_power_W, max_torque_Nm, torque_base_Nm, wheel_power_per_Nm, pool):
+def most_delivered_W(wheel_power_W, torque_limit_Nm, torque_base_Nm, wheel_power_per_Nm, pool):
     """The most the states of ``pool`` (last axis) deliver at the wheels held steady: the
-    demand plus their engine torque to spare times the wheel power per N m near the demand,
-    W (-inf where the pool is empty)."""
-    spare = np.where(pool, (max_torque_Nm - torque_base_Nm) * np.maximum(wheel_power_per_Nm, 1e-9), -np.inf)
+    demand plus their engine torque to spare up to the engine rule's limit (the engine's
+    full load, or less where the CVT's rating binds) times the wheel power per N m near the
+    demand, W (-inf where the pool is empty)."""
+    spare = np.where(pool, (torque_limit_Nm - torque_base_Nm) * np.maximum(wheel_power_per_Nm, 1e-9), -np.inf)
     return wheel_power_W + spare.max(axis=-1)
 
 
@@ -207,7 +208,7 @@ def steady_load(data: dict, part: WheelDemand, engaged: np.ndarray) -> np.ndarra
     """Per interval of stage data: the wheel power demand over the most an engaged state
     delivers held steady at the interval's speed (`most_delivered_W`), -; 0 where nothing
     engaged is admissible (at rest)."""
-    most = most_delivered_W(part.wheel_power_W, data["max_torque_Nm"], data["torque_base_Nm"],
+    most = most_delivered_W(part.wheel_power_W, data["torque_limit_Nm"], data["torque_base_Nm"],
                             data["wheel_power_per_Nm"], data["ok"] & engaged[None, :])
     return np.where(np.isfinite(most), part.wheel_power_W / np.maximum(most, 1e-9), 0.0)
 

@@ -34,7 +34,7 @@ MAX_PREVIEW_INTERVALS = 200
 class ControllerSettings:
     """What every causal controller shares: its reserve and the problem's limits."""
 
-    #: fraction of the engine's maximum torque kept free at the target speed (for the
+    #: fraction of the engine rule's torque limit (held steady) kept free at the target speed (for the
     #: acceleration that may follow and the inertia of reaching it), -; a reserve at every
     #: instant costs fuel at every instant (bench/README.md, "Real driving: the causal
     #: controllers"), so none by default

@@ -37,7 +37,7 @@ def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     # the demand's rise as engine torque at each candidate (wheel power per engine N m),
     # anticipated where the demand comes near what the car can deliver at this speed
     per_nm = np.maximum(offer.wheel_power_per_Nm, 1e-9)
-    available = most_delivered_W(offer.wheel_power_W, offer.max_torque_Nm, offer.torque_base_Nm,
+    available = most_delivered_W(offer.wheel_power_W, offer.torque_limit_Nm, offer.torque_base_Nm,
                                  offer.wheel_power_per_Nm, candidates)
     load = offer.wheel_power_W / available if available > 0 else 0.0
     near = min(max((load - settings.anticipation_load) / max(1.0 - settings.anticipation_load, 1e-9), 0.0), 1.0)
@@ -45,8 +45,8 @@ def _own_target_rad_s(offer: Offer, settings: ControllerSettings) -> float:
     if settings.acceleration_reserve_m_s2 > 0 and offer.v_m_s > 0:  # a step of the demand held at this speed
         vehicle = offer.states.pt.vehicle
         extra = extra + vehicle.equivalent_mass_kg * settings.acceleration_reserve_m_s2 * offer.v_m_s / per_nm
-    spare = offer.max_torque_Nm - offer.torque_base_Nm - extra
-    ok = candidates & (spare >= settings.reserve_fraction * offer.max_torque_Nm)
+    spare = offer.torque_limit_Nm - offer.torque_base_Nm - extra
+    ok = candidates & (spare >= settings.reserve_fraction * offer.torque_limit_Nm)
     return float(np.min(w[ok])) if ok.any() else float(np.max(w[candidates]))
 
 
