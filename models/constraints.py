@@ -55,7 +55,7 @@ from models.compiled import compiled, evaluate_rows
 
 __all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "CANDIDATE_INPUTS", "FULL", "BRAKES",
            "SHORT", "interval_constraints", "engine_rule", "rule_arguments", "engine_rule_numbers",
-           "engine_rule_of", "engine_rule_numpy", "engine_rule_c_source"]
+           "engine_rule_of", "engine_rule_numpy", "engine_rule_c_source", "RuleRows"]
 
 #: tolerance of the exact evaluation's checks on torques (N m) and on every other
 #: constraint in its own unit (rad/s, 1/s): the screening solves of the candidates are
@@ -225,6 +225,34 @@ def engine_rule_of(candidates, at=(), **given) -> dict:
         rows[i] = a  # broadcast in the assignment (booleans as 0/1)
     out = engine_rule_rows(rows.reshape(len(arguments), -1))
     return {name: v.reshape(shape) for name, v in out.items()}
+
+
+class RuleRows:
+    """`engine_rule_of` for one interval of stage data after another, packed with less
+    overhead (the loop of `ocp.control.causal`): ``candidates`` a dict of ``[n, S]`` arrays,
+    each call taking one interval's states ``columns`` and the other inputs by name. The same
+    numbers as `engine_rule_of` with the same inputs: the same packing order
+    (``RULE_INPUTS``), the same compiled rule."""
+
+    _POSITION = {name: i for i, name in enumerate(RULE_INPUTS)}
+    _OTHERS = frozenset(RULE_INPUTS) - frozenset(CANDIDATE_INPUTS)
+
+    def __init__(self, candidates: dict):
+        self._fields = [(self._POSITION[name], candidates[name]) for name in CANDIDATE_INPUTS]
+
+    def rule(self, row: int, columns: np.ndarray, **given) -> dict:
+        """The rule's outputs for the states ``columns`` of interval ``row``; ``given``: every
+        input a candidate does not carry (and any it carries, replaced), scalars or arrays
+        over ``columns``."""
+        if not self._OTHERS <= given.keys() or not given.keys() <= _RULE_INPUT_NAMES:
+            raise TypeError(f"engine rule: missing inputs {sorted(self._OTHERS - given.keys())} or unknown ones "
+                            f"{sorted(given.keys() - _RULE_INPUT_NAMES)}")
+        rows = np.empty((len(RULE_INPUTS), np.size(columns)))
+        for i, field in self._fields:
+            rows[i] = field[row, columns]
+        for name, value in given.items():
+            rows[self._POSITION[name]] = value  # broadcast (booleans as 0/1)
+        return engine_rule_rows(rows)
 
 
 def engine_rule_numbers(**inputs) -> dict:

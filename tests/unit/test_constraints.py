@@ -139,3 +139,25 @@ def test_a_candidates_headroom_ceiling_is_the_rules_limit_held_steady():
                demand.dt_s[0])
     assert np.isfinite(c["torque_cap_Nm"]).any() and np.isinf(c["torque_cap_Nm"]).any()  # both kinds of state
     assert np.array_equal(c["torque_limit_Nm"], np.minimum(c["max_torque_Nm"], c["torque_cap_Nm"]))
+
+
+def test_the_packed_rule_of_one_interval_gives_the_numbers_of_the_general_packer():
+    """`RuleRows` (the causal loop's packer) and `engine_rule_of` on the same stage data and
+    history: the same numbers to the bit, states chosen and others given."""
+    rng = np.random.default_rng(3)
+    n, size = 4, 9
+    data = {name: rng.uniform(50.0, 150.0, (n, size)) for name in rules.CANDIDATE_INPUTS}
+    data["torque_cap_Nm"][:, ::3] = np.inf
+    data["motoring_torque_Nm"] = -rng.uniform(10.0, 30.0, (n, size))
+    data["energy_J"] = rng.uniform(2000.0, 4000.0, (n, size))
+    columns = np.array([0, 2, 3, 7])
+    given = dict(energy_prev_J=3000.0, engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][2, columns], 1e-9),
+                 dt_s=0.5, pump_power_W=rng.uniform(0.0, 200.0, columns.size), braking=np.bool_(False),
+                 neutral=np.array([0.0, 0.0, 1.0, 0.0]), wheel_power_demand_W=2.0e4, tolerance_Nm=0.0)
+    packed = rules.RuleRows(data).rule(2, columns, **given)
+    general = rules.engine_rule_of(data, (2, columns), **given)
+    assert packed.keys() == general.keys()
+    for name in packed:
+        assert np.array_equal(packed[name], general[name], equal_nan=True), name
+    with pytest.raises(TypeError, match="missing inputs"):
+        rules.RuleRows(data).rule(2, columns, energy_prev_J=3000.0)

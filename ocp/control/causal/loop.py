@@ -62,6 +62,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
                                                    + settings.preview_s))))
         part = demand.take(slice(k0, k_end))
         data = stage_data(pt, st, part)
+        packed = rules.RuleRows(data)
         chain, reach, floor, short_first, entry, next_fail, limit, slow = _chunk_preview(
             pt, st, data, part, settings, floors, at_limit is not None, rate_max, neutral, hi)
         for r in range(k1 - k0):
@@ -78,7 +79,7 @@ def run_causal(pt: Powertrain, demand: WheelDemand, choose, settings: Controller
             shifting = st.drive_of[ask]
             if k > 0 and shifting.any():
                 pump[shifting] = pump_rate_power_W(pt, pt.drive_mode, step[ask[shifting]] / dt)
-            side = engine_side(data, part, r, energy_prev, pump, neutral, ask)
+            side = engine_side(data, part, r, energy_prev, pump, neutral, ask, packed)
             switching = st.mode_of != previous_mode
             possible = data["ok"][r] & in_band & side["admissible"]
             # the mode cannot serve this interval in full from here: the dwell time never forces a miss

@@ -14,20 +14,22 @@ from ocp.control.causal.settings import LIMIT_LOAD, MAX_PREVIEW_INTERVALS
 
 
 def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W, neutral: np.ndarray,
-                columns: np.ndarray | None = None) -> dict:
+                columns: np.ndarray | None = None, packed: rules.RuleRows | None = None) -> dict:
     """`models.constraints.engine_rule` for every state at the intervals ``rows`` of the
     stage data (an index or an index array: then ``[rows, states]``), the engine's kinetic
     energy before them ``energy_prev_J`` (broadcast). ``columns`` (with one interval): only
-    these states (``pump_power_W`` theirs), the others inadmissible, short by NaN."""
+    these states (``pump_power_W`` theirs), the others inadmissible, short by NaN;
+    ``packed``: the stage data's `models.constraints.RuleRows` (the same numbers, packed
+    faster)."""
     column = (lambda x: x) if np.ndim(rows) == 0 else (lambda x: x[:, None])
     at = rows if columns is None else (rows, columns)
-    out = rules.engine_rule_of(
-        data, at, energy_prev_J=energy_prev_J, engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][at], 1e-9),
-        dt_s=column(part.dt_s[rows]), pump_power_W=pump_power_W, braking=column(part.wheel_torque_Nm[rows] < 0),
-        neutral=neutral if columns is None else neutral[columns],
-        wheel_power_demand_W=column(part.wheel_power_W[rows]), tolerance_Nm=0.0)
+    given = dict(energy_prev_J=energy_prev_J, engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][at], 1e-9),
+                 dt_s=column(part.dt_s[rows]), pump_power_W=pump_power_W,
+                 braking=column(part.wheel_torque_Nm[rows] < 0), neutral=neutral if columns is None else neutral[columns],
+                 wheel_power_demand_W=column(part.wheel_power_W[rows]), tolerance_Nm=0.0)
     if columns is None:
-        return out
+        return rules.engine_rule_of(data, at, **given)
+    out = rules.engine_rule_of(data, at, **given) if packed is None else packed.rule(rows, columns, **given)
     size = neutral.size
     full = {name: np.full(size, np.nan) for name in rules.RULE_OUTPUTS}
     full["category"][:], full["admissible"] = rules.SHORT, np.zeros(size, dtype=bool)
@@ -71,16 +73,22 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
         before = np.clip(speed_rad_s / np.maximum(w_out_before[rows], 1e-9), lo_ratio, hi_ratio)
         step = ratio[None, :] - before[:, None]
         band = np.abs(step) <= rate_max_per_s * part.dt_s[rows, None] + 1e-9
-        pump = np.where(st.drive_of[None, :] & band, pump_rate_power_W(pt, pt.drive_mode, step / part.dt_s[rows, None]),
-                        0.0)
-        side = engine_side(data, part, rows, kinetic_energy_J(speed_rad_s, e)[:, None], pump, neutral)
-        full = data["ok"][rows] & side["admissible"] & engaged[None, :]
-        if in_full:
-            full = full & (side["category"] != rules.SHORT)
-        pool = full & band & (w[rows] >= np.minimum(after_rad_s, fastest[rows])[:, None] - 1e-6)
+        # the rule only where the rest admits the state (elementwise: the same numbers there)
+        i, j = np.nonzero(data["ok"][rows] & engaged[None, :] & band
+                          & (w[rows] >= np.minimum(after_rad_s, fastest[rows])[:, None] - 1e-6))
+        k = rows[i]
+        pump = np.where(st.drive_of[j], pump_rate_power_W(pt, pt.drive_mode, step[i, j] / part.dt_s[k]), 0.0)
+        side = rules.engine_rule_of(
+            data, (k, j), energy_prev_J=kinetic_energy_J(speed_rad_s, e)[i],
+            engine_speed_rad_s=np.maximum(w[k, j], 1e-9), dt_s=part.dt_s[k], pump_power_W=pump,
+            braking=part.wheel_torque_Nm[k] < 0, neutral=neutral[j], wheel_power_demand_W=part.wheel_power_W[k],
+            tolerance_Nm=0.0)
+        kept = side["admissible"] & (side["category"] != rules.SHORT) if in_full else side["admissible"]
         if short:  # the least power short of those, W (inf where none)
-            return np.min(np.where(pool, side["power_short_W"], np.inf), axis=1)
-        return pool.any(axis=1)
+            least = np.full(rows.size, np.inf)
+            np.minimum.at(least, i[kept], side["power_short_W"][kept])
+            return least
+        return np.bincount(i[kept], minlength=rows.size) > 0
 
     def least_short(rows, after_rad_s):
         """The speed before of the least short admissible state ready for the next (0: none)."""
