@@ -140,6 +140,8 @@ def test_a_sweep_stores_one_file_per_case_and_resumes(tmp_path, fake):
     assert len(fake.calls) == 12 and len(table) == 12 and table["success"].all()
     files = sorted((out / "units").glob("*/record.json"))
     assert len(files) == 12 and not list((out / "units").glob(".tmp-*"))
+    rows = pd.read_parquet(out / "rows").sort_values("case_id").reset_index(drop=True)  # as the cases finished
+    pd.testing.assert_frame_equal(rows, table.sort_values("case_id").reset_index(drop=True))
     record = json.loads(files[0].read_text())
     assert record["success"] and record["parameters"] == {"pgt_ratio": 4.0, "pump_power_W": 200.0}
     assert record["loss_cvt_kJ"] == 1.0 and record["wall_time_s"] >= 0.0
