@@ -148,6 +148,14 @@ class Store:
             raise self.error(f"{self.root}: no unit {uid!r}")
         return record, self.located(uid)[0]
 
+    def table(self, ids, frame: Callable[[list], object]):
+        """The study's table of the units ``ids`` that are saved (in that order; None: every
+        saved unit), each read by the one integrity rule (a damaged one refused, `checked`):
+        ``frame([(record, folder), ...])``, the study's own columns (`cvpst.study_dir`,
+        `cvpst.sweep.results`). The same table the units' rows (``rows/``) make."""
+        ids = self.ids() if ids is None else [uid for uid in ids if self.located(uid) is not None]
+        return frame([self.checked(uid) for uid in ids])
+
     def write(self, uid: str, fill: Callable[[Path], dict], what: str = "") -> dict:
         """``fill(folder) -> record`` into a temporary folder that becomes the unit's folder
         when complete; its record (``record.json``, last) holds the digests of the files

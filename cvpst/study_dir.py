@@ -129,8 +129,7 @@ def results_table(out_dir) -> pd.DataFrame:
     then the models as first run."""
     out = Path(out_dir)
     study = study_info(out)
-    store = pair_store(out)
-    table = rows_frame([_row(*store.checked(name)) for name in store.ids()])
+    table = pair_store(out).table(None, lambda units: rows_frame([_row(*unit) for unit in units]))
     if table.empty:
         return table
     cycles = _merge(study.get("cycles", []), sorted(set(table["cycle"])))

@@ -53,9 +53,8 @@ def results_table(out_dir) -> pd.DataFrame:
     refused naming its file)."""
     out = Path(out_dir)
     study = sweep_info(out)
-    store = case_store(out)
-    return rows_frame([store.checked(case["case_id"])[0] for case in study["cases"]
-                       if store.located(case["case_id"]) is not None], study)
+    return case_store(out).table([case["case_id"] for case in study["cases"]],
+                                 lambda units: rows_frame([record for record, _ in units], study))
 
 
 def rows_frame(records: list[dict], study: dict) -> pd.DataFrame:

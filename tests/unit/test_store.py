@@ -44,6 +44,7 @@ def test_a_unit_is_written_whole_and_read_by_one_integrity_rule(tmp_path):
     assert store.ids() == ["u1"] and set(written["files"]) == {"numbers.csv"}
     assert store.read("u1") == ({k: v for k, v in written.items() if k != "record_sha256"}, [])
     assert store.read("absent") == (None, [])
+    assert store.table(["absent", "u1"], lambda units: [(r["x"], f.name) for r, f in units]) == [(1, "u1")]
     (tmp_path / "units" / "u1" / "numbers.csv").write_text("a,b\n1,3\n")  # edited: the same length
     record, damage = store.read("u1")
     assert record is None and damage == ["numbers.csv: its content changed since it was written"]
