@@ -81,7 +81,7 @@ def _static_function(pt: Powertrain, mode: str, names: tuple = STATIC_CONSTRAINT
         parked_ratio=pt.ratio_range("neutral")[0])
     margins = [ca.fmin(c[n].expression - c[n].lower, c[n].upper - c[n].expression) if n in c else ca.SX(ca.inf)
                for n in names]
-    name = "static_margins" if names == STATIC_CONSTRAINTS else "speed_margins"
+    name = "static_margins" if names == STATIC_CONSTRAINTS else "margins_" + "_".join(names)
     return compiled(ca.Function(name, [w_e, w_in, t_w, t_c, t_cvt, t_out, r], [ca.fmin(
         ca.vertcat(*margins)[i], ca.inf) for i in range(len(margins))]), background=True)
 
@@ -233,8 +233,9 @@ def transmission_side(pt: Powertrain, mode: str, wheel_speed_rad_s, wheel_torque
     static_ok = np.ones(n, dtype=bool)
     for margin in margins:
         static_ok &= margin >= -rules.TORQUE_TOLERANCE_Nm
-    if mode in DRIVE_MODES:  # the CVT within its rating wherever the brake share puts it
-        static_ok &= np.abs(cvt0) <= pt.rated_cvt_torque_Nm + rules.TORQUE_TOLERANCE_Nm
+    if mode in DRIVE_MODES:  # the CVT within its rating wherever the brake share puts it (the set's bound)
+        (margin,) = evaluate(_static_function(pt, mode, ("cvt_torque",)), w_e, w_in, t_w, clutch0, cvt0, t_out, r_used)
+        static_ok &= margin >= -rules.TORQUE_TOLERANCE_Nm
     return {"clutch_cap_Nm": np.where(traction, cap, np.inf),
             "clutch_floor_Nm": np.where(engaged_braking & over_rating, cap, -np.inf),
             "input_speed_rad_s": w_in, "output_torque_Nm": t_out, "clutch_torque_Nm": clutch, "cvt_torque_in_Nm": t_cvt,
