@@ -54,7 +54,7 @@ import numpy as np
 from models.compiled import compiled, evaluate_rows
 
 __all__ = ["Bound", "TORQUE_TOLERANCE_Nm", "RULE_INPUTS", "RULE_OUTPUTS", "CANDIDATE_INPUTS", "FULL", "BRAKES",
-           "SHORT", "interval_constraints", "engine_rule", "rule_arguments", "engine_rule_numbers",
+           "SHORT", "interval_constraints", "cvt_torque_bound", "engine_rule", "rule_arguments", "engine_rule_numbers",
            "engine_rule_of", "engine_rule_numpy", "engine_rule_c_source", "RuleRows"]
 
 #: tolerance of the exact evaluation's checks on torques (N m) and on every other
@@ -128,8 +128,15 @@ def interval_constraints(*, engaged: bool, lock: bool, loaded_cvt: bool, tractio
     if not engaged:
         c["neutral_ratio"] = Bound(ratio - parked_ratio, -math.inf, 0.0)
     if loaded_cvt:
-        c["cvt_torque"] = Bound(cvt_torque_in_Nm, -rated_cvt_torque_Nm, rated_cvt_torque_Nm)
+        c["cvt_torque"] = cvt_torque_bound(cvt_torque_in_Nm, rated_cvt_torque_Nm)
     return c
+
+
+def cvt_torque_bound(cvt_torque_in_Nm, rated_cvt_torque_Nm) -> Bound:
+    """The CVT's input torque within its rated torque, in either direction (the
+    ``cvt_torque`` row of :func:`interval_constraints`; the NLP's weighted sum of the modes
+    also puts a mode without a loaded CVT under it)."""
+    return Bound(cvt_torque_in_Nm, -rated_cvt_torque_Nm, rated_cvt_torque_Nm)
 
 
 def engine_rule(torque_base_Nm, torque_zero_Nm, torque_cap_Nm, torque_floor_Nm, energy_prev_J, energy_J, engine_speed_rad_s, dt_s,

@@ -33,7 +33,7 @@ import numpy as np
 
 from models import layouts
 from models.compiled import compiled
-from models.constraints import Bound
+from models.constraints import cvt_torque_bound
 from models.powertrain import Powertrain, point
 from models.vehicle import WheelDemand
 from ocp import interrupt, problem_bounds
@@ -113,7 +113,7 @@ class CycleProblem:
             fuel += a * q.fuel_rate_kg_s
             torque_excess += a * (c["engine_torque_max"].expression - c["engine_torque_max"].upper)
             torque_reserve += a * (c["engine_torque_min"].expression - c["engine_torque_min"].lower)
-            rating = c.get("cvt_torque", Bound(t_cvt, -rated_cvt_torque, rated_cvt_torque))
+            rating = c["cvt_torque"] if "cvt_torque" in c else cvt_torque_bound(t_cvt, rated_cvt_torque)
             cvt_hi += a * (rating.expression - rating.upper)
             cvt_lo += a * (rating.expression - rating.lower)
             if mode != "neutral":
