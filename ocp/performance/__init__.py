@@ -78,8 +78,8 @@ __all__ = ["max_wheel_force", "tractive_effort", "TractiveEffort", "top_speed_m_
            "MAX_INTERVALS", "DEFAULT_INTERVALS", "road_load_N", "sequences", "DIAGRAM_SPEEDS_M_S", "unreachable_status"]
 
 #: the time `performance` takes per layout, s = LAYOUT + PER_INTERVAL N + PER_INTERVAL_SQUARED
-#: N^2 at N intervals: the modified CVPST (two phase sequences, the slowest) on the
-#: benchmark's 2-core machine, 15 s at 10, 100 s at 100, 249 s at 200 (bench/README.md)
+#: N^2 at N intervals (the estimate printed before a long run): fitted to the modified CVPST's
+#: times (two phase sequences, the slowest) of bench/README.md, "Performance"
 LAYOUT_SECONDS, PER_INTERVAL_SECONDS, PER_INTERVAL_SQUARED_SECONDS = 8.4, 0.63, 0.0029
 
 
