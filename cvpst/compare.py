@@ -23,14 +23,13 @@ edited) is never read: `compare` solves that pair again, the report refuses nami
 file. A pair that fails is recorded too (``success`` false, the error, its type and the
 traceback in ``record.json``, the traceback also in ``error.txt``) and never stops the
 others. Studies written before the store kept their pairs in ``pairs/<pair>/pair.json``:
-they are read as they are, and a pair solved again moves to ``units/``. Pairs of one directory share solver, vehicle (its
-name and the digest of its numbers, `models.vehicle_file`) and settings; a run asking for
-others is refused (`CompareError`), as is a pair whose cycle trace changed under the same
-name.
+they are read as they are, and a pair solved again moves to ``units/``. Pairs of one
+directory share solver, vehicle (its name and the digest of its numbers,
+`models.vehicle_file`) and settings; a run asking for others is refused (`CompareError`), as
+is a pair whose cycle trace changed under the same name.
 """
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import pandas as pd
@@ -287,10 +286,7 @@ def _pairs_to_solve(tasks: list, store, retry_failed: bool) -> list:
     def saved_of(task: PairTask) -> dict | None:
         """The pair's saved record; None if absent or damaged (a file cut short or changed
         since: solved again, never read)."""
-        saved, damage = store.read(task.name)
-        if damage:  # the pair's folder is replaced whole when solved again
-            warnings.warn(f"{store.located(task.name)[1].parent}: {'; '.join(damage)}; solving this pair again",
-                          RuntimeWarning, stacklevel=4)
+        saved = store.reusable(task.name, "solving this pair again")  # a damaged pair is replaced whole
         return None if saved is None else with_vehicle_digest(saved)
 
     def keys_of(task: PairTask, saved: dict):

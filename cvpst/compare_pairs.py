@@ -69,7 +69,7 @@ def write_pair(task: PairTask, write) -> dict:
     then the pair's row (``rows/``, `cvpst.study_dir.write_row`), by the process that solved it."""
     store = pair_store(task.out_dir)
     record = store.write(task.name, write, f"pair {task.name}")
-    write_row(store, task.name)
+    write_row(store, task.name, record)
     return record
 
 
@@ -104,8 +104,6 @@ def solve_pair(task: PairTask, tmp: Path) -> dict:
                 frame.to_csv(tmp / file, index=False, float_format="%.17g")
     record.update(wall_time_s=time.perf_counter() - t0, finished=_now())
     return record
-
-
 
 
 def miss_count(folder: Path, saved: dict) -> int | None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import traceback
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -34,9 +35,10 @@ __all__ = ["RECORD", "ROWS", "UNITS", "Store", "clean_temporaries", "failure", "
 UNITS = "units"
 RECORD = "record.json"
 ROWS = "rows"
-#: where studies written before the one store kept their units: (folder, record name), the
-#: record name with ``{id}`` where the record is a file of its own, not a folder's
-_LEGACY = (("pairs", "pair.json"), ("cases", "{id}.json"))
+#: where studies written before the one store kept their units: a folder per unit with its
+#: record (compare's ``pairs/<id>/pair.json``), or the record alone (a sweep's ``cases/<id>.json``)
+_OLD_FOLDERS = (("pairs", "pair.json"),)
+_OLD_FILES = ("cases",)
 
 
 # --- the record of a unit that failed ----------------------------------------------------
@@ -100,53 +102,57 @@ class Store:
     def located(self, uid: str) -> tuple[Path | None, Path] | None:
         """``(folder, record)`` of the saved unit ``uid`` (a unit of before the one store:
         its old place; a case of a sweep then has no folder), None if absent."""
-        if (self.folder(uid) / RECORD).is_file():
-            return self.folder(uid), self.folder(uid) / RECORD
-        for old, name in _LEGACY:
-            if "{id}" in name:
-                path = Path(self.root) / old / name.format(id=uid)
-                if path.is_file():
-                    return None, path
-            elif (Path(self.root) / old / uid / name).is_file():
-                return Path(self.root) / old / uid, Path(self.root) / old / uid / name
+        root = Path(self.root)
+        places = [(self.folder(uid), RECORD)] + [(root / old / uid, name) for old, name in _OLD_FOLDERS]
+        for folder, name in places:
+            if (folder / name).is_file():
+                return folder, folder / name
+        for old in _OLD_FILES:
+            if (root / old / f"{uid}.json").is_file():
+                return None, root / old / f"{uid}.json"
         return None
 
     def ids(self) -> list[str]:
         """Every saved unit's id (sorted)."""
         root = Path(self.root)
-        found = {p.parent.name for p in (root / UNITS).glob(f"*/{RECORD}") if not p.parent.name.startswith(".")}
-        for old, name in _LEGACY:
-            if "{id}" in name:
-                found |= {p.name.removesuffix(".json") for p in (root / old).glob("*.json")
-                          if not p.name.startswith(".")}
-            else:
-                found |= {p.parent.name for p in (root / old).glob(f"*/{name}") if not p.parent.name.startswith(".")}
-        return sorted(found)
+        records = [(root / UNITS).glob(f"*/{RECORD}")] + [(root / old).glob(f"*/{name}") for old, name in _OLD_FOLDERS]
+        found = {p.parent.name for glob in records for p in glob}
+        found |= {p.stem for old in _OLD_FILES for p in (root / old).glob("*.json")}
+        return sorted(uid for uid in found if not uid.startswith("."))
+
+    def _read(self, uid: str):
+        """(where, record, damage) of the saved unit ``uid`` (`read`); where None: absent."""
+        where = self.located(uid)
+        if where is None:
+            return None, None, []
+        record, damage = read_unit(where[1].parent, where[1].name)
+        return where, (None if damage else record), damage
 
     def read(self, uid: str) -> tuple[dict | None, list[str]]:
         """The saved unit by the one integrity rule: ``(record, [])`` where it is sound,
         ``(None, problems)`` where its record or a file differs from what was written (each
         ``"name: reason"``), ``(None, [])`` where there is none."""
-        where = self.located(uid)
-        if where is None:
-            return None, []
-        folder, path = where
-        record, damage = read_unit(path.parent, path.name)
-        if folder is None and record is not None:
-            damage = []  # a case of before the one store: a record without files
-        return (None, damage) if damage else (record, [])
+        return self._read(uid)[1:]
+
+    def reusable(self, uid: str, redo: str) -> dict | None:
+        """The saved unit's record for a study to reuse; None where there is none, or where it
+        is damaged: then computed again, after one warning naming the file and what is wrong,
+        ``redo`` saying what happens (e.g. "solving this pair again")."""
+        where, record, damage = self._read(uid)
+        if damage:
+            warnings.warn(f"{where[1]}: {'; '.join(damage)}; {redo}", RuntimeWarning, stacklevel=3)
+        return record
 
     def checked(self, uid: str) -> tuple[dict, Path | None]:
         """``(record, folder)`` of the saved unit ``uid``; a damaged one is refused naming
         the file and what to do (``error``)."""
-        record, damage = self.read(uid)
+        where, record, damage = self._read(uid)
         if damage:
-            where = self.located(uid)[1]
-            raise self.error(f"{where}: {'; '.join(damage)}; this unit no longer matches what was written: "
+            raise self.error(f"{where[1]}: {'; '.join(damage)}; this unit no longer matches what was written: "
                              f"{self.again} to compute it again")
         if record is None:
             raise self.error(f"{self.root}: no unit {uid!r}")
-        return record, self.located(uid)[0]
+        return record, where[0]
 
     def table(self, ids, frame: Callable[[list], object]):
         """The study's table of the units ``ids`` that are saved (in that order; None: every
@@ -166,8 +172,10 @@ class Store:
             record["files"] = file_digests(stage.path, (MARKER,))  # checked whenever the unit is read
             record = sealed(record)  # its own digest: a record cut short or edited is noticed too
             (stage.path / RECORD).write_text(json_text(record), encoding="utf-8")
-        for old, name in _LEGACY:
-            remove(Path(self.root) / old / (name.format(id=uid) if "{id}" in name else uid))
+        for old, _ in _OLD_FOLDERS:
+            remove(Path(self.root) / old / uid)
+        for old in _OLD_FILES:
+            remove(Path(self.root) / old / f"{uid}.json")
         return record
 
     def write_row(self, uid: str, frame) -> Path:
@@ -184,12 +192,10 @@ class Store:
     def clean(self) -> None:
         """Remove what an interrupted run left: temporaries, unit folders without their
         record, rows of units that are no longer there. Run before any unit is computed."""
-        clean_temporaries(Path(self.root) / UNITS, lambda p: p.is_dir() and not (p / RECORD).exists())
-        for old, name in _LEGACY:
-            if "{id}" not in name:
-                clean_temporaries(Path(self.root) / old, lambda p, n=name: p.is_dir() and not (p / n).exists())
-            else:
-                clean_temporaries(Path(self.root) / old)
+        for old, name in ((UNITS, RECORD),) + _OLD_FOLDERS:
+            clean_temporaries(Path(self.root) / old, lambda p, n=name: p.is_dir() and not (p / n).exists())
+        for old in _OLD_FILES:
+            clean_temporaries(Path(self.root) / old)
         clean_temporaries(Path(self.root) / ROWS,
                           lambda p: self.located(p.name.removesuffix(".parquet")) is None)
 

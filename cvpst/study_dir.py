@@ -163,7 +163,10 @@ def rows_frame(rows: list[dict]) -> pd.DataFrame:
     return table
 
 
-def write_row(store: Store, name: str) -> Path:
+def write_row(store: Store, name: str, record: dict | None = None) -> Path:
     """The saved pair ``name``'s row as ``rows/<pair>.parquet`` (`Store.write_row`): the
-    study's results as they arrive, readable at any time with ``pandas.read_parquet(DIR/rows)``."""
-    return store.write_row(name, rows_frame([_row(*store.checked(name))]))
+    study's results as they arrive, readable at any time with ``pandas.read_parquet(DIR/rows)``.
+    ``record``: the pair's record as just written (its files not read back to be checked);
+    None: the saved pair, checked."""
+    unit = store.checked(name) if record is None else (record, store.folder(name))
+    return store.write_row(name, rows_frame([_row(*unit)]))

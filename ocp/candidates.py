@@ -42,6 +42,11 @@ STAGE_FIELDS = ("torque_base_Nm", "torque_zero_Nm", "torque_cap_Nm", "torque_flo
                 "engine_torque_base_Nm")
 
 
+#: what `stage_data` keeps besides: of each state held steady, the power short and the engine
+#: rule's torque limit (a causal controller's headroom)
+_HELD_FIELDS = ("power_short_base_W", "torque_limit_Nm")
+
+
 @dataclass(frozen=True, eq=False)
 class States:
     """The flat state vector: per state its mode index, index of its CVT state on the grid
@@ -233,8 +238,7 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
     out["ok"] = np.zeros((n, size), dtype=bool)
     out["steady_ok"] = np.zeros((n, size), dtype=bool)
     out["held_ok"] = np.zeros((n, size), dtype=bool)
-    out["power_short_base_W"] = np.zeros((n, size))
-    out["torque_limit_Nm"] = np.zeros((n, size))
+    out.update({f: np.zeros((n, size)) for f in _HELD_FIELDS})
     solved = {name: np.full((len(first_t), size), np.nan) for name in ("cvt_torque_in_Nm", "cvt_torque_zero_Nm")}
     for m, mode in enumerate(pt.modes):
         s, w_w, r, w_e, w_in = _mode_cells(pt, st, m, solving)
@@ -263,7 +267,7 @@ def distinct_stage_data(pt: Powertrain, st: States, demand: WheelDemand, held_mo
                 d, at = by_row[start_t[i]], slice(None)
             c = held_steady(pt, mode, c, distinct.dt_s[d], distinct.engine_friction_excess[d])
             cell = d * size + s[j][at]  # flat index into the [n, S] arrays (their flat views)
-            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm", "power_short_base_W", "torque_limit_Nm"):
+            for f in STAGE_FIELDS + ("cvt_torque_in_Nm", "cvt_torque_zero_Nm") + _HELD_FIELDS:
                 out[f].reshape(-1)[cell] = c[f]
             out["ok"].reshape(-1)[cell] = c["static_ok"]
             out["steady_ok"].reshape(-1)[cell] = c["steady_ok"] & (c["category_base"] != 3.0)

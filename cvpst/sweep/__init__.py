@@ -160,11 +160,7 @@ def sweep(params, cycles=None, layouts=None, out_dir="out/sweep", scheduler="loc
     def saved_of(task: CaseTask) -> dict | None:
         """The case's saved record; None if absent or damaged (cut short or edited since it was
         written: computed again, never read)."""
-        saved, damage = store.read(task.case_id)
-        if damage:
-            warnings.warn(f"{store.located(task.case_id)[1]}: {'; '.join(damage)}; computing this case again",
-                          RuntimeWarning, stacklevel=4)
-        return saved
+        return store.reusable(task.case_id, "computing this case again")
 
     todo, _, stale = plan_reuse(tasks, saved_of, lambda t: normalised(t.key()), lambda t, saved: list(t.key()),
                                 retry_failed, lambda t: str(store.located(t.case_id)[1].relative_to(out)))

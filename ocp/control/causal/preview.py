@@ -21,12 +21,9 @@ def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W
     these states (``pump_power_W`` theirs), the others inadmissible, short by NaN;
     ``packed``: the stage data's `models.constraints.RuleRows` (the same numbers, packed
     faster)."""
-    column = (lambda x: x) if np.ndim(rows) == 0 else (lambda x: x[:, None])
     at = rows if columns is None else (rows, columns)
-    given = dict(energy_prev_J=energy_prev_J, engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][at], 1e-9),
-                 dt_s=column(part.dt_s[rows]), pump_power_W=pump_power_W,
-                 braking=column(part.wheel_torque_Nm[rows] < 0), neutral=neutral if columns is None else neutral[columns],
-                 wheel_power_demand_W=column(part.wheel_power_W[rows]), tolerance_Nm=0.0)
+    given = _rule_given(data, part, at, rows if np.ndim(rows) == 0 else np.asarray(rows)[:, None], energy_prev_J,
+                        pump_power_W, neutral if columns is None else neutral[columns])
     if columns is None:
         return rules.engine_rule_of(data, at, **given)
     out = rules.engine_rule_of(data, at, **given) if packed is None else packed.rule(rows, columns, **given)
@@ -36,6 +33,15 @@ def engine_side(data: dict, part: WheelDemand, rows, energy_prev_J, pump_power_W
     for name, v in out.items():
         full[name][columns] = v
     return full
+
+
+def _rule_given(data: dict, part: WheelDemand, at, rows, energy_prev_J, pump_power_W, neutral) -> dict:
+    """The engine rule's inputs besides the candidates' at the cells ``at`` of the stage data:
+    the history (``energy_prev_J``, ``pump_power_W``), the intervals ``rows`` (shaped to
+    broadcast against the cells), the modes' ``neutral``; a solver's tolerance (0)."""
+    return dict(energy_prev_J=energy_prev_J, engine_speed_rad_s=np.maximum(data["engine_speed_rad_s"][at], 1e-9),
+                dt_s=part.dt_s[rows], pump_power_W=pump_power_W, braking=part.wheel_torque_Nm[rows] < 0,
+                neutral=neutral, wheel_power_demand_W=part.wheel_power_W[rows], tolerance_Nm=0.0)
 
 
 def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.ndarray, neutral: np.ndarray,
@@ -78,11 +84,8 @@ def spin_up_need_rad_s(st: States, data: dict, part: WheelDemand, engaged: np.nd
                           & (w[rows] >= np.minimum(after_rad_s, fastest[rows])[:, None] - 1e-6))
         k = rows[i]
         pump = np.where(st.drive_of[j], pump_rate_power_W(pt, pt.drive_mode, step[i, j] / part.dt_s[k]), 0.0)
-        side = rules.engine_rule_of(
-            data, (k, j), energy_prev_J=kinetic_energy_J(speed_rad_s, e)[i],
-            engine_speed_rad_s=np.maximum(w[k, j], 1e-9), dt_s=part.dt_s[k], pump_power_W=pump,
-            braking=part.wheel_torque_Nm[k] < 0, neutral=neutral[j], wheel_power_demand_W=part.wheel_power_W[k],
-            tolerance_Nm=0.0)
+        given = _rule_given(data, part, (k, j), k, kinetic_energy_J(speed_rad_s, e)[i], pump, neutral[j])
+        side = rules.engine_rule_of(data, (k, j), **given)
         kept = side["admissible"] & (side["category"] != rules.SHORT) if in_full else side["admissible"]
         if short:  # the least power short of those, W (inf where none)
             least = np.full(rows.size, np.inf)
