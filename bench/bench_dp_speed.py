@@ -14,7 +14,10 @@ subprocess with that checkout first on the path, e.g. ``git archive BASE | tar -
 /tmp/ref``) and by this one; the DP's optima (cost, energy short, state, mode, ratio and
 engine speed per interval), the stage data (a hash of every flag and of every number of the
 states admissible at all) and the states the causal controllers choose on two cycles must
-be equal to the bit.
+be equal to the bit. ``--epa-list FILE --epa-cars N``: also the first N cars of the US EPA's
+test car list as their record describes them (`models.vehicle_file.epa.spec_from_record`),
+each on the shaft CVT: the DP's optimum and stage data on the HWFET, and every column of the
+two certification runs' exact frames (`cvpst.certification`: FTP-75 from 25 degC, HWFET warm).
 """
 
 import argparse
@@ -106,7 +109,48 @@ def _save(path: str, layouts, cycles) -> None:
     Path(path).write_text(json.dumps(out))
 
 
-def _against(reference: str, layouts, cycles, kept: str | None) -> int:
+def _frame_digests(frame) -> dict:
+    from pandas.api.types import is_numeric_dtype
+
+    return {c: _digest(frame[c].to_numpy(dtype=float if is_numeric_dtype(frame[c]) else str)) for c in frame.columns}
+
+
+def _save_cars(path: str, epa_list: str, n_cars: int) -> None:
+    """The real cars' optima, stage data and certification frames (digests), as JSON."""
+    from cvpst.certification import _described, _runs, configurations
+    from models.powertrain import as_powertrain
+    from models.vehicle import wheel_demand
+    import drive_cycles
+    from ocp import candidates, dp
+
+    out = {}
+    for item in configurations(epa_list)[:n_cars]:
+        _, spec = _described(item, Path(epa_list).name)
+        if spec is None:
+            continue
+        pt = as_powertrain("shaft_cvt", "default", spec)
+        demand = wheel_demand(drive_cycles.get("hwfet"), pt.vehicle)
+        r = dp.solve_dp(pt, demand)
+        data = candidates.stage_data(pt, candidates.states(pt), demand)
+        ok = data["ok"]
+        case = {
+            "cost_g": r["cost_g"].hex(),
+            "short_J": float(r["short_J"]).hex(),
+            **{k: np.asarray(r[k]).tolist() for k in ("state", "modes")},
+            **{k: [float(x).hex() for x in r[k]] for k in ("ratio", "engine_speed_rad_s")},
+            "stage_data": {
+                k: _digest(np.where(ok, v, 0) if v.shape == ok.shape and v.dtype != bool else v)
+                for k, v in sorted(data.items())
+            },
+        }
+        for run in _runs(spec):
+            case[f"policy {run.cycle} frame"] = _frame_digests(run.simulate().frame)
+        out[f"{item.vehicle_id}/{item.config}"] = case
+        print(f"{item.vehicle_id}/{item.config}: HWFET DP cost {r['cost_g']!r} g", file=sys.stderr, flush=True)
+    Path(path).write_text(json.dumps(out))
+
+
+def _against(reference: str, layouts, cycles, kept: str | None, epa_list=None, n_cars=0) -> int:
     here = str(Path(__file__).resolve().parents[1])
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -124,12 +168,15 @@ def _against(reference: str, layouts, cycles, kept: str | None) -> int:
                         ",".join(layouts),
                         "--cycles",
                         ",".join(cycles),
+                        *(["--epa-list", epa_list, "--epa-cars", str(n_cars)] if epa_list else []),
                     ],
                     env=env,
                     check=True,
                     cwd=root,
                 )
             results[name] = json.loads(Path(path).read_text())
+            if epa_list:
+                results[name].update(json.loads(Path(path + ".cars.json").read_text()))
     bad = 0
     print("| case | cost g | DP optimum | stage data | controllers' states |")
     print("|---|---:|---|---|---|")
@@ -167,6 +214,8 @@ def main():
     ap.add_argument("--save", help=argparse.SUPPRESS)
     ap.add_argument("--layouts", default="all")
     ap.add_argument("--cycles", default=",".join(CYCLES))
+    ap.add_argument("--epa-list", help="the US EPA's test car list (CSV): also compare its first --epa-cars cars")
+    ap.add_argument("--epa-cars", type=int, default=6)
     args = ap.parse_args()
     from models.layouts import LAYOUTS
 
@@ -174,8 +223,11 @@ def main():
     cycles = args.cycles.split(",")
     if args.save:
         _save(args.save, layouts, cycles)
+        if args.epa_list:
+            _save_cars(args.save + ".cars.json", args.epa_list, args.epa_cars)
     elif args.against:
-        sys.exit(_against(args.against, layouts, cycles, args.keep))
+        epa_list = os.path.abspath(args.epa_list) if args.epa_list else None
+        sys.exit(_against(args.against, layouts, cycles, args.keep, epa_list, args.epa_cars))
     else:
         _timing(args.runs)
 

@@ -25,7 +25,8 @@ from models import constraints as rules
 from models import engine as engine_model
 from models import engine_loads, launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
-from models.powertrain import DRIVE_MODES, Powertrain, engine_limits_Nm, fuel_rate_kg_s, input_speed_rad_s
+from models.engine_numbers import engine_limits_Nm, fuel_rate_kg_s
+from models.powertrain import DRIVE_MODES, Powertrain, input_speed_rad_s
 
 __all__ = [
     "STATIC_CONSTRAINTS",

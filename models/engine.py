@@ -40,7 +40,7 @@ speed decreases to less than 1,200 RPM", GM's service information of the 2007 Po
 Toyota-built 1.8 l). :func:`fuel_rate_kg_s` then burns at least the fuel of zero brake torque
 at that speed, ``m_f + s(omega) softplus(m_f(omega, 0) - m_f, eps)`` with ``s`` a tanh step
 from 1 below the recovery speed to 0 above it (width `RECOVERY_BLEND_RAD_S`; below 3e-3 three
-widths above it, exactly 0 twenty above): C-infinity, ``>= m_f`` everywhere, equal to it (within ``eps ln 2``) at and
+widths above it, exactly 0 `RECOVERY_OFF_WIDTHS` above: :func:`recovery_off_speed_rad_s`): C-infinity, ``>= m_f`` everywhere, equal to it (within ``eps ln 2``) at and
 above zero torque. The braking the chain asks of the engine is still its motoring torque (the
 friction brakes' share is not recomputed there: the fuel is right, the brakes' energy
 understated by that engine braking at low speed).
@@ -54,7 +54,6 @@ optimiser) to impose, they are not enforced here.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -63,10 +62,10 @@ import casadi as ca
 import numpy as np
 
 from models import parameters_base
-from models.errors import ModelInputError
+from models.engine_checks import check_engine_parameters
 from models.fuel_map import FuelMap, map_fuel_rate_kg_s, map_full_load_torque_Nm, map_motoring_torque_Nm
 from models.smooth import smooth_min, softplus, symbolic_or_numeric
-from models.units import rad_s_to_rpm, rpm_to_rad_s
+from models.units import rpm_to_rad_s
 
 __all__ = [
     "EngineParameters",
@@ -74,6 +73,8 @@ __all__ = [
     "friction_mep_Pa",
     "fuel_mep_Pa",
     "fuel_rate_kg_s",
+    "cut_off_fuel_rate_kg_s",
+    "recovery_off_speed_rad_s",
     "idle_fuel_rate_kg_s",
     "full_load_torque_Nm",
     "max_torque_Nm",
@@ -93,6 +94,9 @@ RECOVERY_BLEND_RAD_S = 5.0
 #: smoothing of the fuel floor below the recovery speed, kg/s (at zero torque ``eps ln 2``, about
 #: 0.1 % of a small engine's idle fuel)
 RECOVERY_SMOOTHING_KG_S = 1.0e-7
+#: blend widths above the recovery speed from which the recovery's tanh step is exactly 0.0
+#: (``tanh(x)`` rounds to 1.0 in double precision for ``x`` above about 19.1)
+RECOVERY_OFF_WIDTHS = 20.0
 
 
 @dataclass(frozen=True)
@@ -182,100 +186,8 @@ class EngineParameters:
         "fuel_cutoff_smoothing_Pa",
     )
 
-    _POSITIVE = (
-        "displacement_m3",
-        "stroke_m",
-        "fuel_lower_heating_value_J_kg",
-        "willans_e00",
-        "full_load_peak_torque_Nm",
-        "full_load_peak_speed_rad_s",
-        "full_load_idle_torque_Nm",
-        "torque_cap_Nm",
-        "idle_speed_rad_s",
-        "max_speed_rad_s",
-        "inertia_kg_m2",
-        "fuel_cutoff_smoothing_Pa",
-        "torque_cap_smoothing_Nm",
-        "fuel_map_scale",
-        "full_load_scale",
-    )
-    _NON_NEGATIVE = (
-        "willans_e1_per_Pa",
-        "friction_pme00_Pa",
-        "friction_pme02_Pa_s2_m2",
-        "fuel_cutoff_recovery_speed_rad_s",
-    )
-
     def __post_init__(self):
-        if self.fuel_map is not None and not isinstance(self.fuel_map, FuelMap):
-            raise ModelInputError(
-                f"EngineParameters.fuel_map: expected a models.fuel_map.FuelMap or None, got "
-                f"{type(self.fuel_map).__name__}"
-            )
-        for f in dataclasses.fields(self):
-            if f.name == "fuel_map":
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ModelInputError(f"EngineParameters.{f.name}: expected a finite number, got {value!r}")
-        for name in self._POSITIVE:
-            if not getattr(self, name) > 0.0:
-                raise ModelInputError(f"EngineParameters.{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in self._NON_NEGATIVE:
-            if getattr(self, name) < 0.0:
-                raise ModelInputError(f"EngineParameters.{name}: must be >= 0, got {getattr(self, name)!r}")
-        if not self.idle_speed_rad_s < self.max_speed_rad_s:
-            raise ModelInputError(
-                "EngineParameters: idle_speed_rad_s "
-                f"({self.idle_speed_rad_s!r}) must be below max_speed_rad_s "
-                f"({self.max_speed_rad_s!r})"
-            )
-        if not self.fuel_cutoff_recovery_speed_rad_s < self.max_speed_rad_s:
-            raise ModelInputError(
-                "EngineParameters: fuel_cutoff_recovery_speed_rad_s "
-                f"({self.fuel_cutoff_recovery_speed_rad_s!r}) must be below max_speed_rad_s "
-                f"({self.max_speed_rad_s!r})"
-            )
-        if self.fuel_map is not None:
-            self._check_map()
-            return
-        if not self.full_load_idle_torque_Nm <= self.full_load_peak_torque_Nm:
-            raise ModelInputError(
-                "EngineParameters: full_load_idle_torque_Nm "
-                f"({self.full_load_idle_torque_Nm!r}) must not exceed "
-                f"full_load_peak_torque_Nm ({self.full_load_peak_torque_Nm!r})"
-            )
-        if not self.idle_speed_rad_s < self.full_load_peak_speed_rad_s:
-            raise ModelInputError(
-                "EngineParameters: full_load_peak_speed_rad_s "
-                f"({self.full_load_peak_speed_rad_s!r}) must be above idle_speed_rad_s "
-                f"({self.idle_speed_rad_s!r})"
-            )
-        u_idle = 1.0 - self.idle_speed_rad_s / self.full_load_peak_speed_rad_s
-        k = (1.0 - self.full_load_idle_torque_Nm / self.full_load_peak_torque_Nm) / (u_idle * u_idle)
-        u_max = 1.0 - self.max_speed_rad_s / self.full_load_peak_speed_rad_s
-        if k > 0 and 1.0 - k * u_max * u_max <= 0.0:  # the parabola falls to zero before the maximum speed
-            zero_rpm = rad_s_to_rpm(self.full_load_peak_speed_rad_s * (1.0 + 1.0 / math.sqrt(k)))
-            raise ModelInputError(
-                f"EngineParameters: the full-load torque falls to zero at {zero_rpm:.0f} rpm, below max_speed_rad_s "
-                f"({rad_s_to_rpm(self.max_speed_rad_s):.0f} rpm): lower the maximum speed, or raise "
-                "full_load_idle_torque_Nm or the peak speed (the curve is the parabola through idle and peak)"
-            )
-
-    def _check_map(self) -> None:
-        m = self.fuel_map
-        if abs(self.displacement_m3 - m.displacement_m3 * self.fuel_map_scale) > 1e-9 * self.displacement_m3:
-            raise ModelInputError(
-                f"EngineParameters: displacement_m3 ({self.displacement_m3!r}) is not the fuel map's "
-                f"{m.displacement_m3!r} m^3 times fuel_map_scale ({self.fuel_map_scale!r})"
-            )
-        lo, hi = m.speed_rad_s[0], m.speed_rad_s[-1]
-        if self.idle_speed_rad_s < lo * (1 - 1e-9) or self.max_speed_rad_s > hi * (1 + 1e-9):
-            raise ModelInputError(
-                f"EngineParameters: the speeds idle {rad_s_to_rpm(self.idle_speed_rad_s):.0f} to maximum "
-                f"{rad_s_to_rpm(self.max_speed_rad_s):.0f} rpm must lie within the fuel map {m.name!r}'s "
-                f"{rad_s_to_rpm(lo):.0f} to {rad_s_to_rpm(hi):.0f} rpm"
-            )
+        check_engine_parameters(self)
 
     @property
     def peak_torque_Nm(self) -> float:
@@ -354,16 +266,25 @@ def fuel_rate_kg_s(speed_rad_s, torque_Nm, p: EngineParameters):
     speed (module docstring). With a fuel map, the map's expression
     (`models.fuel_map.map_fuel_rate_kg_s`).
     """
-    fuel = _cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p)
+    fuel = cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p)
     w_rec = p.fuel_cutoff_recovery_speed_rad_s
     if w_rec <= 0.0:
         return fuel
     fuelled = 0.5 * (1.0 - ca.tanh((speed_rad_s - w_rec) / RECOVERY_BLEND_RAD_S))
-    at_zero = _cut_off_fuel_rate_kg_s(speed_rad_s, 0.0 * speed_rad_s, p)
+    at_zero = cut_off_fuel_rate_kg_s(speed_rad_s, 0.0 * speed_rad_s, p)
     return fuel + fuelled * softplus(at_zero - fuel, RECOVERY_SMOOTHING_KG_S)
 
 
-def _cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p: EngineParameters):
+def recovery_off_speed_rad_s(p: EngineParameters) -> float:
+    """The engine speed at and above which :func:`fuel_rate_kg_s` adds exactly nothing to the
+    fuel of the cut-off down to any speed (its recovery step is 0.0 there, so ``m_f + 0``):
+    `RECOVERY_OFF_WIDTHS` blend widths above the recovery speed; 0 without one. Above it an
+    evaluation may skip the recovery term's second look-up of the fuel and get the same bits."""
+    w_rec = p.fuel_cutoff_recovery_speed_rad_s
+    return w_rec + RECOVERY_OFF_WIDTHS * RECOVERY_BLEND_RAD_S if w_rec > 0.0 else 0.0
+
+
+def cut_off_fuel_rate_kg_s(speed_rad_s, torque_Nm, p: EngineParameters):
     """The fuel with the overrun cut-off down to any speed (the map's, or the Willans model's)."""
     if p.fuel_map is not None:
         return map_fuel_rate_kg_s(speed_rad_s, torque_Nm, p.fuel_map, p.fuel_map_scale, p.fuel_lower_heating_value_J_kg)

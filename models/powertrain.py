@@ -53,6 +53,7 @@ from models import constraints as rules
 from models import driveline, engine as engine_model, engine_loads, launch_clutch, layouts, pump
 from models.compiled import compiled, evaluate
 from models.engine import EngineParameters
+from models.engine_numbers import engine_limits_Nm, fuel_rate_kg_s  # re-exported: the engine's numbers
 from models.errors import InputTypeError, ModelInputError, TraceMissError  # noqa: F401 (re-exported)
 from models.powertrain_parts import Powertrain, as_powertrain, powertrain, ratio_grid  # noqa: F401 (re-exported)
 
@@ -410,35 +411,3 @@ def evaluate_points(pt: Powertrain, mode: str, **inputs) -> pd.DataFrame:
     arrays = np.broadcast_arrays(*(np.atleast_1d(np.asarray(inputs[n], dtype=float)).ravel() for n in POINT_INPUTS))
     values = evaluate(point_function(pt, mode), *arrays)
     return pd.DataFrame(dict(zip(POINT_FIELDS + MARGIN_FIELDS, values)))
-
-
-# --- engine numbers -------------------------------------------------------------------
-
-
-@functools.lru_cache(maxsize=16)
-def _engine_functions(p: EngineParameters):
-    """(fuel(w, T), limits(w) -> (T_max, T_mot)) as casadi Functions of `models.engine`."""
-    w, t = ca.SX.sym("w"), ca.SX.sym("t")
-    fuel = _compiled_in_background(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
-    limits = _compiled_in_background(
-        ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p), engine_model.motoring_torque_Nm(w, p)])
-    )
-    return fuel, limits
-
-
-def _evaluate_elementwise(f, *args):
-    """Evaluate a scalar casadi Function elementwise on arrays (broadcast; shape kept)."""
-    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
-    shape = arrays[0].shape
-    out = [v.reshape(shape) for v in evaluate(f, *(a.ravel() for a in arrays))]
-    return out[0] if f.n_out() == 1 else out
-
-
-def fuel_rate_kg_s(pt: Powertrain, engine_speed_rad_s, engine_torque_Nm):
-    """`models.engine.fuel_rate_kg_s` through its casadi Function (any array shape)."""
-    return _evaluate_elementwise(_engine_functions(pt.engine)[0], engine_speed_rad_s, engine_torque_Nm)
-
-
-def engine_limits_Nm(pt: Powertrain, engine_speed_rad_s):
-    """(maximum, motoring) engine torque at engine speeds (any array shape), N m."""
-    return _evaluate_elementwise(_engine_functions(pt.engine)[1], engine_speed_rad_s)

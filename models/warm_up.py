@@ -49,7 +49,7 @@ import numpy as np
 from models.candidate import engine_load_torque_Nm
 from models.engine import motoring_torque_Nm
 from models.errors import ModelInputError
-from models.powertrain import engine_limits_Nm, fuel_rate_kg_s
+from models.engine_numbers import engine_limits_Nm, fuel_rate_kg_s
 from models.vehicle import wheel_demand
 
 __all__ = [

@@ -215,3 +215,34 @@ def test_elementwise_evaluation_reads_structural_zeros_as_zero():
         assert np.array_equal(doubled, 2.0 * np.arange(50_000)) and not zero.any()
     forward = compiled_code.resolve(transmission_model("shaft_cvt", "drive")._numeric["forward"])
     assert forward.sparsity_out(2).nnz() == 0  # the case in the model
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+def test_fuel_above_the_recovery_off_speed_is_the_one_expression_to_the_bit(mapped):
+    """`fuel_rate_kg_s` takes the cheaper Function without the cut-off's recovery at and above
+    `recovery_off_speed_rad_s`: the same bits as the one expression everywhere, and just
+    below that speed the recovery still acts on overrun (so the switch is not too low)."""
+    import dataclasses
+
+    from models.fuel_map import shipped_map
+    from models.engine_numbers import _engine_functions, fuel_rate_kg_s
+
+    pt = powertrain("shaft_cvt")
+    e = pt.engine
+    if mapped:
+        m = shipped_map("generic_pfi_na")
+        e = dataclasses.replace(e, fuel_map=m, displacement_m3=m.displacement_m3)
+    e = dataclasses.replace(e, fuel_cutoff_recovery_speed_rad_s=125.0)
+    pt = dataclasses.replace(pt, engine=e)
+    off = engine_model.recovery_off_speed_rad_s(e)
+    assert off == 125.0 + engine_model.RECOVERY_OFF_WIDTHS * engine_model.RECOVERY_BLEND_RAD_S
+    w = np.repeat(np.linspace(off - 60.0, off + 200.0, 261), 5)
+    t_mot = np.asarray(engine_model.motoring_torque_Nm(w, e), dtype=float)
+    t = t_mot + np.tile([-5.0, 0.0, 0.5, 1.0, 2.0], 261) * np.abs(t_mot)  # overrun to load
+    one = compiled_code.evaluate(_engine_functions(e)[0], w, t)[0]
+    assert np.array_equal(fuel_rate_kg_s(pt, w, t), one)
+    assert np.array_equal(fuel_rate_kg_s(pt, w.reshape(-1, 5), t.reshape(-1, 5)), one.reshape(-1, 5))
+    cut = compiled_code.evaluate(_engine_functions(e)[2], w, t)[0]
+    above, near = w >= off, (w < off) & (w > off - 3 * engine_model.RECOVERY_BLEND_RAD_S)
+    assert np.array_equal(cut[above], one[above])
+    assert np.any(one[near] > cut[near])  # the recovery is still there below the switch

@@ -44,7 +44,7 @@ def engine_side(
         return rules.engine_rule_of(data, at, **given)
     out = rules.engine_rule_of(data, at, **given) if packed is None else packed.rule(rows, columns, **given)
     size = neutral.size
-    full = {name: np.full(size, np.nan) for name in rules.RULE_OUTPUTS}
+    full = dict(zip(rules.RULE_OUTPUTS, np.full((len(rules.RULE_OUTPUTS), size), np.nan)))  # one block, a row each
     full["category"][:], full["admissible"] = rules.SHORT, np.zeros(size, dtype=bool)
     for name, v in out.items():
         full[name][columns] = v
