@@ -331,9 +331,7 @@ class RuleRows:
     _OTHERS = frozenset(RULE_INPUTS) - frozenset(CANDIDATE_INPUTS)
 
     def __init__(self, candidates: dict):
-        self._rows = [self._POSITION[name] for name in CANDIDATE_INPUTS]
-        # the candidates' fields stacked (booleans as 0/1), so an interval's are one gather
-        self._stack = np.stack([np.asarray(candidates[name], dtype=float) for name in CANDIDATE_INPUTS])
+        self._fields = [(self._POSITION[name], candidates[name]) for name in CANDIDATE_INPUTS]
 
     def rule(self, row: int, columns: np.ndarray, **given) -> dict:
         """The rule's outputs for the states ``columns`` of interval ``row``; ``given``: every
@@ -345,7 +343,8 @@ class RuleRows:
                 f"{sorted(given.keys() - _RULE_INPUT_NAMES)}"
             )
         rows = np.empty((len(RULE_INPUTS), np.size(columns)))
-        rows[self._rows] = self._stack[:, row, columns]
+        for i, field in self._fields:
+            rows[i] = field[row, columns]
         for name, value in given.items():
             rows[self._POSITION[name]] = value  # broadcast (booleans as 0/1)
         return engine_rule_rows(rows)
