@@ -242,20 +242,41 @@ def validate_certification(path, workers: int = 1, limit: int | None = None, pro
     return pd.DataFrame(rows).reindex(columns=COLUMNS)
 
 
-def summary_of(table: pd.DataFrame) -> dict:
-    """The errors' median, 10th and 90th percentiles and the share within +-7 %, per test; the
-    gap between the two medians; the cars refused."""
-    out = {"configurations": int(len(table)), "failed": int((table["error"].fillna("") != "").sum())}
-    for test in ("ftp", "hwfe"):
-        e = table[f"{test}_error_percent"].dropna().to_numpy(dtype=float)
-        out[test] = {
-            "median_percent": float(np.median(e)) if e.size else math.nan,
-            "p10_percent": float(np.percentile(e, 10)) if e.size else math.nan,
-            "p90_percent": float(np.percentile(e, 90)) if e.size else math.nan,
-            "within_7_percent_share": float(np.mean(np.abs(e) <= 7.0)) if e.size else math.nan,
-            "within_3_percent_share": float(np.mean(np.abs(e) <= 3.0)) if e.size else math.nan,
-        }
+def _statistics(e: np.ndarray) -> dict:
+    """The median, 10th and 90th percentiles of errors (%) and the shares within +-7 and +-3 %."""
+    if not e.size:
+        return dict.fromkeys(
+            ("median_percent", "p10_percent", "p90_percent", "within_7_percent_share", "within_3_percent_share"),
+            math.nan,
+        )
+    return {
+        "median_percent": float(np.median(e)),
+        "p10_percent": float(np.percentile(e, 10)),
+        "p90_percent": float(np.percentile(e, 90)),
+        "within_7_percent_share": float(np.mean(np.abs(e) <= 7.0)),
+        "within_3_percent_share": float(np.mean(np.abs(e) <= 3.0)),
+    }
+
+
+def _tests(table: pd.DataFrame) -> dict:
+    """`_statistics` of each test's errors, and the gap between the two medians (points)."""
+    out = {test: _statistics(table[f"{test}_error_percent"].dropna().to_numpy(dtype=float)) for test in ("ftp", "hwfe")}
     out["median_gap_points"] = out["hwfe"]["median_percent"] - out["ftp"]["median_percent"]
+    return out
+
+
+def summary_of(table: pd.DataFrame) -> dict:
+    """The errors' median, 10th and 90th percentiles and the shares within +-7 and +-3 %, per
+    test; the gap between the two medians; the cars refused; the same by the fuel map the cars
+    took (``by_fuel_map``) and by make (``by_make``), each group with its number of ``cars``."""
+    out = {"configurations": int(len(table)), "failed": int((table["error"].fillna("") != "").sum())}
+    out.update(_tests(table))
+    driven = table[table["error"].fillna("") == ""]
+    groups = {"by_fuel_map": driven["fuel_map"], "by_make": driven["make"].astype(str).str.upper()}  # 'Kia' is 'KIA'
+    for key, by in groups.items():
+        out[key] = {
+            str(name): {"cars": int(len(group)), **_tests(group)} for name, group in driven.groupby(by, sort=True)
+        }
     return out
 
 

@@ -124,6 +124,9 @@ def _certification(args) -> int:
             f"{s['p90_percent']:+6.2f}   within +-7 %: {100 * s['within_7_percent_share']:.0f} % of cars"
         )
     print(f"  medians {summary['median_gap_points']:+.2f} points apart (highway - FTP)")
+    print("  by fuel map (cars): FTP / HWFE median, %")
+    for name, g in summary["by_fuel_map"].items():
+        print(f"    {name} ({g['cars']}): {g['ftp']['median_percent']:+.2f} / {g['hwfe']['median_percent']:+.2f}")
     failed = table[table["error"].fillna("") != ""]
     for row in failed.itertuples():
         print(f"  refused: {row.vehicle_id} {row.config} {row.make} {row.model}: {row.error}", file=sys.stderr)

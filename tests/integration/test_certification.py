@@ -60,6 +60,8 @@ def test_the_command_writes_the_comparison_and_reports_the_errors(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["configurations"] == 2 and summary["failed"] == 0
     assert summary["ftp"]["median_percent"] == pytest.approx(np.median(table["ftp_error_percent"]))
+    assert sum(g["cars"] for g in summary["by_make"].values()) == 2  # the same, by make and by fuel map
+    assert sum(g["cars"] for g in summary["by_fuel_map"].values()) == 2 and "by fuel map (cars)" in p.stdout
     assert (out / "parity.png").stat().st_size > 10_000
 
 
