@@ -267,12 +267,17 @@ def _tests(table: pd.DataFrame) -> dict:
 
 def summary_of(table: pd.DataFrame) -> dict:
     """The errors' median, 10th and 90th percentiles and the shares within +-7 and +-3 %, per
-    test; the gap between the two medians; the cars refused; the same by the fuel map the cars
-    took (``by_fuel_map``) and by make (``by_make``), each group with its number of ``cars``."""
+    test; the gap between the two medians; the cars refused; the same by the technology and the
+    fuel map the cars took (``by_technology``, ``by_fuel_map``) and by make (``by_make``), each
+    group with its number of ``cars``."""
     out = {"configurations": int(len(table)), "failed": int((table["error"].fillna("") != "").sum())}
     out.update(_tests(table))
     driven = table[table["error"].fillna("") == ""]
-    groups = {"by_fuel_map": driven["fuel_map"], "by_make": driven["make"].astype(str).str.upper()}  # 'Kia' is 'KIA'
+    groups = {
+        "by_technology": driven["technology"],
+        "by_fuel_map": driven["fuel_map"],
+        "by_make": driven["make"].astype(str).str.upper(),  # 'Kia' is 'KIA'
+    }
     for key, by in groups.items():
         out[key] = {
             str(name): {"cars": int(len(group)), **_tests(group)} for name, group in driven.groupby(by, sort=True)

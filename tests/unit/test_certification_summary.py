@@ -11,17 +11,16 @@ from cvpst.certification import summary_of
 
 
 def _table():
-    rows = [  # make, fuel map, FTP error %, HWFE error %, error
-        ("Kia", "generic_pfi_na", -4.0, 2.0, ""),
-        ("KIA", "generic_pfi_na", -2.0, 6.0, ""),
-        ("SUBARU", "generic_pfi_na", 1.0, 10.0, ""),
-        ("TOYOTA", "generic_atkinson", 8.0, 12.0, ""),
-        ("TOYOTA", "generic_atkinson", -9.0, 1.0, ""),
-        ("NISSAN", None, math.nan, math.nan, "ModelInputError: a row it cannot read"),
+    rows = [  # make, technology, fuel map, FTP error %, HWFE error %, error
+        ("Kia", "pfi_na", "generic_pfi_na", -4.0, 2.0, ""),
+        ("KIA", "pfi_na", "generic_pfi_na", -2.0, 6.0, ""),
+        ("SUBARU", "pfi_na", "generic_pfi_na", 1.0, 10.0, ""),
+        ("TOYOTA", "atkinson", "generic_atkinson", 8.0, 12.0, ""),
+        ("TOYOTA", "atkinson", "generic_atkinson", -9.0, 1.0, ""),
+        ("NISSAN", None, None, math.nan, math.nan, "ModelInputError: a row it cannot read"),
     ]
-    return pd.DataFrame(rows, columns=["make", "fuel_map", "ftp_error_percent", "hwfe_error_percent", "error"]).replace(
-        {"": None}
-    )
+    columns = ["make", "technology", "fuel_map", "ftp_error_percent", "hwfe_error_percent", "error"]
+    return pd.DataFrame(rows, columns=columns).replace({"": None})
 
 
 def test_the_statistics_per_test_and_the_gap_between_the_medians():
@@ -39,6 +38,9 @@ def test_the_statistics_per_test_and_the_gap_between_the_medians():
 def test_the_same_by_fuel_map_and_by_make_without_the_cars_refused():
     s = summary_of(_table())
     assert sorted(s["by_fuel_map"]) == ["generic_atkinson", "generic_pfi_na"]
+    assert (
+        s["by_technology"]["atkinson"]["cars"] == 2 and s["by_technology"]["atkinson"]["ftp"]["median_percent"] == -0.5
+    )
     pfi = s["by_fuel_map"]["generic_pfi_na"]
     assert pfi["cars"] == 3 and pfi["ftp"]["median_percent"] == -2.0 and pfi["hwfe"]["median_percent"] == 6.0
     assert sorted(s["by_make"]) == ["KIA", "SUBARU", "TOYOTA"]  # 'Kia' and 'KIA' one make; the refused Nissan out
