@@ -116,7 +116,13 @@ def read_times(cells: list[str], column: Column, lines: list[int], path, header_
         return values * scale, info
     # GPS time counts from 1980-01-06 without the leap seconds (18 s behind UTC since 2017)
     epoch = GPS_EPOCH if column.header.lower().startswith("gps") else _UNIX_EPOCH
-    start = epoch + datetime.timedelta(seconds=float(values[0]) * scale)
+    try:
+        start = epoch + datetime.timedelta(seconds=float(values[0]) * scale)
+    except OverflowError:
+        raise CycleError(
+            f"{at(lines[0])}: {first!r}, read as an epoch stamp in {'ms' if scale < 1.0 else 's'} since "
+            f"{epoch.date().isoformat()}, lies outside the years 1 to 9999; check the time's unit or the column"
+        ) from None
     info.update(time_kind="epoch", start_time=_iso(start), first_stamp=first)
     # the differences of the stamps as written: no digits lost to the epoch's size
     first_stamp = decimal.Decimal(first)
