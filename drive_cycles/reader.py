@@ -72,6 +72,8 @@ def _numbers(path, column, data) -> np.ndarray:
         if text == "":
             raise CycleError(f"{at}: empty cell {LINE_NOTE}")
         try:
+            if "_" in text:  # Python's float reads '1_0' as 10: a logged number's digits are never grouped
+                raise ValueError(text)
             value = float(text)
         except ValueError:
             raise CycleError(f"{at}: {text!r} is not a number {LINE_NOTE}") from None

@@ -33,6 +33,8 @@ _UNIX_EPOCH = datetime.datetime(1970, 1, 1, tzinfo=datetime.timezone.utc)
 
 
 def _float(text: str) -> float | None:
+    if "_" in text:  # Python's float reads '1_0' as 10: a number's digits are never grouped
+        return None
     try:
         value = float(text)
     except ValueError:

@@ -23,3 +23,16 @@ def test_a_time_beyond_the_year_9999_as_an_epoch_stamp_is_refused_naming_its_lin
         path.write_text(f"{header},v_kmh\n{first},0\n{float(first) + 1:.17g},0\n")
         line = refused(capsys, "cycles", "--file", path)
         assert f"{path}: line 2, column 1 ('{header}')" in line and "outside the years 1 to 9999" in line, line
+
+
+def test_a_number_with_an_underscore_is_no_number_in_any_column(tmp_path, capsys):
+    # was: '1_0' read as 10 (Python's float groups digits with underscores), silently
+    for text, line in (
+        ("t_s,v_kmh\n0,0\n1,1_0\n2,0\n", "line 3, column 2 ('v_kmh')"),
+        ("t_s,v_kmh\n0,0\n1_0,0\n", "line 3, column 1 ('t_s')"),
+        ("time,v_kmh\n1700000000,0\n17_00000001,0\n", "line 3, column 1 ('time')"),
+    ):
+        path = tmp_path / "trip.csv"
+        path.write_text(text)
+        message = refused(capsys, "cycles", "--file", path)
+        assert line in message and "is not a number" in message, message
