@@ -194,6 +194,8 @@ def _grid(body: list[tuple[int, str]], where: str):
         if len(cells) != 3 or any(c == "" for c in cells):
             _fail(where, f"line {line_no}: {text!r}: expected 3 numbers (a hole in the grid?)")
         try:
+            if any("_" in c for c in cells):  # Python's float reads '0_3262' as 3262: never grouped digits
+                raise ValueError(text)
             numbers = [float(c) for c in cells]
         except ValueError:
             _fail(where, f"line {line_no}: {text!r}: not a number")

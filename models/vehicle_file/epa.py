@@ -194,8 +194,8 @@ def configuration(rows: list[dict], vehicle_id: str, config, where: str) -> list
 
 def _number(row: dict, name: str, where: str, low: float, high: float) -> float:
     text = row[name]
-    try:
-        value = float(text)
+    try:  # Python's float reads '1_5' as 15: a record's digits are never grouped
+        value = math.nan if "_" in text else float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and low <= value <= high):

@@ -3,8 +3,12 @@ the EPA's test car list): each input that once gave a traceback, a message witho
 place or a silently wrong result is refused in one line naming the file, the line (or key)
 and the problem, with exit status 2."""
 
+import csv
+from pathlib import Path
+
+
 from cvpst.cli import main
-from faults_helpers import one_line
+from faults_helpers import ROOT, one_line
 
 
 def refused(capsys, *args) -> str:
@@ -36,3 +40,47 @@ def test_a_number_with_an_underscore_is_no_number_in_any_column(tmp_path, capsys
         path.write_text(text)
         message = refused(capsys, "cycles", "--file", path)
         assert line in message and "is not a number" in message, message
+
+
+# --- validate --certification on a broken test car list -------------------------------------------------
+EPA_SAMPLE = Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv"
+
+
+def car_list(tmp_path, vehicle_id="CN7U10MC175F", keep_others=False, **cells) -> Path:
+    """The sample list, its rows of ``vehicle_id`` only (with ``keep_others`` all of them),
+    ``cells`` (column -> text) set in that vehicle's rows."""
+    with open(EPA_SAMPLE, encoding="utf-8-sig", newline="") as handle:
+        rows = list(csv.reader(handle))
+    header, body = rows[0], rows[1:]
+    ids = header.index("Test Vehicle ID")
+    out = [header]
+    for row in body:
+        if row[ids] == vehicle_id:
+            for column, text in cells.items():
+                row[header.index(column)] = text
+        if row[ids] == vehicle_id or keep_others:
+            out.append(row)
+    path = tmp_path / "list.csv"
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        csv.writer(handle).writerows(out)
+    return path
+
+
+def test_a_number_with_an_underscore_is_no_number_in_a_fuel_map_nor_a_record(tmp_path, capsys):
+    # was: '0_3262' g/s read as 3262 (refused as fuel falling with torque, the wrong reason), and
+    # a displacement '1_6' as 16 l (refused as out of range, the wrong reason)
+    text = (ROOT / "models" / "engines" / "generic_atkinson.csv").read_text(encoding="utf-8")
+    (tmp_path / "map.csv").write_text(text.replace("\n700,50,0.3262\n", "\n700,50,0_3262\n"), encoding="utf-8")
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    head, engine = car.split("[engine]\n")
+    engine = engine[engine.index("[driveline]") :]
+    car = head.replace('name = "reference"', 'name = "mapped"')
+    car += '[engine]\nfuel_map = "map.csv"\nmax_speed_rpm = 4000.0\ninertia_kg_m2 = 0.2\n\n' + engine
+    (tmp_path / "car.toml").write_text(car, encoding="utf-8")
+    line = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
+    assert "map.csv: line 25: '700,50,0_3262': not a number" in line, line
+    path = car_list(tmp_path, **{"Test Veh Displacement (L)": "1_6"})
+    line = refused(
+        capsys, "vehicles", "--from-epa-test-car-list", path, "--vehicle-id", "CN7U10MC175F", "--config", "0"
+    )
+    assert "line 2: 'Test Veh Displacement (L)' = '1_6': expected a number" in line, line
