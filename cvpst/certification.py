@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from models.errors import ModelInputError
 from models.vehicle_file.epa import configuration, engine_family, read_test_car_list, spec_from_record
 
 __all__ = [
@@ -53,6 +54,9 @@ RESULTS = {
     "fe_bag2_mpg": "FE Bag 2",
     "fe_bag3_mpg": "FE Bag 3",
 }
+#: the measured CO2 a test's row may give, g/mi (a gasoline car's, 105 to 441 in the 2022 list's
+#: CVT cars: below 10 a unit slip, kg/mi; above 3000 no passenger car)
+CO2_RANGE_G_PER_MI = (10.0, 3000.0)
 #: the columns of certification.csv
 COLUMNS = [
     "vehicle_id",
@@ -125,8 +129,32 @@ def configurations(path) -> list[Configuration]:
         ftp = tuple(by_line[t["_line"]] for t in measured if t["category"] == "FTP")
         hwfe = tuple(by_line[t["_line"]] for t in measured if t["category"] == "HWY")
         if ftp and hwfe:
+            for test in ftp + hwfe:
+                _check_results(test, where)
             out.append(Configuration(vehicle_id, config, tuple(mine), ftp, hwfe))
+    if not out:
+        raise ModelInputError(
+            f"{where}: no conventional CVT configuration with a measured FTP and highway test on "
+            f"{CERTIFICATION_FUEL!r} (Analytically Derived FE? No) in the list: nothing to compare"
+        )
     return out
+
+
+def _check_results(test: dict, where: str) -> None:
+    """A measured test's results as the comparison reads them: CO2 a number in `CO2_RANGE_G_PER_MI`,
+    a bag's fuel economy empty or a number from 0 (`ModelInputError` naming the line and column)."""
+    for key, column in RESULTS.items():
+        text = test[key]
+        co2 = key == "co2_g_per_mi"
+        if not co2 and not text:
+            continue
+        value = _float(text)
+        low, high = CO2_RANGE_G_PER_MI if co2 else (0.0, math.inf)
+        if not (low <= value <= high):  # NaN too
+            expected = (
+                f"a number from {low:g} to {high:g} g/mi (a measured test's CO2)" if co2 else "mpg, 0 or more, or empty"
+            )
+            raise ModelInputError(f"{where}: line {test['_line']}: {column!r} = {text!r}: expected {expected}")
 
 
 def _measured(tests, key: str) -> float:
@@ -146,6 +174,14 @@ def _shares(s: dict) -> dict:
     }
 
 
+def _float(text: str) -> float:
+    """A record's number, NaN where it is none (the description refuses it, naming its line)."""
+    try:
+        return math.nan if "_" in text else float(text)
+    except ValueError:
+        return math.nan
+
+
 def _described(item: Configuration, source: str) -> tuple[dict, object]:
     """The configuration's row before its runs (the record's figures and the measured CO2)
     and the car as its record describes it (None, the row naming the error, where it cannot
@@ -156,9 +192,9 @@ def _described(item: Configuration, source: str) -> tuple[dict, object]:
         "config": item.config,
         "make": r["make"],
         "model": r["model"],
-        "displacement_l": float(r["displacement_l"] or "nan"),
-        "rated_hp": float(r["rated_hp"] or "nan"),
-        "test_weight_lb": float(r["etw_lb"] or "nan"),
+        "displacement_l": _float(r["displacement_l"]),
+        "rated_hp": _float(r["rated_hp"]),
+        "test_weight_lb": _float(r["etw_lb"]),
         "measured_ftp_co2_g_per_mi": _measured(item.ftp, "co2_g_per_mi"),
         "measured_hwfe_co2_g_per_mi": _measured(item.hwfe, "co2_g_per_mi"),
         "measured_ftp_tests": len(item.ftp),
@@ -268,6 +304,9 @@ def parity_figure(table: pd.DataFrame, path) -> Path:
     for ax, test, title in ((axes[0], "ftp", "FTP-75 composite"), (axes[1], "hwfe", "highway (HWFET)")):
         m, p = table[f"measured_{test}_co2_g_per_mi"], table[f"predicted_{test}_co2_g_per_mi"]
         ok = m.notna() & p.notna()
+        if not ok.any():  # every car refused: an empty panel that says so
+            ax.set_title(f"{title}: no car predicted", fontsize=9)
+            continue
         lo, hi = float(min(m[ok].min(), p[ok].min())) * 0.95, float(max(m[ok].max(), p[ok].max())) * 1.05
         ax.fill_between([lo, hi], [lo * 0.93, hi * 0.93], [lo * 1.07, hi * 1.07], color="0.9", label="+-7 %")
         ax.plot([lo, hi], [lo, hi], color="0.4", linewidth=0.8)

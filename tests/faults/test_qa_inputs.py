@@ -6,6 +6,8 @@ and the problem, with exit status 2."""
 import csv
 from pathlib import Path
 
+import pandas as pd
+import pytest
 
 from cvpst.cli import main
 from faults_helpers import ROOT, one_line
@@ -64,6 +66,52 @@ def car_list(tmp_path, vehicle_id="CN7U10MC175F", keep_others=False, **cells) ->
     with open(path, "w", encoding="utf-8", newline="") as handle:
         csv.writer(handle).writerows(out)
     return path
+
+
+@pytest.mark.parametrize("text", ["abc", "", "0", "-250", "0.25", "1_0"])
+def test_a_measured_co2_that_is_no_co2_is_refused_naming_its_line_and_column(tmp_path, capsys, text):
+    # was: an internal error (ValueError 'abc', ZeroDivisionError '0', the parity figure's NaN limits ''),
+    # or a silent +82682 % (0.25: kg/mi), -183 % (-250)
+    path = car_list(tmp_path, **{"CO2 (g/mi)": text})
+    line = refused(capsys, "validate", "--certification", path, "--workers", 1, "--no-progress")
+    assert f"{path}: line 2: 'CO2 (g/mi)' = {text!r}: expected a number from 10 to 3000 g/mi" in line, line
+
+
+def test_a_bag_that_is_no_fuel_economy_is_refused_naming_its_line_and_column(tmp_path, capsys):
+    path = car_list(tmp_path, **{"FE Bag 3": "x"})  # was: an internal error, ValueError
+    line = refused(capsys, "validate", "--certification", path, "--workers", 1, "--no-progress")
+    assert f"{path}: line 2: 'FE Bag 3' = 'x': expected mpg" in line, line
+
+
+@pytest.mark.parametrize(
+    "cells",
+    [
+        {"Tested Transmission Type": "Automatic"},
+        {"Analytically Derived FE?": "Yes"},
+        {"Test Fuel Type Description": "E85"},
+    ],
+)
+def test_a_list_with_no_car_to_compare_is_refused(tmp_path, capsys, cells):
+    # was: an internal error (the parity figure's NaN axis limits), exit 1
+    path = car_list(tmp_path, **cells)
+    line = refused(capsys, "validate", "--certification", path, "--workers", 1, "--no-progress")
+    assert f"{path}: no conventional CVT configuration" in line and "nothing to compare" in line, line
+
+
+def test_a_list_whose_every_car_is_refused_writes_its_rows_and_an_empty_figure(tmp_path, capsys):
+    # was: an internal error ('abc': ValueError; a range: the parity figure's NaN axis limits), exit 1
+    for cells in ({"Test Veh Displacement (L)": "abc"}, {"Target Coef C (lbf/mph**2)": "0.4"}):
+        path = car_list(tmp_path, **cells)
+        out = tmp_path / "cert"
+        main(["validate", "--certification", str(path), "--workers", "1", "--no-progress", "--out", str(out)])
+        _, err = capsys.readouterr()
+        assert "Traceback" not in err and "internal error" not in err, err
+        assert (
+            f"refused: CN7U10MC175F 0 HYUNDAI Elantra: ModelInputError: list.csv: line 2: '{next(iter(cells))}'" in err
+        )
+        table = pd.read_csv(out / "certification.csv")
+        assert len(table) == 1 and table["error"].str.contains("line 2").all()
+        assert (out / "parity.png").stat().st_size > 0
 
 
 def test_a_number_with_an_underscore_is_no_number_in_a_fuel_map_nor_a_record(tmp_path, capsys):
