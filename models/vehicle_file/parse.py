@@ -35,6 +35,19 @@ def _number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _elsewhere(key, table: str | None = None) -> str:
+    """Where an unknown key of ``table`` (None: the top level) belongs, if it is another table's."""
+    engine_only = ("fuel_map", "rated_power_kW")  # read by `_engine`, not keys of the schema
+    tables = [
+        t
+        for t in TABLES
+        if t != table
+        and isinstance(key, str)
+        and (key in keys_by_file_key(t) or (t == "engine" and key in engine_only))
+    ]
+    return f"; {key} is a key of [{tables[0]}]" if tables else ""
+
+
 def _table_values(table: str, values, where: str) -> tuple[dict, dict]:
     """(SI field values, file key of each field) of one data table, each key known, each value
     a number within its range, each quantity given once."""
@@ -44,7 +57,10 @@ def _table_values(table: str, values, where: str) -> tuple[dict, dict]:
     out, given = {}, {}
     for file_key, value in values.items():
         if file_key not in by_file_key:
-            fail(where, f"[{table}] " + unknown_name_message(file_key, list(by_file_key), "key"))
+            fail(
+                where,
+                f"[{table}] " + unknown_name_message(file_key, list(by_file_key), "key") + _elsewhere(file_key, table),
+            )
         if value is None:  # a summary's null: the default
             continue
         k = by_file_key[file_key]
@@ -236,7 +252,9 @@ def spec_from_dict(
         fail(where, f"expected the tables of a vehicle file, got {type(data).__name__}")
     for key in data:
         if key != "format_version" and key not in ("meta", *TABLES):
-            fail(where, unknown_name_message(key, ["format_version", "meta", *TABLES], "table or key"))
+            fail(
+                where, unknown_name_message(key, ["format_version", "meta", *TABLES], "table or key") + _elsewhere(key)
+            )
     version = data.get("format_version")
     if version is None:
         fail(

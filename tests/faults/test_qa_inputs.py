@@ -132,3 +132,33 @@ def test_a_number_with_an_underscore_is_no_number_in_a_fuel_map_nor_a_record(tmp
         capsys, "vehicles", "--from-epa-test-car-list", path, "--vehicle-id", "CN7U10MC175F", "--config", "0"
     )
     assert "line 2: 'Test Veh Displacement (L)' = '1_6': expected a number" in line, line
+
+
+@pytest.mark.parametrize(
+    "key, line, table",
+    [
+        ("top_speed_kmh = 150.0", "[vehicle] unknown key 'top_speed_kmh'", "driveline"),
+        ("f0_N = 120.0", "[vehicle] unknown key 'f0_N'", "road_load"),
+        ("rated_torque_Nm = 150.0", "[vehicle] unknown key 'rated_torque_Nm'", "transmission"),
+        ('fuel_map = "generic_atkinson"', "[vehicle] unknown key 'fuel_map'", "engine"),
+    ],
+)
+def test_a_key_in_the_wrong_table_is_refused_naming_the_table_it_belongs_in(tmp_path, capsys, key, line, table):
+    # was: only the valid keys of the table it stood in (and, for rated_torque_Nm, "did you mean drag_area_m2?")
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    car = car.replace('name = "reference"', 'name = "mine"').replace(
+        "\nwheel_radius_m = 0.29", f"\n{key}\nwheel_radius_m = 0.29"
+    )
+    (tmp_path / "car.toml").write_text(car, encoding="utf-8")
+    message = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
+    name = key.split(" = ")[0]
+    assert line in message and message.endswith(f"; {name} is a key of [{table}]"), message
+
+
+def test_a_table_key_at_the_top_level_is_refused_naming_its_table(tmp_path, capsys):
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    car = car.replace('name = "reference"', 'name = "mine"').replace("\nmass_kg = 1150.0", "\n")
+    car = car.replace("format_version = 1\n", "format_version = 1\nmass_kg = 1150.0\n")
+    (tmp_path / "car.toml").write_text(car, encoding="utf-8")
+    message = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
+    assert "unknown table or key 'mass_kg'" in message and message.endswith("; mass_kg is a key of [vehicle]"), message
