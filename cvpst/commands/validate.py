@@ -129,7 +129,7 @@ def _certification(args) -> int:
         print(f"  refused: {row.vehicle_id} {row.config} {row.make} {row.model}: {row.error}", file=sys.stderr)
     if args.out:
         print("\n".join(str(p) for p in written))
-    return 0
+    return 1 if len(failed) else 0  # as compare's: the cars refused are recorded, and the run says so
 
 
 class _nothing:

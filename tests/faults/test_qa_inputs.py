@@ -103,8 +103,9 @@ def test_a_list_whose_every_car_is_refused_writes_its_rows_and_an_empty_figure(t
     for cells in ({"Test Veh Displacement (L)": "abc"}, {"Target Coef C (lbf/mph**2)": "0.4"}):
         path = car_list(tmp_path, **cells)
         out = tmp_path / "cert"
-        main(["validate", "--certification", str(path), "--workers", "1", "--no-progress", "--out", str(out)])
+        status = main(["validate", "--certification", str(path), "--workers", "1", "--no-progress", "--out", str(out)])
         _, err = capsys.readouterr()
+        assert status == 1, err  # was 0: a run whose every car was refused said it was done
         assert "Traceback" not in err and "internal error" not in err, err
         assert (
             f"refused: CN7U10MC175F 0 HYUNDAI Elantra: ModelInputError: list.csv: line 2: '{next(iter(cells))}'" in err
