@@ -38,6 +38,7 @@ import csv
 import dataclasses
 import difflib
 import functools
+import io
 import math
 import re
 from pathlib import Path
@@ -142,7 +143,8 @@ def read_test_car_list(path, columns: dict | None = None) -> list[dict]:
         raise ModelInputError(f"{path}: no such file (the EPA's test car list, a CSV)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelInputError(f"{path}: cannot read the test car list ({exc})") from None
-    reader = csv.reader(text.splitlines())
+    # the file's own lines (a quoted cell may span lines; str.splitlines would also cut at \x1c, \x85, ...)
+    reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
     if not header:
         _fail(str(path), "empty: expected the EPA's test car list (a CSV with a header)")
@@ -156,7 +158,9 @@ def read_test_car_list(path, columns: dict | None = None) -> list[dict]:
         )
     index = {name: header.index(col) for name, col in columns.items()}
     rows = []
-    for line, cells in enumerate(reader, start=2):
+    start = reader.line_num + 1
+    for cells in reader:
+        line, start = start, reader.line_num + 1  # the line a row starts on
         if not any(c.strip() for c in cells):
             continue
         if len(cells) != len(header):

@@ -163,3 +163,15 @@ def test_a_table_key_at_the_top_level_is_refused_naming_its_table(tmp_path, caps
     (tmp_path / "car.toml").write_text(car, encoding="utf-8")
     message = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
     assert "unknown table or key 'mass_kg'" in message and message.endswith("; mass_kg is a key of [vehicle]"), message
+
+
+def test_a_row_of_the_test_car_list_is_named_by_its_line_after_a_cell_of_two_lines(tmp_path, capsys):
+    # was: 'line 4' for the row on line 5 (rows were counted, not lines, after a quoted cell of two lines)
+    path = car_list(tmp_path, keep_others=True, **{"N/V Ratio": "abc"})
+    text = path.read_text(encoding="utf-8").replace(",MALIBU,", ',"MALIBU\nLS",', 1)
+    path.write_text(text, encoding="utf-8")
+    line_no = next(k for k, line in enumerate(text.splitlines(), start=1) if ",abc," in line)
+    message = refused(
+        capsys, "vehicles", "--from-epa-test-car-list", path, "--vehicle-id", "CN7U10MC175F", "--config", "0"
+    )
+    assert line_no == 5 and f"line {line_no}: 'N/V Ratio' = 'abc'" in message, message
