@@ -156,6 +156,12 @@ def read_test_car_list(path, columns: dict | None = None) -> list[dict]:
             f"not the EPA's test car list: no column {', '.join(repr(m) for m in missing)} "
             f"(it has {len(header)} columns: {', '.join(header[:6])}, ...)",
         )
+    twice = [c for c in columns.values() if header.count(c) > 1]
+    if twice:
+        where = "; ".join(
+            f"{c!r} is columns {', '.join(str(k + 1) for k, h in enumerate(header) if h == c)}" for c in twice
+        )
+        _fail(str(path), f"line 1 (header): a column read is there twice ({where}): which is meant?")
     index = {name: header.index(col) for name, col in columns.items()}
     rows = []
     start = reader.line_num + 1

@@ -175,3 +175,18 @@ def test_a_row_of_the_test_car_list_is_named_by_its_line_after_a_cell_of_two_lin
         capsys, "vehicles", "--from-epa-test-car-list", path, "--vehicle-id", "CN7U10MC175F", "--config", "0"
     )
     assert line_no == 5 and f"line {line_no}: 'N/V Ratio' = 'abc'" in message, message
+
+
+def test_a_column_of_the_test_car_list_given_twice_is_refused(tmp_path, capsys):
+    # was: the first of the two read, silently
+    path = car_list(tmp_path)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    path.write_text(
+        "\n".join([lines[0] + ",N/V Ratio"] + [line + ",99" for line in lines[1:]]) + "\n", encoding="utf-8"
+    )
+    for args in (
+        ("vehicles", "--from-epa-test-car-list", path, "--vehicle-id", "CN7U10MC175F", "--config", "0"),
+        ("validate", "--certification", path, "--workers", 1, "--no-progress"),
+    ):
+        message = refused(capsys, *args)
+        assert f"{path}: line 1 (header): a column read is there twice ('N/V Ratio' is columns 24, 68)" in message
