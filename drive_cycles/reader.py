@@ -144,6 +144,12 @@ def load_csv(
     if not rows:
         raise CycleError(f"{path}: the file is empty (expected a header such as 't_s,v_kmh')")
     header_line, header = rows[0]
+    if ",".join(header).strip().lower().startswith("sep="):
+        raise CycleError(
+            f"{path}: line {header_line}: {','.join(header)!r} is a spreadsheet's separator line, not a header: "
+            "delete it (the header, such as 't_s,v_kmh', comes first; columns separated by commas, "
+            f"decimals with a point) {LINE_NOTE}"
+        )
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
         raise CycleError(
             f"{path}: line {header_line} (header): columns must be separated by commas, found {header[0]!r} {LINE_NOTE}"

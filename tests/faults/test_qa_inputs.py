@@ -190,3 +190,13 @@ def test_a_column_of_the_test_car_list_given_twice_is_refused(tmp_path, capsys):
     ):
         message = refused(capsys, *args)
         assert f"{path}: line 1 (header): a column read is there twice ('N/V Ratio' is columns 24, 68)" in message
+
+
+@pytest.mark.parametrize("separator", [",", ";"])
+def test_a_spreadsheets_separator_line_is_named_as_one(tmp_path, capsys, separator):
+    # was: "no time column among 'sep=', ''" (sep=,) and "columns must be separated by commas, found 'sep=;'"
+    path = tmp_path / "export.csv"
+    rows = ["t_s,v_kmh", "0,0", "1,3.6", "2,0"]
+    path.write_text("\r\n".join([f"sep={separator}"] + [r.replace(",", separator) for r in rows]) + "\r\n")
+    message = refused(capsys, "cycles", "--file", path)
+    assert f"{path}: line 1: 'sep={separator}' is a spreadsheet's separator line, not a header" in message, message
