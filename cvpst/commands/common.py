@@ -240,7 +240,10 @@ def study_cycles(args) -> tuple[list, list]:
     from cvpst.commands.trace_options import read_trace
 
     files = [piece for path in args.cycle_file for piece in prepared(args, read_trace(args, path))]
-    options = any(getattr(args, name) is not None for name in ("resample", "smooth", "max_gap_s", "gaps"))
+    options = any(
+        getattr(args, name) is not None for name in ("resample", "smooth", "max_gap_s", "gaps", "grade_window_m")
+    )
+    options = options or args.grade_from == "altitude"  # refused on a shipped cycle, never ignored
     if not options or (args.cycles is None and (args.cycle_file or getattr(args, "cycle_dir", None))):
         return args.cycles, files
     names = as_list(args.cycles, drive_cycles.names())

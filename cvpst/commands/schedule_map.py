@@ -117,10 +117,11 @@ def _training(args, item: str) -> list:
     trace options say (its pieces, where split at its gaps)."""
     import drive_cycles
     from cvpst.commands.common import prepared
-    from cvpst.commands.trace_options import read_trace
+    from cvpst.commands.trace_options import check_grade_options, read_trace
 
     if Path(item).suffix.lower() in (".csv", *drive_cycles.reader.MDF_SUFFIXES) or Path(item).is_file():
         return prepared(args, read_trace(args, item))
+    check_grade_options(args, item, logged=False)
     return [item]
 
 

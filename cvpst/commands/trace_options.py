@@ -109,7 +109,6 @@ def add_trace_options(parser) -> None:
     group.add_argument(
         "--grade-window-m",
         type=float,
-        default=drive_cycles.GRADE_WINDOW_M,
         metavar="M",
         help="with --grade-from altitude: the distance the altitude is smoothed over (default "
         f"{drive_cycles.GRADE_WINDOW_M:g} m, docs/cycles.md)",
@@ -143,9 +142,22 @@ def read_trace(args, path, **more):
     return cycle
 
 
+def check_grade_options(args, name: str, logged: bool = True) -> None:
+    """`CycleError` where the grade options would be ignored: ``--grade-window-m`` without
+    ``--grade-from altitude``, or ``--grade-from altitude`` on the shipped cycle ``name``."""
+    if args.grade_window_m is not None and args.grade_from != "altitude":
+        raise drive_cycles.CycleError("--grade-window-m goes with --grade-from altitude (it smooths the altitude)")
+    if args.grade_from == "altitude" and not logged:
+        raise drive_cycles.CycleError(
+            f"--grade-from altitude: {name} is a shipped cycle, with no altitude (its grade is its own); "
+            "the option goes with a logged trace (--cycle-file, --cycle-dir, cycles --file)"
+        )
+
+
 def apply_trace_options(args, cycle, logged: bool = True) -> list:
     """`cycle` prepared as the options in `args` say (`drive_cycles.prepare`): a list of
     cycles, one unless split at gaps. A shipped cycle (not ``logged``) keeps its grade."""
+    check_grade_options(args, cycle.name, logged)
     handle_gaps = args.gaps is not None or args.max_gap_s is not None
     max_gap_s = (args.max_gap_s or drive_cycles.DEFAULT_MAX_GAP_S) if handle_gaps else None
     return drive_cycles.prepare(
@@ -155,7 +167,7 @@ def apply_trace_options(args, cycle, logged: bool = True) -> list:
         max_gap_s=max_gap_s,
         gaps=args.gaps or "refuse",
         grade_from=args.grade_from if logged else "column",
-        grade_window_m=args.grade_window_m,
+        grade_window_m=drive_cycles.GRADE_WINDOW_M if args.grade_window_m is None else args.grade_window_m,
     )
 
 

@@ -200,3 +200,31 @@ def test_a_spreadsheets_separator_line_is_named_as_one(tmp_path, capsys, separat
     path.write_text("\r\n".join([f"sep={separator}"] + [r.replace(",", separator) for r in rows]) + "\r\n")
     message = refused(capsys, "cycles", "--file", path)
     assert f"{path}: line 1: 'sep={separator}' is a spreadsheet's separator line, not a header" in message, message
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("simulate", "--cycle", "nedc", "--layout", "cvpst", "--no-plots"),
+        ("cycles",),
+        ("compare", "--cycles", "nedc", "--layouts", "cvpst", "--workers", "1", "--no-progress"),
+        ("sweep", "--param", "pump_power_W=150", "--cycles", "nedc", "--scheduler", "serial", "--out", "sweep"),
+        ("schedule-map", "--layout", "cvpst", "--train", "nedc", "--no-check", "--no-plots"),
+    ],
+)
+def test_grade_options_that_would_be_ignored_are_refused(tmp_path, capsys, monkeypatch, args):
+    # was: a shipped cycle driven flat, exit 0, whatever --grade-from altitude asked; --grade-window-m
+    # without --grade-from altitude ignored
+    monkeypatch.chdir(tmp_path)
+    message = refused(capsys, *args, "--grade-from", "altitude")
+    assert "--grade-from altitude: nedc is a shipped cycle, with no altitude" in message, message
+    message = refused(capsys, *args, "--grade-window-m", "100")
+    assert "--grade-window-m goes with --grade-from altitude" in message, message
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+def test_grade_window_is_taken_with_grade_from_altitude(tmp_path, capsys):
+    path = tmp_path / "hill.csv"
+    path.write_text("t_s,v_kmh,altitude_m\n" + "".join(f"{k},36,{100 + 0.5 * k}\n" for k in range(61)))
+    assert main(["cycles", "--file", str(path), "--grade-from", "altitude", "--grade-window-m", "150"]) == 0
+    assert "grade_from_altitude(window_m=150)" in capsys.readouterr().out

@@ -171,7 +171,7 @@ def test_every_command_that_reads_a_trace_notes_its_noise_on_stderr(noisy_log, c
     import drive_cycles
     from cvpst.commands.common import prepared
 
-    options = dict(resample=None, max_gap_s=None, gaps=None, grade_from="column", grade_window_m=200.0)
+    options = dict(resample=None, max_gap_s=None, gaps=None, grade_from="column", grade_window_m=None)
     cycle = drive_cycles.load_csv(noisy_log)
     prepared(argparse.Namespace(smooth=None, **options), cycle)
     assert "cvpst: note: noisy: smoothing over 2 s" in capsys.readouterr().err
