@@ -87,6 +87,12 @@ def run(args) -> int:
     from models.errors import ModelInputError
     from models.vehicle_file import shipped_spec, shipped_vehicles, spec_from_summary, vehicle_file_text, vehicle_spec
 
+    for option in ("check", "from_summary", "from_epa_test_car_list"):  # '' is no vehicle: never the listing
+        value = getattr(args, option)
+        if value is not None and not value.strip():
+            raise ModelInputError(
+                f"--{option.replace('_', '-')} {value!r}: an empty name or path (an unset shell variable?)"
+            )
     if args.out is not None and not (args.check or args.from_summary or args.from_epa_test_car_list):
         raise ModelInputError("--out goes with --check, --from-summary or --from-epa-test-car-list")
     if (args.vehicle_id is not None or args.config is not None) != bool(args.from_epa_test_car_list) or (

@@ -228,3 +228,18 @@ def test_grade_window_is_taken_with_grade_from_altitude(tmp_path, capsys):
     path.write_text("t_s,v_kmh,altitude_m\n" + "".join(f"{k},36,{100 + 0.5 * k}\n" for k in range(61)))
     assert main(["cycles", "--file", str(path), "--grade-from", "altitude", "--grade-window-m", "150"]) == 0
     assert "grade_from_altitude(window_m=150)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--check", ""),
+        ("--check", " "),
+        ("--from-summary", ""),
+        ("--from-epa-test-car-list", "", "--vehicle-id", "CN7U10MC175F", "--config", "0"),
+    ],
+)
+def test_an_empty_vehicle_to_check_or_write_is_refused(capsys, args):
+    # was: --check '' and --from-summary '' listed the shipped vehicles, exit 0 (an unset shell variable)
+    message = refused(capsys, "vehicles", *args)
+    assert message.endswith(f"{args[0]} {args[1]!r}: an empty name or path (an unset shell variable?)"), message
