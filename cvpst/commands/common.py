@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pandas as pd
 
-from cvpst.commands.trace_options import add_trace_options, apply_trace_options
+from cvpst.commands.trace_options import add_trace_options, apply_trace_options, input_path
 
 
 def number_list(text: str) -> np.ndarray:
@@ -110,7 +110,9 @@ def add_solution_arguments(p) -> None:
 
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--cycle", metavar="NAME", help=f"a shipped cycle ({', '.join(drive_cycles.names())})")
-    source.add_argument("--cycle-file", metavar="PATH", help="a cycle file (t_s + v_kmh columns, see docs/cycles.md)")
+    source.add_argument(
+        "--cycle-file", metavar="PATH", type=input_path, help="a cycle file (t_s + v_kmh columns, see docs/cycles.md)"
+    )
     p.add_argument("--layout", required=True, choices=list(LAYOUTS))
     p.add_argument(
         "--model",
@@ -168,6 +170,7 @@ def add_study_arguments(p, cycles_default: str, layouts_default: str, layouts_no
     p.add_argument(
         "--cycle-file",
         metavar="PATH",
+        type=input_path,
         action="append",
         default=[],
         help="a cycle file (t_s + v_kmh columns, docs/cycles.md); repeatable",

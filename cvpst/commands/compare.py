@@ -6,6 +6,8 @@ import os
 from pathlib import Path
 import sys
 
+from cvpst.commands.trace_options import input_path
+
 HELP = "optimise every (layout, cycle) pair and write comparison.csv, report.md/html and figures"
 #: after an interrupt (exit status 130)
 RESUME = "the finished pairs are kept: rerun the same command to resume"
@@ -112,6 +114,7 @@ def _add_trip_arguments(p) -> None:
     p.add_argument(
         "--cycle-dir",
         metavar="DIR|GLOB",
+        type=input_path,
         default=None,
         help="every trace of a folder (its *.csv) or a glob ('trips/*.csv'), e.g. a fleet's logged trips; "
         "a file that cannot be read is reported in the study and skipped; the trips are followed as "

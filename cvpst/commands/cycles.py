@@ -18,7 +18,13 @@ import pandas as pd
 
 import drive_cycles
 from cvpst.commands.common import output_file
-from cvpst.commands.trace_options import add_trace_options, apply_trace_options, describe_preprocessing, read_trace
+from cvpst.commands.trace_options import (
+    add_trace_options,
+    apply_trace_options,
+    describe_preprocessing,
+    input_path,
+    read_trace,
+)
 from drive_cycles.checks import ACCEL_SPAN_S, MAX_ACCEL_M_S2
 from models.vehicle import wheel_demand
 
@@ -46,6 +52,7 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--file",
         metavar="PATH",
+        type=input_path,
         help="check this cycle file (t_s + v_kmh columns, see docs/cycles.md) "
         "and report it instead of the shipped cycles",
     )

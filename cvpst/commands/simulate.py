@@ -13,6 +13,7 @@ from cvpst.commands.common import (
     report_solution,
     vehicle_from_args,
 )
+from cvpst.commands.trace_options import input_path
 from ocp.control.baseline import POLICIES, simulate
 from ocp.control.causal import ControllerSettings
 
@@ -39,6 +40,7 @@ def add_arguments(p):
     p.add_argument(
         "--policy",
         metavar="DIR",
+        type=input_path,
         help="drive with the schedule map in DIR (from `cvpst schedule-map`) instead; reports the gap to "
         "the optimum on the same cycle",
     )

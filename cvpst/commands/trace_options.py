@@ -38,6 +38,14 @@ def seconds(text: str) -> float:
     return value
 
 
+def input_path(text: str) -> str:
+    """A path to read, for argparse: an empty one (an unset shell variable) refused, never read as
+    the working directory nor as the option left out."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a path, got {text!r} (an unset shell variable?)")
+    return text
+
+
 def column_names(text: str) -> dict[str, str]:
     """``time=NAME,speed=NAME[,grade=NAME][,altitude=NAME]`` as {quantity: name}; for argparse."""
     names = {}

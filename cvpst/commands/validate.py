@@ -5,6 +5,7 @@ import os
 import sys
 
 from cvpst.commands.common import output_file
+from cvpst.commands.trace_options import input_path
 from cvpst.validation import appendix_d_comparison, table_5_3_comparison
 
 HELP = (
@@ -19,6 +20,7 @@ def add_arguments(p):
     g.add_argument(
         "--certification",
         metavar="FILE",
+        type=input_path,
         help="the US EPA's test car list (CSV): every conventional CVT configuration with a measured FTP "
         "and highway test on certification gasoline, described from its record alone, driven on "
         "shaft_cvt by the default controller; predicted against measured CO2 per car",

@@ -15,7 +15,10 @@ from faults_helpers import ROOT, one_line
 
 def refused(capsys, *args) -> str:
     """The one line of ``cvpst ARGS`` refused as bad input (exit status 2)."""
-    status = main([str(a) for a in args])
+    try:
+        status = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse's refusals
+        status = exc.code
     _, err = capsys.readouterr()
     line = one_line(err)
     assert status == 2, (args, status, err)
@@ -243,3 +246,24 @@ def test_an_empty_vehicle_to_check_or_write_is_refused(capsys, args):
     # was: --check '' and --from-summary '' listed the shipped vehicles, exit 0 (an unset shell variable)
     message = refused(capsys, "vehicles", *args)
     assert message.endswith(f"{args[0]} {args[1]!r}: an empty name or path (an unset shell variable?)"), message
+
+
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (("cycles", "--file", ""), "--file"),  # was: the shipped cycles listed, exit 0
+        (("validate", "--certification", ""), "--certification"),  # was: the thesis's comparison, exit 0
+        (("optimise", "--cycle-file", "", "--layout", "cvpst"), "--cycle-file"),  # was: '.: cannot read the file'
+        (("simulate", "--cycle", "nedc", "--layout", "cvpst", "--policy", ""), "--policy"),
+        (
+            ("compare", "--cycle-dir", "", "--layouts", "cvpst", "--out", "study"),
+            "--cycle-dir",
+        ),  # was: every CSV under .
+        (("compare", "--cycle-file", "", "--layouts", "cvpst", "--out", "study"), "--cycle-file"),
+    ],
+)
+def test_an_empty_path_to_read_is_refused_naming_the_option(tmp_path, capsys, monkeypatch, args, option):
+    monkeypatch.chdir(tmp_path)
+    message = refused(capsys, *args)
+    assert f"argument {option}: expected a path, got '' (an unset shell variable?)" in message, message
+    assert list(tmp_path.iterdir()) == []
