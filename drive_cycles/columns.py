@@ -183,10 +183,14 @@ def place_columns(
             raise CycleError(f"{where}: --columns names {quantity!r}: expected {', '.join(QUANTITIES)}")
         if not isinstance(name, str) or not name.strip():
             raise CycleError(f"{where}: --columns {quantity}=: give the column's name")
-    found = {
-        q: _named_column(where, q, k, headers[k], options)
-        for q, k in ((q, _named_index(where, q, name, headers)) for q, name in columns.items())
-    }
+    indices = {q: _named_index(where, q, name, headers) for q, name in columns.items()}
+    for q, k in indices.items():
+        first = next(p for p, j in indices.items() if j == k)
+        if first != q:
+            raise CycleError(
+                f"{where}: --columns names column {k + 1} ({headers[k].strip()!r}) for both the {first} and the {q}"
+            )
+    found = {q: _named_column(where, q, k, headers[k], options) for q, k in indices.items()}
     named = {c.index for c in found.values()}
     for index, text in enumerate(headers):
         quantity, written, stamp = parse_header(text)

@@ -267,3 +267,15 @@ def test_an_empty_path_to_read_is_refused_naming_the_option(tmp_path, capsys, mo
     message = refused(capsys, *args)
     assert f"argument {option}: expected a path, got '' (an unset shell variable?)" in message, message
     assert list(tmp_path.iterdir()) == []
+
+
+def test_one_column_named_for_two_quantities_is_refused(tmp_path, capsys):
+    # was: 'the speed column 't_s' states no unit' (and with --speed-unit, the time read as the speed)
+    path = tmp_path / "log.csv"
+    path.write_text("t_s,v_kmh\n0,0\n1,3.6\n2,0\n")
+    message = refused(capsys, "cycles", "--file", path, "--columns", "time=t_s,speed=t_s", "--speed-unit", "kmh")
+    assert message.endswith(f"{path}: line 1: --columns names column 1 ('t_s') for both the time and the speed"), (
+        message
+    )
+    message = refused(capsys, "cycles", "--file", path, "--columns", "speed=v_kmh,grade=v_kmh")
+    assert "--columns names column 2 ('v_kmh') for both the speed and the grade" in message, message
