@@ -4,6 +4,7 @@ as a file (docs/vehicles.md)."""
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pandas as pd
 
@@ -79,7 +80,7 @@ def write(spec, path: str) -> str:
     from ocp.files import atomic_file
 
     with atomic_file(path, "--out") as tmp:
-        tmp.write_text(vehicle_file_text(spec), encoding="utf-8")
+        tmp.write_text(vehicle_file_text(spec, Path(path).parent), encoding="utf-8")
     return path
 
 

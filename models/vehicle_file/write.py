@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 
 from models.errors import ModelInputError
+from models.fuel_map_file import shipped_maps
 from models.vehicle_file.schema import FORMAT_VERSION, FUEL_MAP_KEYS, SCHEMA, TABLES, Key
 from models.vehicle_file.shipped import spec_from_summary
 from models.vehicle_file.spec import VehicleSpec, copy_json
@@ -74,10 +76,19 @@ def _meta_text(meta: dict) -> list[str]:
     return lines
 
 
-def vehicle_file_text(spec: VehicleSpec) -> str:
+def _map_reference(origin: str, folder: Path | None) -> str:
+    """A fuel map's record as a vehicle file in ``folder`` names it: a shipped map by name; a map
+    file (recorded relative to the working directory) relative to ``folder``, as the file is read."""
+    if folder is None or origin in shipped_maps() or Path(origin).is_absolute():
+        return origin
+    return os.path.relpath(os.path.abspath(origin), os.path.abspath(folder))
+
+
+def vehicle_file_text(spec: VehicleSpec, folder: Path | None = None) -> str:
     """The vehicle file of a spec (every key written, so a later change of a default cannot
     change the vehicle; speeds in rpm and km/h where exact), readable by
-    `models.vehicle_file.read_vehicle_file` as this very spec."""
+    `models.vehicle_file.read_vehicle_file` as this very spec; ``folder``: where the file is
+    written (a map file's path is relative to it; default: the working directory)."""
     physics = spec.physics()
     lines = [
         "# cvpst vehicle file: format, keys, units and ranges in docs/vehicles.md",
@@ -90,7 +101,7 @@ def vehicle_file_text(spec: VehicleSpec) -> str:
         record = physics[table].get("fuel_map")
         if record is not None:  # an engine known by its fuel map: the map by name or path
             lines.append(
-                f"fuel_map = {_toml_value(record['origin'])}  # {FUEL_MAP_KEYS['fuel_map']} "
+                f"fuel_map = {_toml_value(_map_reference(record['origin'], folder))}  # {FUEL_MAP_KEYS['fuel_map']} "
                 f"(sha256 {record['sha256'][:12]}...)"
             )
         for name, k in SCHEMA[table].items():
@@ -110,5 +121,5 @@ def write_vehicle_file(spec_or_summary, path) -> Path:
     a ``summary.json`` path or its folder, `models.vehicle_file.spec_from_summary`). Returns the path."""
     spec = spec_or_summary if isinstance(spec_or_summary, VehicleSpec) else spec_from_summary(spec_or_summary)
     path = Path(path)
-    path.write_text(vehicle_file_text(spec), encoding="utf-8")
+    path.write_text(vehicle_file_text(spec, path.parent), encoding="utf-8")
     return path

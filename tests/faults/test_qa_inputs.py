@@ -4,6 +4,7 @@ place or a silently wrong result is refused in one line naming the file, the lin
 and the problem, with exit status 2."""
 
 import csv
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -11,6 +12,8 @@ import pytest
 
 from cvpst.cli import main
 from faults_helpers import ROOT, one_line
+from models.fuel_map_file import read_fuel_map
+from models.vehicle_file import read_vehicle_file
 
 
 def refused(capsys, *args) -> str:
@@ -279,3 +282,25 @@ def test_one_column_named_for_two_quantities_is_refused(tmp_path, capsys):
     )
     message = refused(capsys, "cycles", "--file", path, "--columns", "speed=v_kmh,grade=v_kmh")
     assert "--columns names column 2 ('v_kmh') for both the speed and the grade" in message, message
+
+
+def test_a_result_with_a_map_file_written_back_elsewhere_reads_the_same_map(tmp_path, capsys, monkeypatch):
+    # was: fuel_map = "maps/map.csv" (the path as recorded, relative to the working directory)
+    # written into out/car.toml, which reads it relative to out/: "no such fuel map file"
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "maps").mkdir()
+    text = (ROOT / "models" / "engines" / "generic_atkinson.csv").read_text(encoding="utf-8")
+    (tmp_path / "maps" / "map.csv").write_text(text.replace('name = "generic_atkinson"', 'name = "mine"'))
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    head, engine = car.split("[engine]\n")
+    car = head.replace('name = "reference"', 'name = "mapped"') + '[engine]\nfuel_map = "map.csv"\n'
+    car += "max_speed_rpm = 4000.0\ninertia_kg_m2 = 0.2\n\n" + engine[engine.index("[driveline]") :]
+    (tmp_path / "maps" / "car.toml").write_text(car, encoding="utf-8")
+    summary = {"vehicle": "mapped", "vehicle_spec": read_vehicle_file("maps/car.toml").to_dict()}
+    (tmp_path / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+    for out in ("out/car.toml", "out/deep/car.toml", "again.toml"):
+        (tmp_path / out).parent.mkdir(parents=True, exist_ok=True)
+        assert main(["vehicles", "--from-summary", "summary.json", "--out", out]) == 0, capsys.readouterr().err
+        again = read_vehicle_file(out)
+        assert again.engine.fuel_map.sha256 == read_fuel_map("maps/map.csv").sha256
+    capsys.readouterr()
