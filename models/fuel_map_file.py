@@ -134,7 +134,9 @@ def _header(lines: list[str], where: str) -> dict:
         )
     if "technology" in head and head["technology"] not in TECHNOLOGIES:
         _fail(where, "header: " + unknown_name_message(head["technology"], list(TECHNOLOGIES), "technology"))
-    for key in ("displacement_l", "idle_speed_rpm", "fuel_lower_heating_value_MJ_per_kg"):
+    if not head["name"].strip() or "\n" in head["name"]:
+        _fail(where, f"header: name = {head['name']!r}: expected a non-empty one-line text (the map's name)")
+    for key in (k for k, (kind, _, _) in HEADER.items() if kind is float and k in head):
         if not (math.isfinite(head[key]) and head[key] > 0):
             _fail(where, f"header: {key} = {head[key]!r}: expected a positive number ({HEADER[key][2]})")
     if not 0.3 <= head["displacement_l"] <= 8.0:

@@ -5,6 +5,7 @@ and the problem, with exit status 2."""
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -12,6 +13,7 @@ import pytest
 
 from cvpst.cli import main
 from faults_helpers import ROOT, one_line
+from models.errors import ModelInputError
 from models.fuel_map_file import read_fuel_map
 from models.vehicle_file import read_vehicle_file
 
@@ -304,3 +306,22 @@ def test_a_result_with_a_map_file_written_back_elsewhere_reads_the_same_map(tmp_
         again = read_vehicle_file(out)
         assert again.engine.fuel_map.sha256 == read_fuel_map("maps/map.csv").sha256
     capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    "line, words",
+    [
+        ('# name = ""', "header: name = '': expected a non-empty one-line text"),
+        ("# rated_power_kW = -5", "header: rated_power_kW = -5: expected a positive number"),
+        ("# rated_speed_rpm = 0", "header: rated_speed_rpm = 0: expected a positive number"),
+        ("# reference_displacement_l = nan", "header: reference_displacement_l = nan: expected a positive number"),
+    ],
+)
+def test_a_fuel_map_header_of_no_name_or_a_number_not_positive_is_refused(tmp_path, line, words):
+    # was: read, the map named '' in every result, a rated power of -5 kW kept
+    text = (ROOT / "models" / "engines" / "generic_atkinson.csv").read_text(encoding="utf-8")
+    key = line.split(" = ")[0]
+    text = "\n".join(ln for ln in text.splitlines() if not ln.startswith(key + " ")) + "\n"
+    (tmp_path / "map.csv").write_text(text.replace("# format_version = 1\n", f"# format_version = 1\n{line}\n"))
+    with pytest.raises(ModelInputError, match="map.csv: " + re.escape(words)):
+        read_fuel_map(tmp_path / "map.csv")
