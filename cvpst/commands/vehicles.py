@@ -4,6 +4,7 @@ as a file (docs/vehicles.md)."""
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pandas as pd
 
@@ -79,7 +80,7 @@ def write(spec, path: str) -> str:
     from ocp.files import atomic_file
 
     with atomic_file(path, "--out") as tmp:
-        tmp.write_text(vehicle_file_text(spec), encoding="utf-8")
+        tmp.write_text(vehicle_file_text(spec, Path(path).parent), encoding="utf-8")
     return path
 
 
@@ -87,6 +88,12 @@ def run(args) -> int:
     from models.errors import ModelInputError
     from models.vehicle_file import shipped_spec, shipped_vehicles, spec_from_summary, vehicle_file_text, vehicle_spec
 
+    for option in ("check", "from_summary", "from_epa_test_car_list"):  # '' is no vehicle: never the listing
+        value = getattr(args, option)
+        if value is not None and not value.strip():
+            raise ModelInputError(
+                f"--{option.replace('_', '-')} {value!r}: an empty name or path (an unset shell variable?)"
+            )
     if args.out is not None and not (args.check or args.from_summary or args.from_epa_test_car_list):
         raise ModelInputError("--out goes with --check, --from-summary or --from-epa-test-car-list")
     if (args.vehicle_id is not None or args.config is not None) != bool(args.from_epa_test_car_list) or (

@@ -38,6 +38,7 @@ import csv
 import dataclasses
 import difflib
 import functools
+import io
 import math
 import re
 from pathlib import Path
@@ -142,7 +143,8 @@ def read_test_car_list(path, columns: dict | None = None) -> list[dict]:
         raise ModelInputError(f"{path}: no such file (the EPA's test car list, a CSV)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelInputError(f"{path}: cannot read the test car list ({exc})") from None
-    reader = csv.reader(text.splitlines())
+    # the file's own lines (a quoted cell may span lines; str.splitlines would also cut at \x1c, \x85, ...)
+    reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
     if not header:
         _fail(str(path), "empty: expected the EPA's test car list (a CSV with a header)")
@@ -154,9 +156,17 @@ def read_test_car_list(path, columns: dict | None = None) -> list[dict]:
             f"not the EPA's test car list: no column {', '.join(repr(m) for m in missing)} "
             f"(it has {len(header)} columns: {', '.join(header[:6])}, ...)",
         )
+    twice = [c for c in columns.values() if header.count(c) > 1]
+    if twice:
+        where = "; ".join(
+            f"{c!r} is columns {', '.join(str(k + 1) for k, h in enumerate(header) if h == c)}" for c in twice
+        )
+        _fail(str(path), f"line 1 (header): a column read is there twice ({where}): which is meant?")
     index = {name: header.index(col) for name, col in columns.items()}
     rows = []
-    for line, cells in enumerate(reader, start=2):
+    start = reader.line_num + 1
+    for cells in reader:
+        line, start = start, reader.line_num + 1  # the line a row starts on
         if not any(c.strip() for c in cells):
             continue
         if len(cells) != len(header):
@@ -194,8 +204,8 @@ def configuration(rows: list[dict], vehicle_id: str, config, where: str) -> list
 
 def _number(row: dict, name: str, where: str, low: float, high: float) -> float:
     text = row[name]
-    try:
-        value = float(text)
+    try:  # Python's float reads '1_5' as 15: a record's digits are never grouped
+        value = math.nan if "_" in text else float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and low <= value <= high):
