@@ -40,8 +40,8 @@ speed decreases to less than 1,200 RPM", GM's service information of the 2007 Po
 Toyota-built 1.8 l). :func:`fuel_rate_kg_s` then burns at least the fuel of zero brake torque
 at that speed, ``m_f + s(omega) softplus(m_f(omega, 0) - m_f, eps)`` with ``s`` a tanh step
 from 1 below the recovery speed to 0 above it (width `RECOVERY_BLEND_RAD_S`; below 3e-3 three
-widths above it, exactly 0 `RECOVERY_OFF_WIDTHS` above: :func:`recovery_off_speed_rad_s`): C-infinity, ``>= m_f`` everywhere, equal to it (within ``eps ln 2``) at and
-above zero torque. The braking the chain asks of the engine is still its motoring torque (the
+widths above it, exactly 0 `RECOVERY_OFF_WIDTHS` above: :func:`recovery_off_speed_rad_s`):
+C-infinity, ``>= m_f`` everywhere, equal to it (within ``eps ln 2``) at and above zero torque. The braking the chain asks of the engine is still its motoring torque (the
 friction brakes' share is not recomputed there: the fuel is right, the brakes' energy
 understated by that engine braking at low speed).
 

@@ -17,21 +17,18 @@ from models.engine import EngineParameters
 __all__ = ["fuel_rate_kg_s", "engine_limits_Nm"]
 
 
-def _background(f: ca.Function):
-    """``f`` compiled in the background (`models.compiled`: the same numbers either way)."""
-    return compiled(f, background=True)
-
-
 @functools.lru_cache(maxsize=16)
 def _engine_functions(p: EngineParameters):
     """(fuel(w, T), limits(w) -> (T_max, T_mot), the fuel without the cut-off's recovery
-    (w, T)) as casadi Functions of `models.engine`."""
+    (w, T)) as casadi Functions of `models.engine`, compiled in the background (`models.compiled`:
+    the same numbers either way)."""
     w, t = ca.SX.sym("w"), ca.SX.sym("t")
-    fuel = _background(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]))
-    limits = _background(
-        ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p), engine_model.motoring_torque_Nm(w, p)])
+    fuel = compiled(ca.Function("fuel", [w, t], [engine_model.fuel_rate_kg_s(w, t, p)]), background=True)
+    limits = compiled(
+        ca.Function("limits", [w], [engine_model.max_torque_Nm(w, p), engine_model.motoring_torque_Nm(w, p)]),
+        background=True,
     )
-    cut_off = _background(ca.Function("fuel_cut", [w, t], [engine_model.cut_off_fuel_rate_kg_s(w, t, p)]))
+    cut_off = compiled(ca.Function("fuel_cut", [w, t], [engine_model.cut_off_fuel_rate_kg_s(w, t, p)]), background=True)
     return fuel, limits, cut_off
 
 
