@@ -5,8 +5,9 @@
 Loggers repeat a sample when the bus is slow (an OBD logger's held value): rows that repeat
 a time stamp are merged into one, the mean of their values, with a note saying how many.
 A time that goes back is refused with its line, unless ``sort`` (then the rows are put in
-time order, stably, with a note). Then: no negative speed, no grade of 90 degrees or more,
-and the mean |dv/dt| over every span of at least `ACCEL_SPAN_S` within ``max_accel_m_s2``.
+time order, stably, with a note). Then: no negative speed, no grade of 90 degrees or more
+nor one steeper than any road (`drive_cycles.altitude.MAX_ROAD_GRADE`, as a grade derived from
+the altitude), and the mean |dv/dt| over every span of at least `ACCEL_SPAN_S` within ``max_accel_m_s2``.
 Every refusal is a `CycleError` naming the file and the line (or the sample).
 """
 
@@ -17,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from drive_cycles.altitude import MAX_ROAD_GRADE
 from drive_cycles.errors import CycleError
 
 #: Default limit on |dv/dt|; the steepest regulatory trace (US06) stays below 4 m/s^2.
@@ -134,6 +136,14 @@ def checked(
         k = steep[0]
         raise CycleError(
             f"{where}: {s.at(k, 'grade')}: grade {s.grade_rad[k]:.6g} rad is 90 degrees or more {LINE_NOTE}"
+        )
+    steep = np.flatnonzero(np.abs(np.tan(s.grade_rad)) > MAX_ROAD_GRADE)
+    if steep.size:  # as a grade derived from altitude is refused (drive_cycles.altitude)
+        k = steep[0]
+        raise CycleError(
+            f"{where}: {s.at(k, 'grade')}: grade {100 * math.tan(s.grade_rad[k]):.4g} % ({s.grade_rad[k]:.6g} rad) "
+            f"is steeper than any road ({100 * MAX_ROAD_GRADE:.0f} %): check the column's unit (a percentage "
+            f"in a fraction or radian column?) {LINE_NOTE}"
         )
     s = _merged(_in_time_order(s, where, sort, notes), notes)
     if len(s.t_s) < 2:

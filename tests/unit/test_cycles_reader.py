@@ -220,6 +220,20 @@ def test_grade_of_ninety_degrees(tmp_path):
     rejected(path, "line 3", "column 3", "'grade_rad'", "90 degrees")
 
 
+@pytest.mark.parametrize(
+    "header, value, shown",
+    [("grade_pct", "80", "80 %"), ("grade_rad", "0.8", "103 %"), ("grade_pct", "-38", "-38 %")],  # a unit slip
+)
+def test_a_grade_steeper_than_any_road_is_refused_naming_its_line(tmp_path, header, value, shown):
+    path = write(tmp_path, f"t_s,v_kmh,{header}\n0,0,0\n1,1,{value}\n2,2,0\n")
+    rejected(path, "line 3", "column 3", f"'{header}'", shown, "steeper than any road (37 %)")
+
+
+def test_the_steepest_road_is_read(tmp_path):
+    cycle = load_csv(write(tmp_path, "t_s,v_kmh,grade_pct\n0,0,0\n1,1,37\n2,2,-37\n"))
+    np.testing.assert_allclose(np.tan(cycle.grade_rad), [0.0, 0.37, -0.37])
+
+
 def test_missing_file(tmp_path):
     rejected(tmp_path / "absent.csv", "cannot read")
 
