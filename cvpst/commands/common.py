@@ -234,6 +234,13 @@ def noise_notes(cycles, file=None) -> None:
             )
 
 
+def trace_options_given(args) -> bool:
+    """Whether a preparing trace option (`add_trace_options`) is given: then a shipped cycle
+    goes through them too (applied, or refused where one cannot apply), never ignored."""
+    options = ("resample", "smooth", "max_gap_s", "gaps", "grade_window_m")
+    return any(getattr(args, name) is not None for name in options) or args.grade_from == "altitude"
+
+
 def study_cycles(args) -> tuple[list, list]:
     """(shipped cycles, cycle files) of a study's --cycles/--cycle-file, each prepared as the
     trace options say (``None`` for --cycles where none was asked: the study's default)."""
@@ -243,11 +250,7 @@ def study_cycles(args) -> tuple[list, list]:
     from cvpst.commands.trace_options import read_trace
 
     files = [piece for path in args.cycle_file for piece in prepared(args, read_trace(args, path))]
-    options = any(
-        getattr(args, name) is not None for name in ("resample", "smooth", "max_gap_s", "gaps", "grade_window_m")
-    )
-    options = options or args.grade_from == "altitude"  # refused on a shipped cycle, never ignored
-    if not options or (args.cycles is None and (args.cycle_file or getattr(args, "cycle_dir", None))):
+    if not trace_options_given(args) or (args.cycles is None and (args.cycle_file or getattr(args, "cycle_dir", None))):
         return args.cycles, files
     names = as_list(args.cycles, drive_cycles.names())
     return [piece for name in names for piece in prepared(args, drive_cycles.get(name), logged=False)], files

@@ -113,15 +113,18 @@ def run(args) -> int:
 
 
 def _training(args, item: str) -> list:
-    """A training cycle: a shipped cycle's name as it is, a log read and prepared as the
-    trace options say (its pieces, where split at its gaps)."""
+    """A training cycle: a log read and prepared as the trace options say (its pieces, where
+    split at its gaps); a shipped cycle's name as it is, or where a trace option is given the
+    cycle prepared as it says (as `study_cycles` does for the other commands: never ignored)."""
     import drive_cycles
-    from cvpst.commands.common import prepared
+    from cvpst.commands.common import prepared, trace_options_given
     from cvpst.commands.trace_options import check_grade_options, read_trace
 
     if Path(item).suffix.lower() in (".csv", *drive_cycles.reader.MDF_SUFFIXES) or Path(item).is_file():
         return prepared(args, read_trace(args, item))
     check_grade_options(args, item, logged=False)
+    if trace_options_given(args):
+        return prepared(args, drive_cycles.get(item), logged=False)
     return [item]
 
 

@@ -169,8 +169,11 @@ def _training_record(solution: Solution, cycle=None, source: str | None = None) 
 def _resolve_cycle(item) -> tuple:
     """(DriveCycle, source) for a `DriveCycle`, a shipped cycle's name or a cycle file path."""
     if isinstance(item, drive_cycles.DriveCycle):
-        file = (item.metadata or {}).get("file")
-        return item, f"file {file}" if file else "given"
+        meta = item.metadata or {}
+        shipped = drive_cycles.manifest().get(item.name.split("#")[0], {})
+        if meta.get("sha256") and meta.get("sha256") == shipped.get("sha256"):  # a shipped cycle, maybe prepared
+            return item, "shipped, prepared" if meta.get("preprocessing") else "shipped"
+        return item, f"file {meta['file']}" if meta.get("file") else "given"
     text = str(item)
     path = Path(text)
     if path.suffix.lower() in drive_cycles.reader.LOG_SUFFIXES or path.is_file():

@@ -231,6 +231,41 @@ def test_grade_options_that_would_be_ignored_are_refused(tmp_path, capsys, monke
     assert list(tmp_path.iterdir()) == []  # refused before anything was written
 
 
+@pytest.mark.parametrize("option, value", [("--smooth", "2"), ("--resample", "2"), ("--max-gap-s", "5")])
+def test_a_trace_option_on_a_shipped_training_cycle_of_schedule_map_is_applied(
+    tmp_path, capsys, monkeypatch, option, value
+):
+    # was: schedule-map --train nedc --smooth 2 (or --resample, --max-gap-s, --gaps) trained on nedc as
+    # shipped, the option silently ignored; simulate, optimise and compare apply it to a shipped cycle
+    import numpy as np
+
+    from cvpst.commands import schedule_map
+
+    trained = []
+
+    def train(cycles, *args, **kwargs):
+        trained.extend(cycles)
+        raise ModelInputError("stopped before training (test)")
+
+    monkeypatch.setattr(schedule_map, "train_policy", train)
+    monkeypatch.chdir(tmp_path)
+    refused(capsys, "schedule-map", "--layout", "cvpst", "--train", "nedc", "--no-plots")
+    assert trained == ["nedc"]  # no option: the shipped cycle by its name, as before
+    trained.clear()
+    refused(capsys, "schedule-map", "--layout", "cvpst", "--train", "nedc", "--no-plots", option, value)
+    [cycle] = trained
+    ops = [record["op"] for record in cycle.metadata.get("preprocessing", [])]
+    if option == "--smooth":
+        assert ops == ["smooth"], ops
+    if option == "--resample":
+        assert ops == ["resample"] and np.allclose(np.diff(cycle.t_s), 2.0), ops
+    if option == "--max-gap-s":
+        assert ops == ["refuse_gaps"], ops
+    from ocp.schedule_map.fit import _resolve_cycle
+
+    assert _resolve_cycle(cycle)[1] == "shipped, prepared"  # was recorded as 'file nedc.csv'
+
+
 def test_grade_window_is_taken_with_grade_from_altitude(tmp_path, capsys):
     path = tmp_path / "hill.csv"
     path.write_text("t_s,v_kmh,altitude_m\n" + "".join(f"{k},36,{100 + 0.5 * k}\n" for k in range(61)))
