@@ -51,6 +51,33 @@ __all__ = [
 MDF_SUFFIXES = (".mf4", ".mdf")
 #: the suffixes of the logs a folder's traces are (`cycle_files`)
 LOG_SUFFIXES = (".csv", *MDF_SUFFIXES)
+#: the suffixes of spreadsheet workbooks, refused by `load_csv` (as is a file of their signatures)
+WORKBOOK_SUFFIXES = (".xlsx", ".xlsm", ".xls")
+#: the first bytes of a zip archive (an .xlsx/.xlsm workbook is one) and of an OLE2 file (an .xls)
+ZIP_SIGNATURE, OLE2_SIGNATURE = b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1"
+
+
+def _refuse_binary(path: Path) -> None:
+    """`CycleError` for a spreadsheet workbook (by its suffix or its first bytes) or another zip
+    archive given as a CSV log: read as text it would be 'not UTF-8' or a header of noise."""
+    import zipfile
+
+    with open(path, "rb") as handle:
+        head = handle.read(len(OLE2_SIGNATURE))
+    workbook = path.suffix.lower() in WORKBOOK_SUFFIXES or head.startswith(OLE2_SIGNATURE)
+    if not workbook and head.startswith(ZIP_SIGNATURE):
+        try:
+            with zipfile.ZipFile(path) as archive:
+                workbook = any(n.startswith("xl/") for n in archive.namelist())
+        except (zipfile.BadZipFile, OSError):
+            workbook = False
+        if not workbook:
+            raise CycleError(f"{path}: a zip archive, not a CSV: unpack it and give the CSV inside")
+    if workbook:
+        raise CycleError(
+            f"{path}: an Excel workbook, not a CSV: export it as CSV (comma-separated, decimals with a "
+            "point, one header line such as 't_s,v_kmh')"
+        )
 
 
 def _rows(handle):
@@ -125,7 +152,8 @@ def load_csv(
     it is left to the explicit steps of `drive_cycles.prepare`. ``metadata["file_lines"]``
     holds the file line of each sample, for later messages.
 
-    Raises `CycleError` naming file, line and column for: a missing file, an empty file,
+    Raises `CycleError` naming file, line and column for: a missing file, a spreadsheet
+    workbook (.xlsx, .xlsm, .xls, or their signature) or other zip archive, an empty file,
     missing or duplicated columns, a column with no or an unknown unit, empty, non-numeric
     or non-finite cells, a date-time that does not parse, negative speed, time going back
     (unless ``sort``), fewer than two samples, an acceleration beyond the limit, a grade of
@@ -133,6 +161,7 @@ def load_csv(
     """
     path = Path(path)
     try:
+        _refuse_binary(path)
         with open(path, newline="", encoding="utf-8-sig") as handle:
             rows = list(_rows(handle))
     except OSError as exc:

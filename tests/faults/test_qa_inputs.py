@@ -52,6 +52,36 @@ def test_a_number_with_an_underscore_is_no_number_in_any_column(tmp_path, capsys
         assert line in message and "is not a number" in message, message
 
 
+@pytest.mark.parametrize("name", ["trip.xlsx", "trip.xlsm", "trip.xls", "trip.csv", "trip"])
+@pytest.mark.parametrize("option", ["cycles --file", "optimise --layout cvpst --cycle-file"])
+def test_an_excel_workbook_given_as_a_trace_is_refused_naming_the_file(tmp_path, capsys, name, option):
+    # was: "trip.xlsx: not a UTF-8 text file" (or a header of noise from the zip's bytes)
+    import zipfile
+
+    path = tmp_path / name
+    if name.endswith(".xls"):
+        path.write_bytes(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1" + bytes(504))  # an OLE2 file, Excel 97-2003
+    else:
+        with zipfile.ZipFile(path, "w") as archive:  # what a workbook is: a zip of XML parts
+            archive.writestr("[Content_Types].xml", "<Types/>")
+            archive.writestr("xl/workbook.xml", "<workbook/>")
+    message = refused(capsys, *option.split(), path)
+    assert message.endswith(
+        f"{path}: an Excel workbook, not a CSV: export it as CSV (comma-separated, decimals "
+        "with a point, one header line such as 't_s,v_kmh')"
+    ), message
+
+
+def test_a_zip_archive_given_as_a_trace_is_refused_naming_the_file(tmp_path, capsys):
+    import zipfile
+
+    path = tmp_path / "trip.csv"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("trip.csv", "t_s,v_kmh\n0,0\n1,0\n")
+    message = refused(capsys, "cycles", "--file", path)
+    assert message.endswith(f"{path}: a zip archive, not a CSV: unpack it and give the CSV inside"), message
+
+
 # --- validate --certification on a broken test car list -------------------------------------------------
 EPA_SAMPLE = Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv"
 
