@@ -6,7 +6,8 @@ A time column of numbers with a unit (``t_s``, ``time [ms]``) is that many secon
 without a unit is read by its values (`drive_cycles.columns`): ISO 8601 date-times
 (``2007-08-25 11:07:21``, ``2026-03-01T08:00:00.250+01:00``, ``...Z``), or numbers: epoch
 stamps (from `EPOCH_MIN_S` on; milliseconds from `EPOCH_MS_MIN`), or, in a column named as
-stamps or by the user, seconds since a start. Absolute stamps (date-times, epoch) become
+stamps or by the user, seconds since a start (not a spreadsheet's day numbers: refused,
+`SPREADSHEET_DAYS`). Absolute stamps (date-times, epoch) become
 seconds from the first sample, which is kept in ``info["start_time"]`` (ISO 8601; UTC where
 the stamps give a zone or are epoch numbers, as written otherwise).
 """
@@ -30,6 +31,10 @@ EPOCH_MS_MIN = 1e11
 #: the one name whose numbers count from the GPS epoch, not the Unix one
 GPS_EPOCH = datetime.datetime(1980, 1, 6, tzinfo=datetime.timezone.utc)
 _UNIX_EPOCH = datetime.datetime(1970, 1, 1, tzinfo=datetime.timezone.utc)
+#: a spreadsheet's day numbers count from 1899-12-30 (Excel, LibreOffice); 20000 to 80000 are
+#: the years 1954 to 2119, where a trip's stamps would lie
+SPREADSHEET_EPOCH = datetime.datetime(1899, 12, 30)
+SPREADSHEET_DAYS = (20000.0, 80000.0)
 
 
 def _float(text: str) -> float | None:
@@ -69,6 +74,24 @@ def _date_times(cells: list[str], lines: list[int], at) -> tuple[np.ndarray, str
     return seconds, _iso(start)
 
 
+def _refuse_spreadsheet_days(values: np.ndarray, first: str, at, line: int) -> None:
+    """`CycleError` where the numbers are a spreadsheet's day numbers (`SPREADSHEET_DAYS`)
+    a whole number of seconds apart (1 s to a minute between most; repeated stamps and gaps
+    allowed): read as seconds, a trip of hours would last a fraction of a second."""
+    steps = np.diff(values) * 86400.0
+    if not (steps.size and np.all((values >= SPREADSHEET_DAYS[0]) & (values <= SPREADSHEET_DAYS[1]))):
+        return
+    whole = np.round(steps)
+    if not (np.all(whole >= 0) and np.all(np.abs(steps - whole) <= 0.1) and 1 <= np.median(whole) <= 60):
+        return
+    when = SPREADSHEET_EPOCH + datetime.timedelta(days=float(values[0]))
+    raise CycleError(
+        f"{at(line)}: the times look like spreadsheet day numbers (days since 1899-12-30: {first} is "
+        f"{when:%Y-%m-%d %H:%M:%S}, the samples {np.median(whole):g} s apart), not seconds; convert them "
+        "to seconds, e.g. t_s = (day - first day) * 86400"
+    )
+
+
 def read_times(cells: list[str], column: Column, lines: list[int], path, header_line: int) -> tuple[np.ndarray, dict]:
     """(t in s, info) of a time column's cells (``lines``: their file lines; ``path`` and
     ``header_line``: for the messages). ``info``: ``time_kind`` ("seconds", "epoch",
@@ -93,6 +116,7 @@ def read_times(cells: list[str], column: Column, lines: list[int], path, header_
                 + ("" if column.conversion is not None or k else " nor an ISO 8601 date-time")
             )
         values[k] = value
+    _refuse_spreadsheet_days(values, first, at, lines[0])
     info = {"time_kind": "seconds"}
     scale = column.conversion
     if scale is not None:

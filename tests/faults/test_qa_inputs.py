@@ -82,6 +82,30 @@ def test_a_zip_archive_given_as_a_trace_is_refused_naming_the_file(tmp_path, cap
     assert message.endswith(f"{path}: a zip archive, not a CSV: unpack it and give the CSV inside"), message
 
 
+@pytest.mark.parametrize("header, more", [("time", ()), ("t_s", ()), ("timestamp", ()), ("time", ("--time-unit", "s"))])
+def test_spreadsheet_day_numbers_as_times_are_refused_naming_the_column(tmp_path, capsys, header, more):
+    # was: 'time' refused as a column without a unit, t_s and timestamp read as seconds: an hour's trip
+    # 0.04 s long, accelerations of 1e4 m/s^2 (accepted: no span reached the 1 s of the acceleration check)
+    path = tmp_path / "excel.csv"
+    stamps = [45286.5 + k / 86400 for k in range(120)] + [45286.5 + (150 + k) / 86400 for k in range(30)]
+    path.write_text(f"{header},v_kmh\n" + "".join(f"{t:.8f},{min(k, 30)}\n" for k, t in enumerate(stamps)))
+    message = refused(capsys, "cycles", "--file", path, *more)
+    assert message.endswith(
+        f"{path}: line 2, column 1 ({header!r}): the times look like spreadsheet day numbers (days since "
+        "1899-12-30: 45286.50000000 is 2023-12-26 12:00:00, the samples 1 s apart), not seconds; convert "
+        "them to seconds, e.g. t_s = (day - first day) * 86400"
+    ), message
+
+
+def test_seconds_since_a_start_in_the_day_number_range_are_read_as_seconds(tmp_path):
+    from drive_cycles import load
+
+    path = tmp_path / "trip.csv"
+    for step in (1.0, 0.1, 0.01):  # a 1 Hz, 10 Hz, 100 Hz log of seconds since the ECU woke, 12.6 h ago
+        path.write_text("t_s,v_kmh\n" + "".join(f"{45286 + k * step:.2f},0\n" for k in range(50)))
+        assert load(path).t_s[-1] == pytest.approx(45286 + 49 * step)
+
+
 # --- validate --certification on a broken test car list -------------------------------------------------
 EPA_SAMPLE = Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv"
 
