@@ -92,13 +92,28 @@ def _require(table: str, out: dict, where: str, skip: tuple[str, ...] = ()) -> N
             fail(where, f"[{table}] {names} missing: a required key ({k.meaning}, {unit})")
 
 
-def _road_load(values: dict, where: str) -> tuple[dict, dict]:
+#: what an empty [road_load] table is told it takes (docs/vehicles.md)
+ROAD_LOAD_SETS = (
+    "f0_N, f1_N_s_per_m, f2_N_s2_per_m2 (SI), the EPA's a_lbf, b_lbf_per_mph, c_lbf_per_mph2 or the "
+    "WLTP's f0_N, f1_N_per_kmh, f2_N_per_kmh2, with test_mass_kg (or equivalent_test_weight_lb) "
+    "or [vehicle] mass_kg"
+)
+
+
+def _road_load(values: dict, where: str, empty_table: bool = False) -> tuple[dict, dict]:
     """The [vehicle] and [road_load] tables merged into the fields of `VehicleParameters`: the
     road load from c_r and c_d A, or from published coefficients (then c_r and c_d A are None,
-    and the coefficients' test mass may give the mass)."""
+    and the coefficients' test mass may give the mass). ``empty_table``: the file has a
+    [road_load] table with no key (refused where [vehicle] does not give c_r and c_d A)."""
     vehicle, vehicle_given = values["vehicle"]
     road, road_given = values["road_load"]
     if not road:
+        if empty_table and any(n not in vehicle for n in VehicleParameters._PROPERTIES):
+            fail(
+                where,
+                f"[road_load] is empty: give its three coefficients, {ROAD_LOAD_SETS}; or delete the "
+                "table and give [vehicle] rolling_coefficient and drag_area_m2 (docs/vehicles.md)",
+            )
         _require("vehicle", vehicle, where)
         return vehicle, vehicle_given
     both = [vehicle_given[n] for n in VehicleParameters._PROPERTIES if n in vehicle]
@@ -292,7 +307,8 @@ def spec_from_dict(
             "final drive by the rule; a fixed ratio replaces the rule)",
         )
     road_table = "road_load" if values["road_load"][0] else "vehicle"
-    vehicle = _build(VehicleParameters, road_table, *_road_load(values, where), where)
+    empty_road_table = isinstance(data.get("road_load"), Mapping) and not data["road_load"]
+    vehicle = _build(VehicleParameters, road_table, *_road_load(values, where, empty_road_table), where)
     engine = _build(EngineParameters, "engine", *values["engine"], where)
     driveline = _build(DrivelineSpec, "driveline", *values["driveline"], where)
     spec = VehicleSpec(name.strip(), vehicle, engine, driveline, rating, meta)

@@ -218,6 +218,25 @@ def test_a_key_in_the_wrong_table_is_refused_naming_the_table_it_belongs_in(tmp_
     assert line in message and message.endswith(f"; {name} is a key of [{table}]"), message
 
 
+def test_an_empty_road_load_table_is_refused_as_empty_naming_what_it_takes(tmp_path, capsys):
+    # was: "[vehicle] drag_area_m2 missing: a required key", the empty [road_load] not mentioned
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    car = car.replace('name = "reference"', 'name = "mine"').replace("[engine]\n", "[road_load]\n\n[engine]\n", 1)
+    (tmp_path / "both.toml").write_text(car, encoding="utf-8")  # c_r and c_d A given: the empty table harmless
+    assert read_vehicle_file(tmp_path / "both.toml").vehicle.drag_area_m2 == 0.7
+    for line in ("drag_area_m2 = 0.7", "rolling_coefficient = 0.01"):
+        car = re.sub(rf"\n{line}[^\n]*", "", car)
+    (tmp_path / "car.toml").write_text(car, encoding="utf-8")
+    message = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
+    assert f"{tmp_path / 'car.toml'}: [road_load] is empty: give its three coefficients, f0_N, f1_N_s_per_m, " in (
+        message
+    ), message
+    assert "the EPA's a_lbf, b_lbf_per_mph, c_lbf_per_mph2" in message and "drag_area_m2 missing" not in message
+    assert message.endswith(
+        "or delete the table and give [vehicle] rolling_coefficient and drag_area_m2 (docs/vehicles.md)"
+    )
+
+
 def test_a_table_key_at_the_top_level_is_refused_naming_its_table(tmp_path, capsys):
     car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
     car = car.replace('name = "reference"', 'name = "mine"').replace("\nmass_kg = 1150.0", "\n")
