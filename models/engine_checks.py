@@ -103,6 +103,6 @@ def _check_map(p) -> None:
     if p.idle_speed_rad_s < lo * (1 - 1e-9) or p.max_speed_rad_s > hi * (1 + 1e-9):
         raise ModelInputError(
             f"EngineParameters: the speeds idle {rad_s_to_rpm(p.idle_speed_rad_s):.0f} to maximum "
-            f"{rad_s_to_rpm(p.max_speed_rad_s):.0f} rpm must lie within the fuel map {m.name!r}'s "
-            f"{rad_s_to_rpm(lo):.0f} to {rad_s_to_rpm(hi):.0f} rpm"
+            f"{rad_s_to_rpm(p.max_speed_rad_s):.0f} rpm must lie within the speeds of the fuel map "
+            f"{m.name!r}, {rad_s_to_rpm(lo):.0f} to {rad_s_to_rpm(hi):.0f} rpm"
         )

@@ -371,4 +371,9 @@ def fuel_map(reference: str, relative_to: Path | None = None) -> FuelMap:
     path = Path(reference)
     if not path.is_absolute() and relative_to is not None:
         path = relative_to / path
+    if isinstance(reference, str) and not path.exists() and len(Path(reference).parts) == 1 and not path.suffix:
+        # a name, not a path: a shipped map's, misspelt ("did you mean ...?")
+        raise ModelInputError(
+            unknown_name_message(reference, list(shipped_maps()), "fuel map") + f"; nor a map file {path}"
+        )
     return read_fuel_map(path)

@@ -184,8 +184,8 @@ def _engine(values, where: str, folder: Path | None) -> tuple[dict, dict]:
         if not lo <= out["full_load_scale"] <= hi:
             fail(
                 where,
-                f"[engine] rated_power_kW = {rated:g} is {out['full_load_scale']:.3g} times the map "
-                f"{m.name!r}'s {m.max_power_W * out['fuel_map_scale'] / 1e3:.4g} kW (resized): expected "
+                f"[engine] rated_power_kW = {rated:g} is {out['full_load_scale']:.3g} times the rated "
+                f"power of the map {m.name!r}, {m.max_power_W * out['fuel_map_scale'] / 1e3:.4g} kW (resized): expected "
                 f"{lo:g} to {hi:g} times (another map fits this engine better)",
             )
     out.setdefault("idle_speed_rad_s", m.idle_speed_rad_s)

@@ -237,6 +237,42 @@ def test_an_empty_road_load_table_is_refused_as_empty_naming_what_it_takes(tmp_p
     )
 
 
+def _map_car(tmp_path, *engine_lines: str) -> Path:
+    """The reference car with an [engine] of a fuel map: ``engine_lines``."""
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    head, rest = car.split("[engine]\n")
+    car = head.replace('name = "reference"', 'name = "mine"') + "[engine]\n" + "\n".join(engine_lines) + "\n\n"
+    (tmp_path / "car.toml").write_text(car + rest[rest.index("[driveline]") :], encoding="utf-8")
+    return tmp_path / "car.toml"
+
+
+def test_a_misspelt_shipped_fuel_map_name_is_refused_with_the_nearest_name(tmp_path, capsys):
+    # was: "generic_atkinsn: no such fuel map file (or a shipped map's name: ...)", no nearest name
+    from models.fuel_map import fuel_map
+
+    message = refused(capsys, "vehicles", "--check", _map_car(tmp_path, 'fuel_map = "generic_atkinsn"'))
+    assert "[engine] fuel_map: unknown fuel map 'generic_atkinsn'; did you mean generic_atkinson" in message, message
+    with pytest.raises(ModelInputError, match="unknown fuel map 'generic_atkinsn'; did you mean generic_atkinson"):
+        fuel_map("generic_atkinsn")
+    with pytest.raises(ModelInputError, match=r"maps/none\.csv: no such fuel map file"):  # a path stays a path
+        fuel_map("maps/none.csv")
+
+
+@pytest.mark.parametrize(
+    "line, words",
+    [
+        ("max_speed_rpm = 9000.0", "9000 rpm must lie within the speeds of the fuel map 'generic_atkinson', 700 to"),
+        ("rated_power_kW = 400.0", "is 3.46 times the rated power of the map 'generic_atkinson', 115.7 kW"),
+    ],
+)
+def test_a_fuel_map_named_in_a_message_is_quoted_once(tmp_path, capsys, line, words):
+    # was: "the fuel map 'generic_atkinson''s 700 to 6000 rpm", "the map 'generic_atkinson''s 115.7 kW"
+    message = refused(
+        capsys, "vehicles", "--check", _map_car(tmp_path, 'fuel_map = "generic_atkinson"', line, "inertia_kg_m2 = 0.2")
+    )
+    assert words in message and "''s" not in message, message
+
+
 def test_a_table_key_at_the_top_level_is_refused_naming_its_table(tmp_path, capsys):
     car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
     car = car.replace('name = "reference"', 'name = "mine"').replace("\nmass_kg = 1150.0", "\n")
