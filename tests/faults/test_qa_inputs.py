@@ -52,6 +52,60 @@ def test_a_number_with_an_underscore_is_no_number_in_any_column(tmp_path, capsys
         assert line in message and "is not a number" in message, message
 
 
+@pytest.mark.parametrize("name", ["trip.xlsx", "trip.xlsm", "trip.xls", "trip.csv", "trip"])
+@pytest.mark.parametrize("option", ["cycles --file", "optimise --layout cvpst --cycle-file"])
+def test_an_excel_workbook_given_as_a_trace_is_refused_naming_the_file(tmp_path, capsys, name, option):
+    # was: "trip.xlsx: not a UTF-8 text file" (or a header of noise from the zip's bytes)
+    import zipfile
+
+    path = tmp_path / name
+    if name.endswith(".xls"):
+        path.write_bytes(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1" + bytes(504))  # an OLE2 file, Excel 97-2003
+    else:
+        with zipfile.ZipFile(path, "w") as archive:  # what a workbook is: a zip of XML parts
+            archive.writestr("[Content_Types].xml", "<Types/>")
+            archive.writestr("xl/workbook.xml", "<workbook/>")
+    message = refused(capsys, *option.split(), path)
+    assert message.endswith(
+        f"{path}: an Excel workbook, not a CSV: export it as CSV (comma-separated, decimals "
+        "with a point, one header line such as 't_s,v_kmh')"
+    ), message
+
+
+def test_a_zip_archive_given_as_a_trace_is_refused_naming_the_file(tmp_path, capsys):
+    import zipfile
+
+    path = tmp_path / "trip.csv"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("trip.csv", "t_s,v_kmh\n0,0\n1,0\n")
+    message = refused(capsys, "cycles", "--file", path)
+    assert message.endswith(f"{path}: a zip archive, not a CSV: unpack it and give the CSV inside"), message
+
+
+@pytest.mark.parametrize("header, more", [("time", ()), ("t_s", ()), ("timestamp", ()), ("time", ("--time-unit", "s"))])
+def test_spreadsheet_day_numbers_as_times_are_refused_naming_the_column(tmp_path, capsys, header, more):
+    # was: 'time' refused as a column without a unit, t_s and timestamp read as seconds: an hour's trip
+    # 0.04 s long, accelerations of 1e4 m/s^2 (accepted: no span reached the 1 s of the acceleration check)
+    path = tmp_path / "excel.csv"
+    stamps = [45286.5 + k / 86400 for k in range(120)] + [45286.5 + (150 + k) / 86400 for k in range(30)]
+    path.write_text(f"{header},v_kmh\n" + "".join(f"{t:.8f},{min(k, 30)}\n" for k, t in enumerate(stamps)))
+    message = refused(capsys, "cycles", "--file", path, *more)
+    assert message.endswith(
+        f"{path}: line 2, column 1 ({header!r}): the times look like spreadsheet day numbers (days since "
+        "1899-12-30: 45286.50000000 is 2023-12-26 12:00:00, the samples 1 s apart), not seconds; convert "
+        "them to seconds, e.g. t_s = (day - first day) * 86400"
+    ), message
+
+
+def test_seconds_since_a_start_in_the_day_number_range_are_read_as_seconds(tmp_path):
+    from drive_cycles import load
+
+    path = tmp_path / "trip.csv"
+    for step in (1.0, 0.1, 0.01):  # a 1 Hz, 10 Hz, 100 Hz log of seconds since the ECU woke, 12.6 h ago
+        path.write_text("t_s,v_kmh\n" + "".join(f"{45286 + k * step:.2f},0\n" for k in range(50)))
+        assert load(path).t_s[-1] == pytest.approx(45286 + 49 * step)
+
+
 # --- validate --certification on a broken test car list -------------------------------------------------
 EPA_SAMPLE = Path(__file__).parents[1] / "data" / "epa_test_car_list_sample.csv"
 
@@ -164,6 +218,61 @@ def test_a_key_in_the_wrong_table_is_refused_naming_the_table_it_belongs_in(tmp_
     assert line in message and message.endswith(f"; {name} is a key of [{table}]"), message
 
 
+def test_an_empty_road_load_table_is_refused_as_empty_naming_what_it_takes(tmp_path, capsys):
+    # was: "[vehicle] drag_area_m2 missing: a required key", the empty [road_load] not mentioned
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    car = car.replace('name = "reference"', 'name = "mine"').replace("[engine]\n", "[road_load]\n\n[engine]\n", 1)
+    (tmp_path / "both.toml").write_text(car, encoding="utf-8")  # c_r and c_d A given: the empty table harmless
+    assert read_vehicle_file(tmp_path / "both.toml").vehicle.drag_area_m2 == 0.7
+    for line in ("drag_area_m2 = 0.7", "rolling_coefficient = 0.01"):
+        car = re.sub(rf"\n{line}[^\n]*", "", car)
+    (tmp_path / "car.toml").write_text(car, encoding="utf-8")
+    message = refused(capsys, "vehicles", "--check", tmp_path / "car.toml")
+    assert f"{tmp_path / 'car.toml'}: [road_load] is empty: give its three coefficients, f0_N, f1_N_s_per_m, " in (
+        message
+    ), message
+    assert "the EPA's a_lbf, b_lbf_per_mph, c_lbf_per_mph2" in message and "drag_area_m2 missing" not in message
+    assert message.endswith(
+        "or delete the table and give [vehicle] rolling_coefficient and drag_area_m2 (docs/vehicles.md)"
+    )
+
+
+def _map_car(tmp_path, *engine_lines: str) -> Path:
+    """The reference car with an [engine] of a fuel map: ``engine_lines``."""
+    car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
+    head, rest = car.split("[engine]\n")
+    car = head.replace('name = "reference"', 'name = "mine"') + "[engine]\n" + "\n".join(engine_lines) + "\n\n"
+    (tmp_path / "car.toml").write_text(car + rest[rest.index("[driveline]") :], encoding="utf-8")
+    return tmp_path / "car.toml"
+
+
+def test_a_misspelt_shipped_fuel_map_name_is_refused_with_the_nearest_name(tmp_path, capsys):
+    # was: "generic_atkinsn: no such fuel map file (or a shipped map's name: ...)", no nearest name
+    from models.fuel_map import fuel_map
+
+    message = refused(capsys, "vehicles", "--check", _map_car(tmp_path, 'fuel_map = "generic_atkinsn"'))
+    assert "[engine] fuel_map: unknown fuel map 'generic_atkinsn'; did you mean generic_atkinson" in message, message
+    with pytest.raises(ModelInputError, match="unknown fuel map 'generic_atkinsn'; did you mean generic_atkinson"):
+        fuel_map("generic_atkinsn")
+    with pytest.raises(ModelInputError, match=r"maps/none\.csv: no such fuel map file"):  # a path stays a path
+        fuel_map("maps/none.csv")
+
+
+@pytest.mark.parametrize(
+    "line, words",
+    [
+        ("max_speed_rpm = 9000.0", "9000 rpm must lie within the speeds of the fuel map 'generic_atkinson', 700 to"),
+        ("rated_power_kW = 400.0", "is 3.46 times the rated power of the map 'generic_atkinson', 115.7 kW"),
+    ],
+)
+def test_a_fuel_map_named_in_a_message_is_quoted_once(tmp_path, capsys, line, words):
+    # was: "the fuel map 'generic_atkinson''s 700 to 6000 rpm", "the map 'generic_atkinson''s 115.7 kW"
+    message = refused(
+        capsys, "vehicles", "--check", _map_car(tmp_path, 'fuel_map = "generic_atkinson"', line, "inertia_kg_m2 = 0.2")
+    )
+    assert words in message and "''s" not in message, message
+
+
 def test_a_table_key_at_the_top_level_is_refused_naming_its_table(tmp_path, capsys):
     car = (ROOT / "models" / "vehicles" / "reference.toml").read_text(encoding="utf-8")
     car = car.replace('name = "reference"', 'name = "mine"').replace("\nmass_kg = 1150.0", "\n")
@@ -229,6 +338,41 @@ def test_grade_options_that_would_be_ignored_are_refused(tmp_path, capsys, monke
     message = refused(capsys, *args, "--grade-window-m", "100")
     assert "--grade-window-m goes with --grade-from altitude" in message, message
     assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+@pytest.mark.parametrize("option, value", [("--smooth", "2"), ("--resample", "2"), ("--max-gap-s", "5")])
+def test_a_trace_option_on_a_shipped_training_cycle_of_schedule_map_is_applied(
+    tmp_path, capsys, monkeypatch, option, value
+):
+    # was: schedule-map --train nedc --smooth 2 (or --resample, --max-gap-s, --gaps) trained on nedc as
+    # shipped, the option silently ignored; simulate, optimise and compare apply it to a shipped cycle
+    import numpy as np
+
+    from cvpst.commands import schedule_map
+
+    trained = []
+
+    def train(cycles, *args, **kwargs):
+        trained.extend(cycles)
+        raise ModelInputError("stopped before training (test)")
+
+    monkeypatch.setattr(schedule_map, "train_policy", train)
+    monkeypatch.chdir(tmp_path)
+    refused(capsys, "schedule-map", "--layout", "cvpst", "--train", "nedc", "--no-plots")
+    assert trained == ["nedc"]  # no option: the shipped cycle by its name, as before
+    trained.clear()
+    refused(capsys, "schedule-map", "--layout", "cvpst", "--train", "nedc", "--no-plots", option, value)
+    [cycle] = trained
+    ops = [record["op"] for record in cycle.metadata.get("preprocessing", [])]
+    if option == "--smooth":
+        assert ops == ["smooth"], ops
+    if option == "--resample":
+        assert ops == ["resample"] and np.allclose(np.diff(cycle.t_s), 2.0), ops
+    if option == "--max-gap-s":
+        assert ops == ["refuse_gaps"], ops
+    from ocp.schedule_map.fit import _resolve_cycle
+
+    assert _resolve_cycle(cycle)[1] == "shipped, prepared"  # was recorded as 'file nedc.csv'
 
 
 def test_grade_window_is_taken_with_grade_from_altitude(tmp_path, capsys):
