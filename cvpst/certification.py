@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from models.checks import file_number
 from models.errors import ModelInputError
 from models.vehicle_file.epa import configuration, engine_family, read_test_car_list, spec_from_record
 
@@ -177,7 +178,7 @@ def _shares(s: dict) -> dict:
 def _float(text: str) -> float:
     """A record's number, NaN where it is none (the description refuses it, naming its line)."""
     try:
-        return math.nan if "_" in text else float(text)
+        return file_number(text)
     except ValueError:
         return math.nan
 

@@ -32,7 +32,7 @@ from drive_cycles.checks import ACCEL_SPAN_S, LINE_NOTE, MAX_ACCEL_M_S2, Samples
 from drive_cycles.columns import accepted_headers, place_columns, unit_conversion
 from drive_cycles.cycle import DriveCycle
 from drive_cycles.errors import CycleError
-from drive_cycles.timestamps import read_times
+from drive_cycles.timestamps import file_number, read_times
 
 __all__ = [
     "ACCEL_SPAN_S",
@@ -99,9 +99,7 @@ def _numbers(path, column, data) -> np.ndarray:
         if text == "":
             raise CycleError(f"{at}: empty cell {LINE_NOTE}")
         try:
-            if "_" in text:  # Python's float reads '1_0' as 10: a logged number's digits are never grouped
-                raise ValueError(text)
-            value = float(text)
+            value = file_number(text)
         except ValueError:
             raise CycleError(f"{at}: {text!r} is not a number {LINE_NOTE}") from None
         if not math.isfinite(value):

@@ -37,14 +37,19 @@ SPREADSHEET_EPOCH = datetime.datetime(1899, 12, 30)
 SPREADSHEET_DAYS = (20000.0, 80000.0)
 
 
+def file_number(text: str) -> float:
+    """``float(text)`` for a number as a log writes it; `ValueError` for one written with an
+    underscore (Python's float reads '1_0' as 10: a log's digits are never grouped)."""
+    if "_" in text:
+        raise ValueError(f"not a number: {text!r}")
+    return float(text)
+
+
 def _float(text: str) -> float | None:
-    if "_" in text:  # Python's float reads '1_0' as 10: a number's digits are never grouped
-        return None
     try:
-        value = float(text)
+        return file_number(text)
     except ValueError:
         return None
-    return value
 
 
 def _iso(when: datetime.datetime) -> str:

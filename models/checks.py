@@ -14,6 +14,14 @@ import numbers
 from models.errors import InputTypeError, ModelInputError
 
 
+def file_number(text: str) -> float:
+    """``float(text)`` for a number as a data file writes it; `ValueError` for one written with an
+    underscore (Python's float reads '1_0' as 10: a file's digits are never grouped)."""
+    if "_" in text:
+        raise ValueError(f"not a number: {text!r}")
+    return float(text)
+
+
 def _shown(value) -> str:
     return f"{type(value).__name__} {value!r}"
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from models.checks import file_number
 from models.errors import ModelInputError
 from models.parameters_base import unknown_name_message
 from models.units import rpm_to_rad_s
@@ -196,9 +197,7 @@ def _grid(body: list[tuple[int, str]], where: str):
         if len(cells) != 3 or any(c == "" for c in cells):
             _fail(where, f"line {line_no}: {text!r}: expected 3 numbers (a hole in the grid?)")
         try:
-            if any("_" in c for c in cells):  # Python's float reads '0_3262' as 3262: never grouped digits
-                raise ValueError(text)
-            numbers = [float(c) for c in cells]
+            numbers = [file_number(c) for c in cells]
         except ValueError:
             _fail(where, f"line {line_no}: {text!r}: not a number")
         if not all(math.isfinite(x) for x in numbers):

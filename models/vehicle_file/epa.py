@@ -43,6 +43,7 @@ import math
 import re
 from pathlib import Path
 
+from models.checks import file_number
 from models.driveline import DrivelineSpec
 from models.engine import EngineParameters, full_load_torque_Nm
 from models.errors import ModelInputError
@@ -204,8 +205,8 @@ def configuration(rows: list[dict], vehicle_id: str, config, where: str) -> list
 
 def _number(row: dict, name: str, where: str, low: float, high: float) -> float:
     text = row[name]
-    try:  # Python's float reads '1_5' as 15: a record's digits are never grouped
-        value = math.nan if "_" in text else float(text)
+    try:
+        value = file_number(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and low <= value <= high):
